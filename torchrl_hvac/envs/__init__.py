@@ -1,0 +1,23 @@
+"""Building environments: the shared contract and its simulation backends."""
+
+from torchrl_hvac.envs.building import BuildingConfig, BuildingEnv
+from torchrl_hvac.envs.period import Period
+from torchrl_hvac.envs.presets import BACKENDS, PRESETS, make_building
+from torchrl_hvac.envs.rc import RCBuildingEnv, RCParameters, ZoneParameters
+from torchrl_hvac.envs.tariff import TimeOfUseTariff
+from torchrl_hvac.envs.weather import Weather, load_weather
+
+__all__ = [
+    "BACKENDS",
+    "PRESETS",
+    "BuildingConfig",
+    "BuildingEnv",
+    "Period",
+    "RCBuildingEnv",
+    "RCParameters",
+    "TimeOfUseTariff",
+    "Weather",
+    "ZoneParameters",
+    "load_weather",
+    "make_building",
+]

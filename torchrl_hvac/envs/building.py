@@ -1,0 +1,379 @@
+"""The building environment contract that every backend (RC, EnergyPlus, FMU) shares.
+
+:class:`BuildingEnv` owns everything that is not physics: the clock and the episode period, the
+weather and tariff lookups, the forecasts, the reward, the cumulative KPIs, the specs, seeding
+and partial resets. A backend implements three hooks:
+
+* ``_physics_reset(index, temperature_c)``: restart the buildings at flat batch positions
+  ``index`` with all thermal nodes at ``temperature_c`` (``[len(index), n]``);
+* ``_physics_step(levels, airflow_kg_per_s, minute)``: advance every building by one simulated
+  minute under the given per-zone airflow, starting at minute-of-year ``minute``; return the zone
+  air temperatures at the end of the minute ``[N, n]`` and the mean electric power over the
+  minute ``[N, 1]`` in kW;
+* ``_physics_temperature()``: the current zone air temperatures ``[N, n]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from torchrl_hvac import keys
+from torchrl_hvac.envs.period import MINUTES_PER_DAY, Period
+from torchrl_hvac.envs.tariff import TimeOfUseTariff
+from torchrl_hvac.envs.weather import Weather, load_weather
+
+
+@dataclass(frozen=True)
+class BuildingConfig:
+    """Settings shared by every building backend; the defaults are the paper's.
+
+    Keyword Args:
+        comfort_low_c: lower comfort bound T_l in °C. Defaults to ``19.0``.
+        comfort_high_c: upper comfort bound T_u in °C. Defaults to ``24.0``.
+        cost_weight: α, the weight of the cost term R_c (in $) in the reward.
+            Defaults to ``1e-3``.
+        violation_weight: β, the weight of the violation term R_v (in K per minute) in the
+            reward. Defaults to ``6.25e-4``.
+        airflow_levels: m, the number of discrete airflow levels per zone, evenly spaced from
+            0 to the zone's maximum airflow. Defaults to ``2`` (off / on).
+        supply_air_temperature_c: temperature of the air the fan coils supply. Defaults to
+            ``10.0``.
+        forecast_steps: h, the number of future control steps in the forecasts.
+            Defaults to ``3``.
+        control_step_minutes: Δt_c, the spacing of forecast points and the controller's step
+            in minutes. Defaults to ``15``.
+        initial_temperature_range_c: every thermal node starts uniformly in this range at
+            reset. Defaults to ``(21.0, 25.0)``.
+    """
+
+    comfort_low_c: float = 19.0
+    comfort_high_c: float = 24.0
+    cost_weight: float = 1e-3
+    violation_weight: float = 6.25e-4
+    airflow_levels: int = 2
+    supply_air_temperature_c: float = 10.0
+    forecast_steps: int = 3
+    control_step_minutes: int = 15
+    initial_temperature_range_c: tuple[float, float] = (21.0, 25.0)
+
+    def __post_init__(self):
+        if not self.comfort_low_c < self.comfort_high_c:
+            raise ValueError(
+                f"comfort band needs comfort_low_c < comfort_high_c, got "
+                f"[{self.comfort_low_c}, {self.comfort_high_c}]"
+            )
+        if not isinstance(self.airflow_levels, int) or self.airflow_levels < 2:
+            raise ValueError(f"airflow_levels must be an integer >= 2, got {self.airflow_levels!r}")
+        if self.forecast_steps < 0 or self.control_step_minutes < 1:
+            raise ValueError(
+                f"forecast_steps must be >= 0 and control_step_minutes >= 1, got "
+                f"{self.forecast_steps} and {self.control_step_minutes}"
+            )
+        low, high = self.initial_temperature_range_c
+        if low > high:
+            raise ValueError(f"initial_temperature_range_c must be (low, high), got {(low, high)}")
+
+
+class BuildingEnv(EnvBase):
+    """A batch of buildings stepped one simulated minute at a time.
+
+    Env card (``n`` zones, ``h`` forecast steps, batch shape ``*B``):
+
+    ======================================  ===========  ==========  ======================
+    observation key                         shape        unit        range
+    ======================================  ===========  ==========  ======================
+    ``("sensor","zone_temperature")``       ``[*B, n]``  °C          what thermostats read
+    ``("sensor","fault")``                  ``[*B, n]``  bool        all False (no faults)
+    ``("truth","zone_temperature")``        ``[*B, n]``  °C          true zone air
+    ``("weather","outdoor_temperature")``   ``[*B, 1]``  °C
+    ``("weather","solar_irradiance")``      ``[*B, 1]``  W/m²        global horizontal, >= 0
+    ``("forecast","outdoor_temperature")``  ``[*B, h]``  °C          next h control steps
+    ``("forecast","solar_irradiance")``     ``[*B, h]``  W/m²
+    ``("time","hour_of_day")``              ``[*B, 1]``  h           [0, 24)
+    ``("time","day_of_week")``              ``[*B, 1]``  day         0 (Monday) ... 6
+    ``("hvac","airflow")``                  ``[*B, n]``  kg/s        last minute's airflow
+    ``("hvac","power")``                    ``[*B, 1]``  kW          last minute's mean power
+    ``("tariff","price")``                  ``[*B, 1]``  $/kWh       price of the next minute
+    ``("kpi", ...)``                        see keys     see keys    cumulative since reset
+    ======================================  ===========  ==========  ======================
+
+    * **Action**: ``"action"``, ``[*B, n]`` integers in ``[0, m)``: the airflow level of each
+      zone, level ``j`` meaning ``j / (m - 1)`` of the zone's maximum airflow.
+    * **Reward** per minute: ``α·R_c + β·R_v`` with ``R_c = −(cost of the minute in $)`` and
+      ``R_v = −Σᵢ (max(T_l − Tᵢ, 0) + max(Tᵢ − T_u, 0))`` on the true temperatures at the end
+      of the minute, so the reward is always ``<= 0``. Summed over a control step
+      (``FrameSkipTransform``) it is the control step's cost and degree-minutes.
+    * **KPIs**: ``violation_minutes`` and ``violation_degree_minutes`` per zone,
+      ``energy_kwh``, ``cost`` ($) and ``minutes`` since reset, in float64.
+    * **Start state**: midnight of the period's start day (drawn per batch element when the
+      period has no fixed start), every thermal node uniform in
+      ``initial_temperature_range_c``.
+    * **Episode end**: ``done`` and ``truncated`` after ``period.days`` days; ``terminated`` is
+      never set (the building goes on, the episode is a time limit).
+
+    Args:
+        n_zones: number of thermal zones.
+        max_airflow_kg_per_s: maximum supply airflow per zone, ``[n]``.
+
+    Keyword Args:
+        weather: a weather name, EPW path or :class:`~torchrl_hvac.envs.weather.Weather`.
+            Defaults to Fresno, CA TMY3.
+        tariff: the electricity price. Defaults to :class:`TimeOfUseTariff` ``()``.
+        period: ``"train"``, ``"august"`` or a :class:`~torchrl_hvac.envs.Period`.
+            Defaults to ``"train"``.
+        config: shared settings. Defaults to :class:`BuildingConfig` ``()``.
+        batch_size: the batch of buildings. Defaults to ``()``.
+        seed: seed of the env's own generator. Defaults to ``None`` (non-deterministic).
+    """
+
+    def __init__(
+        self,
+        n_zones: int,
+        max_airflow_kg_per_s: torch.Tensor,
+        *,
+        weather: str | Weather | None = None,
+        tariff: TimeOfUseTariff | None = None,
+        period: str | Period = "train",
+        config: BuildingConfig | None = None,
+        batch_size: tuple[int, ...] | torch.Size = (),
+        seed: int | None = None,
+    ):
+        super().__init__(batch_size=torch.Size(batch_size), device="cpu")
+        self.n_zones = int(n_zones)
+        self.config = config if config is not None else BuildingConfig()
+        self.weather = load_weather(weather)
+        self.tariff = tariff if tariff is not None else TimeOfUseTariff()
+        self.period = Period.parse(period)
+        self._n = max(math.prod(self.batch_size), 1)
+        max_airflow = torch.as_tensor(max_airflow_kg_per_s, dtype=torch.float32).reshape(-1)
+        if max_airflow.shape != (self.n_zones,) or (max_airflow <= 0).any():
+            raise ValueError(
+                f"max_airflow_kg_per_s must be {self.n_zones} positive values, got "
+                f"{max_airflow.tolist()}"
+            )
+        fractions = torch.linspace(0.0, 1.0, self.config.airflow_levels)
+        self.airflow_levels_kg_per_s = max_airflow[:, None] * fractions[None, :]
+        self._build_tables()
+        self._rng = torch.Generator()
+        self._make_spec()
+        self._init_state()
+        self.set_seed(seed)
+
+    def _build_tables(self) -> None:
+        """Per-minute lookup table of (outdoor temperature, GHI, price, hour, day of week)."""
+        hour, day_of_week = self.period.calendar()
+        price = self.tariff.price(hour, day_of_week)
+        table = [
+            self.weather.minutely_outdoor_temperature(),
+            self.weather.minutely_ghi(),
+            price,
+            hour,
+            day_of_week,
+        ]
+        step = self.config.control_step_minutes
+        self._lookahead = step * torch.arange(self.config.forecast_steps + 1)
+        # Pad with the year's start so forecasts near December 31 wrap without a modulo.
+        table = np.stack(table, axis=-1)
+        pad = int(self._lookahead[-1]) + 1
+        self._table = torch.from_numpy(np.concatenate([table, table[:pad]])).float()
+
+    def _make_spec(self) -> None:
+        shape = self.batch_size
+        n, h = self.n_zones, self.config.forecast_steps
+        f64 = torch.float64
+
+        def scalar(**kwargs):
+            return Unbounded(shape=(*shape, 1), **kwargs)
+
+        self.observation_spec = Composite(
+            {
+                keys.SENSOR_TEMPERATURE: Unbounded(shape=(*shape, n)),
+                keys.SENSOR_FAULT: Binary(n=n, shape=(*shape, n), dtype=torch.bool),
+                keys.TRUE_TEMPERATURE: Unbounded(shape=(*shape, n)),
+                keys.OUTDOOR_TEMPERATURE: scalar(),
+                keys.SOLAR_IRRADIANCE: scalar(),
+                keys.FORECAST_OUTDOOR_TEMPERATURE: Unbounded(shape=(*shape, h)),
+                keys.FORECAST_SOLAR_IRRADIANCE: Unbounded(shape=(*shape, h)),
+                keys.HOUR_OF_DAY: Bounded(low=0.0, high=24.0, shape=(*shape, 1)),
+                keys.DAY_OF_WEEK: Bounded(low=0.0, high=6.0, shape=(*shape, 1)),
+                keys.AIRFLOW: Bounded(
+                    low=0.0,
+                    high=self.airflow_levels_kg_per_s[:, -1].expand(*shape, n).clone(),
+                    shape=(*shape, n),
+                ),
+                keys.POWER: scalar(),
+                keys.PRICE: scalar(),
+                keys.KPI_VIOLATION_MINUTES: Unbounded(shape=(*shape, n), dtype=f64),
+                keys.KPI_VIOLATION_DEGREE_MINUTES: Unbounded(shape=(*shape, n), dtype=f64),
+                keys.KPI_ENERGY: scalar(dtype=f64),
+                keys.KPI_COST: scalar(dtype=f64),
+                keys.KPI_MINUTES: scalar(dtype=f64),
+            },
+            shape=shape,
+        )
+        self.action_spec = Categorical(
+            n=self.config.airflow_levels, shape=(*shape, n), dtype=torch.int64
+        )
+        self.reward_spec = Unbounded(shape=(*shape, 1))
+        self.done_spec = Composite(
+            {
+                key: Categorical(n=2, shape=(*shape, 1), dtype=torch.bool)
+                for key in (keys.DONE, keys.TERMINATED, keys.TRUNCATED)
+            },
+            shape=shape,
+        )
+
+    def _init_state(self) -> None:
+        n, zones = self._n, self.n_zones
+        self._minute = torch.zeros(n, dtype=torch.int64)
+        self._elapsed = torch.zeros(n, dtype=torch.int64)
+        self._airflow = torch.zeros(n, zones)
+        self._power = torch.zeros(n, 1)
+        self._kpi_violation_minutes = torch.zeros(n, zones, dtype=torch.float64)
+        self._kpi_violation_degree_minutes = torch.zeros(n, zones, dtype=torch.float64)
+        self._kpi_energy = torch.zeros(n, 1, dtype=torch.float64)
+        self._kpi_cost = torch.zeros(n, 1, dtype=torch.float64)
+        self._kpi_minutes = torch.zeros(n, 1, dtype=torch.float64)
+        self._fault = torch.zeros(n, zones, dtype=torch.bool)
+        self._not_done = torch.zeros(n, 1, dtype=torch.bool)
+        self._low = self.config.comfort_low_c
+        self._high = self.config.comfort_high_c
+
+    # -- backend hooks -----------------------------------------------------------------------
+
+    def _physics_reset(self, index: torch.Tensor, temperature_c: torch.Tensor) -> None:
+        raise NotImplementedError
+
+    def _physics_step(
+        self, levels: torch.Tensor, airflow_kg_per_s: torch.Tensor, minute: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        raise NotImplementedError
+
+    def _physics_temperature(self) -> torch.Tensor:
+        raise NotImplementedError
+
+    # -- EnvBase -----------------------------------------------------------------------------
+
+    def _set_seed(self, seed: int | None) -> None:
+        if seed is None:
+            self._rng.seed()
+        else:
+            self._rng.manual_seed(int(seed))
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = None if tensordict is None else tensordict.get(keys.RESET, None)
+        if mask is None:
+            index = torch.arange(self._n)
+        else:
+            index = mask.reshape(self._n).nonzero().squeeze(-1)
+        count = index.numel()
+        if count:
+            first, last = self.period.start_days()
+            start_day = torch.randint(first, last + 1, (count,), generator=self._rng)
+            low, high = self.config.initial_temperature_range_c
+            temperature = low + (high - low) * torch.rand(count, self.n_zones, generator=self._rng)
+            self._minute[index] = start_day * MINUTES_PER_DAY
+            self._elapsed[index] = 0
+            self._airflow = self._airflow.index_fill(0, index, 0.0)
+            self._power = self._power.index_fill(0, index, 0.0)
+            for name in (
+                "_kpi_violation_minutes",
+                "_kpi_violation_degree_minutes",
+                "_kpi_energy",
+                "_kpi_cost",
+                "_kpi_minutes",
+            ):
+                setattr(self, name, getattr(self, name).index_fill(0, index, 0.0))
+            self._physics_reset(index, temperature)
+        out = self._observation(self._physics_temperature())
+        done = self._elapsed.unsqueeze(-1) >= self.period.minutes
+        out.update(
+            {
+                keys.DONE: self._view(done),
+                keys.TRUNCATED: self._view(done.clone()),
+                keys.TERMINATED: self._view(self._not_done.clone()),
+            }
+        )
+        return out
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        levels = tensordict.get(keys.ACTION).reshape(self._n, self.n_zones)
+        low, high = torch.aminmax(levels)
+        if low < 0 or high >= self.config.airflow_levels:
+            raise ValueError(
+                f"action levels must be integers in [0, {self.config.airflow_levels - 1}], got "
+                f"values in [{int(low)}, {int(high)}]"
+            )
+        if bool((self._elapsed >= self.period.minutes).any()):
+            raise RuntimeError(
+                f"step() past the end of a {self.period.days}-day episode: reset the finished "
+                "buildings first (collectors and rollout() do this for you)"
+            )
+        airflow = self.airflow_levels_kg_per_s.gather(1, levels.T).T
+        minute = self._minute
+        temperature, power = self._physics_step(levels, airflow, minute)
+        price = self._table.index_select(0, minute)[:, 2:3]
+        energy = power / 60.0
+        cost = energy * price
+        violation = (self._low - temperature).clamp_min(0) + (temperature - self._high).clamp_min(0)
+        self._kpi_violation_minutes = self._kpi_violation_minutes + (violation > 0)
+        self._kpi_violation_degree_minutes = self._kpi_violation_degree_minutes + violation
+        self._kpi_energy = self._kpi_energy + energy
+        self._kpi_cost = self._kpi_cost + cost
+        self._kpi_minutes = self._kpi_minutes + 1.0
+        self._minute = minute + 1
+        self._elapsed = self._elapsed + 1
+        self._airflow, self._power = airflow, power
+        reward = -(
+            self.config.cost_weight * cost
+            + self.config.violation_weight * violation.sum(-1, keepdim=True)
+        )
+        out = self._observation(temperature)
+        done = self._elapsed.unsqueeze(-1) >= self.period.minutes
+        out.update(
+            {
+                keys.REWARD: self._view(reward),
+                keys.DONE: self._view(done),
+                keys.TRUNCATED: self._view(done),
+                keys.TERMINATED: self._view(self._not_done),
+            }
+        )
+        return out
+
+    def _view(self, tensor: torch.Tensor) -> torch.Tensor:
+        return tensor.reshape(*self.batch_size, *tensor.shape[1:])
+
+    def _observation(self, temperature: torch.Tensor) -> TensorDictBase:
+        index = (self._minute[:, None] + self._lookahead).view(-1)
+        lookup = self._table.index_select(0, index).view(self._n, -1, self._table.shape[1])
+        now = lookup[:, 0]
+        view = self._view
+        return TensorDict(
+            {
+                keys.SENSOR_TEMPERATURE: view(temperature.clone()),
+                keys.SENSOR_FAULT: view(self._fault),
+                keys.TRUE_TEMPERATURE: view(temperature),
+                keys.OUTDOOR_TEMPERATURE: view(now[:, 0:1]),
+                keys.SOLAR_IRRADIANCE: view(now[:, 1:2]),
+                keys.FORECAST_OUTDOOR_TEMPERATURE: view(lookup[:, 1:, 0]),
+                keys.FORECAST_SOLAR_IRRADIANCE: view(lookup[:, 1:, 1]),
+                keys.HOUR_OF_DAY: view(now[:, 3:4]),
+                keys.DAY_OF_WEEK: view(now[:, 4:5]),
+                keys.AIRFLOW: view(self._airflow),
+                keys.POWER: view(self._power),
+                keys.PRICE: view(now[:, 2:3]),
+                keys.KPI_VIOLATION_MINUTES: view(self._kpi_violation_minutes),
+                keys.KPI_VIOLATION_DEGREE_MINUTES: view(self._kpi_violation_degree_minutes),
+                keys.KPI_ENERGY: view(self._kpi_energy),
+                keys.KPI_COST: view(self._kpi_cost),
+                keys.KPI_MINUTES: view(self._kpi_minutes),
+            },
+            batch_size=self.batch_size,
+        )

@@ -1,0 +1,119 @@
+"""A thin gymnasium adapter over an unbatched :class:`~torchrl_hvac.envs.BuildingEnv`.
+
+Registered ids: ``torchrl_hvac/SingleZone-v0`` and ``torchrl_hvac/FourZone-v0``. The
+observation is a flat float32 vector, the action a ``MultiDiscrete`` airflow level per zone.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from torchrl_hvac import keys
+
+GYM_IDS = {
+    "torchrl_hvac/SingleZone-v0": "single_zone",
+    "torchrl_hvac/FourZone-v0": "four_zone",
+}
+
+#: The observation vector, in order; each entry is a key and its width.
+OBSERVATION_KEYS = (
+    keys.HOUR_OF_DAY,
+    keys.DAY_OF_WEEK,
+    keys.SENSOR_TEMPERATURE,
+    keys.OUTDOOR_TEMPERATURE,
+    keys.SOLAR_IRRADIANCE,
+    keys.FORECAST_OUTDOOR_TEMPERATURE,
+    keys.FORECAST_SOLAR_IRRADIANCE,
+    keys.PRICE,
+)
+
+
+class GymBuildingEnv(gymnasium.Env):
+    """A building as a ``gymnasium.Env`` (one simulated minute per step).
+
+    The observation concatenates :data:`OBSERVATION_KEYS`: hour of day, day of week, the ``n``
+    sensor readings, outdoor temperature, solar irradiance, the ``h``-step forecasts of both,
+    and the price. The reward is the env's; ``truncated`` is set at the end of the period and
+    ``terminated`` never is. ``info`` carries the KPIs and the true zone temperatures.
+
+    Args:
+        preset: a building preset. Defaults to ``"four_zone"``.
+
+    Keyword Args:
+        **kwargs: passed to :func:`~torchrl_hvac.envs.make_building` (``period``, ``weather``,
+            overrides); ``batch_size`` must stay unbatched.
+
+    Examples:
+        >>> import gymnasium
+        >>> env = gymnasium.make("torchrl_hvac/SingleZone-v0", period="august")
+        >>> obs, info = env.reset(seed=0)
+        >>> obs.shape
+        (13,)
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, preset: str = "four_zone", **kwargs: Any):
+        from torchrl_hvac.envs.presets import make_building
+
+        if kwargs.get("batch_size", ()) not in ((), torch.Size()):
+            raise ValueError(
+                f"the gymnasium adapter is unbatched, got batch_size={kwargs['batch_size']}"
+            )
+        self.env = make_building(preset, **kwargs)
+        n, m = self.env.n_zones, self.env.config.airflow_levels
+        width = sum(self.env.observation_spec[key].shape[-1] for key in OBSERVATION_KEYS)
+        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (width,), np.float32)
+        self.action_space = gymnasium.spaces.MultiDiscrete([m] * n)
+        self._td = None
+
+    def _flatten(self, td: TensorDict) -> np.ndarray:
+        return torch.cat([td[key].float() for key in OBSERVATION_KEYS], -1).numpy()
+
+    @staticmethod
+    def _info(td: TensorDict) -> dict[str, Any]:
+        info = {"_".join(key): td[key].numpy() for key in keys.KPI_KEYS}
+        info["true_zone_temperature"] = td[keys.TRUE_TEMPERATURE].numpy()
+        return info
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.env.set_seed(seed)
+        self._td = self.env.reset()
+        return self._flatten(self._td), self._info(self._td)
+
+    def step(self, action):
+        if self._td is None:
+            raise RuntimeError("call reset() before step()")
+        action = torch.as_tensor(np.asarray(action), dtype=torch.int64).reshape(-1)
+        if action.shape != (self.env.n_zones,):
+            raise ValueError(
+                f"action must hold {self.env.n_zones} airflow levels, got shape {tuple(action.shape)}"
+            )
+        self._td.set(keys.ACTION, action)
+        out = self.env.step(self._td)["next"]
+        self._td = out
+        return (
+            self._flatten(out),
+            float(out[keys.REWARD]),
+            bool(out[keys.TERMINATED]),
+            bool(out[keys.TRUNCATED]),
+            self._info(out),
+        )
+
+
+def register_gym_envs() -> None:
+    """Registers the gymnasium ids (idempotent; no I/O)."""
+    for gym_id, preset in GYM_IDS.items():
+        if gym_id not in gymnasium.registry:
+            gymnasium.register(
+                id=gym_id,
+                entry_point="torchrl_hvac.envs.gym:GymBuildingEnv",
+                kwargs={"preset": preset},
+            )

@@ -1,0 +1,434 @@
+"""A batched resistance-capacitance (RC) thermal network of a multi-zone building, in torch.
+
+Each zone has two thermal nodes: the zone air (with furnishings) and the envelope/structure
+mass. Heat flows (W):
+
+* air ↔ outdoors through windows and infiltration, ``window_conductance_w_per_k``;
+* mass ↔ outdoors through opaque walls and roof, ``envelope_conductance_w_per_k``;
+* air ↔ mass over interior surfaces, ``air_mass_conductance_w_per_k``;
+* air ↔ air of adjacent zones through partitions and doors, :attr:`RCParameters.adjacency`;
+* solar gains ``SHGC · Σ window area · facade irradiance`` and internal gains (people, lights,
+  equipment on an office schedule), split between air and mass;
+* the fan coil: ``ṁ · c_p · (T_supply − T_air)``, with ``ṁ`` the chosen airflow level.
+
+With inputs held over the one-minute step, the network is linear, ``ẋ = A(ṁ) x + B(ṁ) w``. The
+step is solved exactly (zero-order hold): one augmented matrix exponential per joint action,
+precomputed at construction, maps ``[x₀; w]`` to both the end state and the exact mean state over
+the minute (used for the cooling power). A step is then one batched matrix product.
+
+Electric power is ``Σᵢ ṁᵢ c_p (T̄_airᵢ − T_supply) / COP + fan power``, the fan drawing
+``fan_power_w_per_kg_per_s · ṁ``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import torch
+
+from torchrl_hvac.envs.building import BuildingConfig, BuildingEnv
+from torchrl_hvac.envs.period import Period
+from torchrl_hvac.envs.tariff import TimeOfUseTariff
+from torchrl_hvac.envs.weather import Weather
+
+AIR_HEAT_CAPACITY_J_PER_KG_K = 1005.0
+MAX_JOINT_ACTIONS = 4096
+
+
+@dataclass(frozen=True)
+class Window:
+    """A window on a facade.
+
+    Args:
+        azimuth_deg: the direction the facade faces, compass degrees (0 N, 90 E, 180 S, 270 W).
+        area_m2: glazed area.
+    """
+
+    azimuth_deg: float
+    area_m2: float
+
+
+@dataclass(frozen=True)
+class ZoneParameters:
+    """Lumped thermal parameters of one zone, in SI units.
+
+    Args:
+        floor_area_m2: floor area (scales the internal gains).
+        air_capacitance_j_per_k: heat capacity of the zone air and furnishings.
+        mass_capacitance_j_per_k: heat capacity of the envelope and structure.
+        air_mass_conductance_w_per_k: air ↔ mass, over interior surfaces.
+        envelope_conductance_w_per_k: mass ↔ outdoors, through opaque walls and roof.
+        window_conductance_w_per_k: air ↔ outdoors, through glazing and infiltration.
+        windows: the zone's windows.
+        max_airflow_kg_per_s: the fan coil's airflow at the highest level.
+    """
+
+    floor_area_m2: float
+    air_capacitance_j_per_k: float
+    mass_capacitance_j_per_k: float
+    air_mass_conductance_w_per_k: float
+    envelope_conductance_w_per_k: float
+    window_conductance_w_per_k: float
+    windows: tuple[Window, ...]
+    max_airflow_kg_per_s: float
+
+    def __post_init__(self):
+        for name in (
+            "floor_area_m2",
+            "air_capacitance_j_per_k",
+            "mass_capacitance_j_per_k",
+            "max_airflow_kg_per_s",
+        ):
+            value = getattr(self, name)
+            if not value > 0:
+                raise ValueError(f"zone {name} must be > 0, got {value}")
+        for name in (
+            "air_mass_conductance_w_per_k",
+            "envelope_conductance_w_per_k",
+            "window_conductance_w_per_k",
+        ):
+            value = getattr(self, name)
+            if not value >= 0:
+                raise ValueError(f"zone {name} must be >= 0, got {value}")
+        for window in self.windows:
+            if window.area_m2 < 0:
+                raise ValueError(f"window area must be >= 0, got {window.area_m2}")
+
+
+@dataclass(frozen=True)
+class RCParameters:
+    """A building: its zones and what couples them.
+
+    Args:
+        zones: one :class:`ZoneParameters` per zone.
+
+    Keyword Args:
+        adjacency: ``(i, j, conductance_w_per_k)`` between the air nodes of zones ``i`` and
+            ``j``. Defaults to ``()``.
+        solar_heat_gain_coefficient: share of facade irradiance that enters through windows.
+            Defaults to ``0.4``.
+        solar_to_air_fraction: share of solar gains that heats the air directly (the rest
+            heats the mass). Defaults to ``0.3``.
+        internal_gain_occupied_w_per_m2: people, lights and equipment when occupied.
+            Defaults to ``15.0``.
+        internal_gain_unoccupied_w_per_m2: standby loads otherwise. Defaults to ``2.0``.
+        occupied_hours: ``(start, end)`` of occupancy on weekdays, end excluded.
+            Defaults to ``(8, 18)``.
+        internal_to_air_fraction: convective share of internal gains. Defaults to ``0.5``.
+        cooling_cop: coefficient of performance of the chiller feeding the fan coils.
+            Defaults to ``3.0``.
+        fan_power_w_per_kg_per_s: fan electric power per unit airflow. Defaults to ``500.0``.
+    """
+
+    zones: tuple[ZoneParameters, ...]
+    adjacency: tuple[tuple[int, int, float], ...] = ()
+    solar_heat_gain_coefficient: float = 0.4
+    solar_to_air_fraction: float = 0.3
+    internal_gain_occupied_w_per_m2: float = 15.0
+    internal_gain_unoccupied_w_per_m2: float = 2.0
+    occupied_hours: tuple[float, float] = (8.0, 18.0)
+    internal_to_air_fraction: float = 0.5
+    cooling_cop: float = 3.0
+    fan_power_w_per_kg_per_s: float = 500.0
+
+    def __post_init__(self):
+        if not self.zones:
+            raise ValueError("a building needs at least one zone, got zones=()")
+        n = len(self.zones)
+        for i, j, conductance in self.adjacency:
+            if not (0 <= i < n and 0 <= j < n and i != j):
+                raise ValueError(f"adjacency ({i}, {j}) must name two different zones in [0, {n})")
+            if conductance < 0:
+                raise ValueError(
+                    f"adjacency ({i}, {j}) conductance must be >= 0, got {conductance}"
+                )
+        for name in (
+            "solar_heat_gain_coefficient",
+            "solar_to_air_fraction",
+            "internal_to_air_fraction",
+        ):
+            value = getattr(self, name)
+            if not 0 <= value <= 1:
+                raise ValueError(f"{name} must be in [0, 1], got {value}")
+        if not self.cooling_cop > 0:
+            raise ValueError(f"cooling_cop must be > 0, got {self.cooling_cop}")
+        for name in (
+            "internal_gain_occupied_w_per_m2",
+            "internal_gain_unoccupied_w_per_m2",
+            "fan_power_w_per_kg_per_s",
+        ):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+
+    @property
+    def n_zones(self) -> int:
+        return len(self.zones)
+
+
+@dataclass
+class RCNetwork:
+    """The continuous and exactly discretised linear system of an :class:`RCParameters`.
+
+    The state is ``x = [T_air(1..n), T_mass(1..n)]`` and the inputs are
+    ``w = [T_out, T_supply, q_air(1..n), q_mass(1..n)]`` (°C and W).
+
+    Args:
+        parameters: the building.
+        airflow_levels_kg_per_s: ``[n, m]`` airflow of each level of each zone.
+
+    Keyword Args:
+        step_s: the discretisation step. Defaults to ``60.0``.
+
+    Examples:
+        >>> from torchrl_hvac.envs.presets import preset_parameters
+        >>> net = RCNetwork(preset_parameters("four_zone"), torch.tensor([[0.0, 0.3]] * 4))
+        >>> tuple(net.transition.shape)  # 2**4 joint actions: [x_end; cooling] from [x; w]
+        (16, 12, 18)
+    """
+
+    parameters: RCParameters
+    airflow_levels_kg_per_s: torch.Tensor
+    step_s: float = 60.0
+    transition: torch.Tensor = field(init=False)
+    radix: torch.Tensor = field(init=False)
+
+    def __post_init__(self):
+        n, m = self.airflow_levels_kg_per_s.shape
+        combos = m**n
+        if combos > MAX_JOINT_ACTIONS:
+            raise ValueError(
+                f"{m} airflow levels on {n} zones give {combos} joint actions; the exact "
+                f"discretisation precomputes one matrix per joint action and supports at most "
+                f"{MAX_JOINT_ACTIONS}"
+            )
+        self.radix = m ** torch.arange(n)
+        digits = (torch.arange(combos)[:, None] // self.radix) % m
+        airflows = self.airflow_levels_kg_per_s.double()[torch.arange(n), digits]
+        self.transition = torch.stack([self._discretise(a) for a in airflows]).float()
+        rows = self.transition.shape[1]
+        # All joint actions in one GEMM, then each building picks its row block: much faster
+        # than gathering per-building matrices for a batched product while combos are few.
+        self._all_actions = self.transition.reshape(combos * rows, -1).T.contiguous()
+        self._buffer = torch.empty(0)
+
+    @property
+    def n_states(self) -> int:
+        return 2 * self.parameters.n_zones
+
+    @property
+    def n_inputs(self) -> int:
+        return 2 + 2 * self.parameters.n_zones
+
+    def capacitances(self) -> torch.Tensor:
+        """Heat capacities of ``x``'s nodes, ``[2n]`` in J/K."""
+        zones = self.parameters.zones
+        return torch.tensor(
+            [z.air_capacitance_j_per_k for z in zones]
+            + [z.mass_capacitance_j_per_k for z in zones],
+            dtype=torch.float64,
+        )
+
+    def heat_flow_matrices(
+        self, airflow_kg_per_s: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(K, L)`` such that the heat flow into each node is ``K x + L w`` (W)."""
+        zones, n = self.parameters.zones, self.parameters.n_zones
+        k = torch.zeros(2 * n, 2 * n, dtype=torch.float64)
+        b = torch.zeros(2 * n, self.n_inputs, dtype=torch.float64)
+
+        def couple(i: int, j: int, conductance: float) -> None:
+            k[i, i] -= conductance
+            k[j, j] -= conductance
+            k[i, j] += conductance
+            k[j, i] += conductance
+
+        for i, zone in enumerate(zones):
+            air, mass = i, n + i
+            couple(air, mass, zone.air_mass_conductance_w_per_k)
+            fan = float(airflow_kg_per_s[i]) * AIR_HEAT_CAPACITY_J_PER_KG_K
+            k[air, air] -= zone.window_conductance_w_per_k + fan
+            b[air, 0] += zone.window_conductance_w_per_k
+            b[air, 1] += fan
+            b[air, 2 + i] = 1.0
+            k[mass, mass] -= zone.envelope_conductance_w_per_k
+            b[mass, 0] += zone.envelope_conductance_w_per_k
+            b[mass, 2 + n + i] = 1.0
+        for i, j, conductance in self.parameters.adjacency:
+            couple(i, j, conductance)
+        return k, b
+
+    def _discretise(self, airflow_kg_per_s: torch.Tensor) -> torch.Tensor:
+        """Rows mapping ``[x₀; w]`` to ``[x_end (2n); cooling power per zone (n), W]``."""
+        k, b = self.heat_flow_matrices(airflow_kg_per_s)
+        inverse_c = 1.0 / self.capacitances()
+        a, bw = inverse_c[:, None] * k, inverse_c[:, None] * b
+        s, p, n = self.n_states, self.n_inputs, self.parameters.n_zones
+        # Augmented state [x; w; ∫x]: d/dt = [[A, B, 0], [0, 0, 0], [I, 0, 0]].
+        augmented = torch.zeros(2 * s + p, 2 * s + p, dtype=torch.float64)
+        augmented[:s, :s] = a
+        augmented[:s, s : s + p] = bw
+        augmented[s + p :, :s] = torch.eye(s, dtype=torch.float64)
+        exp = torch.linalg.matrix_exp(augmented * self.step_s)
+        end = exp[:s, : s + p]
+        mean_air = exp[s + p : s + p + n, : s + p] / self.step_s
+        # Cooling of zone i: ṁᵢ c_p (T̄_airᵢ − T_supply), linear in [x₀; w] too.
+        fan = (airflow_kg_per_s * AIR_HEAT_CAPACITY_J_PER_KG_K)[:, None]
+        supply = torch.zeros(n, s + p, dtype=torch.float64)
+        supply[:, s + 1] = 1.0
+        return torch.cat([end, fan * (mean_air - supply)], 0)
+
+    def steady_state(self, airflow_kg_per_s: torch.Tensor, inputs: torch.Tensor) -> torch.Tensor:
+        """The equilibrium ``x*`` with ``K x* + L w = 0`` under constant airflow and inputs."""
+        k, b = self.heat_flow_matrices(airflow_kg_per_s)
+        return torch.linalg.solve(k, -b @ inputs.double())
+
+    def joint_action(self, levels: torch.Tensor) -> torch.Tensor:
+        """Index of the joint action of per-zone ``levels`` ``[N, n]``."""
+        return (levels * self.radix).sum(-1)
+
+    def step(self, x: torch.Tensor, w: torch.Tensor, levels: torch.Tensor):
+        """One exact step for states ``[N, 2n]``, inputs ``[N, p]`` and levels ``[N, n]``.
+
+        Returns:
+            ``(x_end [N, 2n], cooling_w [N, n])``: the end state and each zone's mean cooling
+            power over the step.
+        """
+        z = torch.cat((x, w), 1)
+        combos, rows, _ = self.transition.shape
+        combo = self.joint_action(levels)
+        if combos <= 64:
+            count = z.shape[0]
+            if self._buffer.shape != (count, combos * rows):
+                self._buffer = torch.empty(count, combos * rows)
+            torch.mm(z, self._all_actions, out=self._buffer)
+            picked = torch.arange(count) * combos + combo
+            out = self._buffer.view(count * combos, rows).index_select(0, picked)
+        else:
+            out = torch.bmm(self.transition[combo], z.unsqueeze(-1)).squeeze(-1)
+        return out[:, : self.n_states], out[:, self.n_states :]
+
+    def input_table(self, weather: Weather, period: Period, supply_air_c: float) -> torch.Tensor:
+        """Inputs ``w`` for every minute of the year, ``[525600, p]`` (float32)."""
+        par = self.parameters
+        hour, day_of_week = period.calendar()
+        start, end = par.occupied_hours
+        occupied = (day_of_week < 5) & (hour >= start) & (hour < end)
+        gain_w_per_m2 = np.where(
+            occupied, par.internal_gain_occupied_w_per_m2, par.internal_gain_unoccupied_w_per_m2
+        )
+        facade_cache: dict[float, np.ndarray] = {}
+        columns = [weather.minutely_outdoor_temperature(), np.full_like(hour, supply_air_c)]
+        air, mass = [], []
+        for zone in par.zones:
+            solar = np.zeros_like(hour)
+            for window in zone.windows:
+                if window.azimuth_deg not in facade_cache:
+                    facade_cache[window.azimuth_deg] = weather.minutely_facade_irradiance(
+                        window.azimuth_deg
+                    )
+                solar = solar + window.area_m2 * facade_cache[window.azimuth_deg]
+            solar = par.solar_heat_gain_coefficient * solar
+            internal = zone.floor_area_m2 * gain_w_per_m2
+            air.append(par.solar_to_air_fraction * solar + par.internal_to_air_fraction * internal)
+            mass.append(
+                (1 - par.solar_to_air_fraction) * solar
+                + (1 - par.internal_to_air_fraction) * internal
+            )
+        return torch.from_numpy(np.stack(columns + air + mass, axis=-1)).float()
+
+    def electric_power_kw(
+        self, airflow_kg_per_s: torch.Tensor, cooling_w: torch.Tensor
+    ) -> torch.Tensor:
+        """Mean electric power ``[N, 1]`` in kW of chiller and fans over a step."""
+        electric_w = (
+            cooling_w.clamp_min(0.0) / self.parameters.cooling_cop
+            + self.parameters.fan_power_w_per_kg_per_s * airflow_kg_per_s
+        )
+        return electric_w.sum(-1, keepdim=True) / 1000.0
+
+
+class RCBuildingEnv(BuildingEnv):
+    """The RC-network building as a batched TorchRL env: the embedded default backend.
+
+    Observations, action, reward, KPIs, start state and episode end are those of
+    :class:`~torchrl_hvac.envs.building.BuildingEnv` (its env card). The physics is the exact
+    one-minute discretisation of the two-node-per-zone RC network described in this module;
+    the thermal parameters are an :class:`RCParameters` in SI units. Presets:
+    :func:`~torchrl_hvac.envs.make_building` ``("single_zone")`` and ``("four_zone")``.
+
+    Args:
+        parameters: the building.
+
+    Keyword Args:
+        weather: weather name, EPW path or :class:`Weather`. Defaults to Fresno, CA TMY3.
+        tariff: electricity price. Defaults to :class:`TimeOfUseTariff` ``()``.
+        period: ``"train"``, ``"august"`` or a :class:`Period`. Defaults to ``"train"``.
+        config: shared settings. Defaults to :class:`BuildingConfig` ``()``.
+        batch_size: the batch of buildings. Defaults to ``()``.
+        seed: seed of the env's generator. Defaults to ``None``.
+
+    Examples:
+        >>> from torchrl_hvac.envs import make_building
+        >>> env = make_building("four_zone", batch_size=(2,), period="august", seed=0)
+        >>> td = env.rollout(3)
+        >>> td["next", "truth", "zone_temperature"].shape
+        torch.Size([2, 3, 4])
+    """
+
+    def __init__(
+        self,
+        parameters: RCParameters,
+        *,
+        weather: str | Weather | None = None,
+        tariff: TimeOfUseTariff | None = None,
+        period: str | Period = "train",
+        config: BuildingConfig | None = None,
+        batch_size: tuple[int, ...] | torch.Size = (),
+        seed: int | None = None,
+    ):
+        self.parameters = parameters
+        super().__init__(
+            parameters.n_zones,
+            torch.tensor([z.max_airflow_kg_per_s for z in parameters.zones]),
+            weather=weather,
+            tariff=tariff,
+            period=period,
+            config=config,
+            batch_size=batch_size,
+            seed=seed,
+        )
+        self.network = RCNetwork(parameters, self.airflow_levels_kg_per_s)
+        self._supply_air_c = self.config.supply_air_temperature_c
+        self._inputs = self.network.input_table(self.weather, self.period, self._supply_air_c)
+        low, high = self.config.initial_temperature_range_c
+        self._x = torch.full((self._n, self.network.n_states), 0.5 * (low + high))
+        self._cooling_w = torch.zeros(self._n, self.n_zones)
+
+    @property
+    def state_c(self) -> torch.Tensor:
+        """Current node temperatures ``[N, 2n]`` (air nodes first), flat over the batch."""
+        return self._x
+
+    @property
+    def cooling_w(self) -> torch.Tensor:
+        """Mean cooling power per zone over the last step ``[N, n]``, in W."""
+        return self._cooling_w
+
+    def _physics_reset(self, index: torch.Tensor, temperature_c: torch.Tensor) -> None:
+        nodes = torch.cat([temperature_c, temperature_c], -1)
+        self._x = self._x.index_copy(0, index, nodes)
+
+    def _physics_step(self, levels, airflow_kg_per_s, minute):
+        w = self._inputs.index_select(0, minute)
+        self._x, self._cooling_w = self.network.step(self._x, w, levels)
+        power = self.network.electric_power_kw(airflow_kg_per_s, self._cooling_w)
+        return self._x[:, : self.n_zones], power
+
+    def _physics_temperature(self) -> torch.Tensor:
+        return self._x[:, : self.n_zones]
+
+
+def parameter_names() -> list[str]:
+    """Fields of :class:`RCParameters` that :func:`~torchrl_hvac.envs.make_building` overrides."""
+    return [f.name for f in fields(RCParameters)]

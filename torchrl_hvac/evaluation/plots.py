@@ -1,0 +1,74 @@
+"""Figures: zone temperatures against the comfort band."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from tensordict import TensorDictBase
+
+from torchrl_hvac import keys
+
+
+def plot_zone_temperatures(
+    trajectories: dict[str, TensorDictBase],
+    path: str | Path,
+    *,
+    comfort_band_c: tuple[float, float] = (19.0, 24.0),
+    title: str = "",
+) -> Path:
+    """Plots true zone temperatures (and the outdoor temperature) against the comfort band.
+
+    Args:
+        trajectories: per label, an unbatched rollout ``[T]`` of a building env; one panel each.
+        path: the PNG to write (atomically: a half-written file never appears).
+
+    Keyword Args:
+        comfort_band_c: the shaded band. Defaults to ``(19.0, 24.0)``.
+        title: figure title. Defaults to ``""``.
+
+    Returns:
+        The path written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    fig, axes = plt.subplots(
+        len(trajectories), 1, figsize=(11, 3.2 * len(trajectories)), sharex=True, squeeze=False
+    )
+    for ax, (label, td) in zip(axes[:, 0], trajectories.items(), strict=True):
+        nxt = td.get("next")
+        days = nxt.get(keys.KPI_MINUTES)[:, 0].numpy() / 1440.0
+        ax.axhspan(*comfort_band_c, color="tab:green", alpha=0.12, label="comfort band")
+        ax.plot(
+            days,
+            nxt.get(keys.OUTDOOR_TEMPERATURE)[:, 0].numpy(),
+            color="0.6",
+            lw=0.8,
+            label="outdoor",
+        )
+        temps = nxt.get(keys.TRUE_TEMPERATURE).numpy()
+        for zone in range(temps.shape[-1]):
+            ax.plot(days, temps[:, zone], lw=0.9, label=f"zone {zone + 1}")
+        ax.set_ylabel("°C")
+        ax.set_title(label, loc="left", fontsize=10)
+        ax.legend(loc="upper right", fontsize=7, ncol=temps.shape[-1] + 2)
+    axes[-1, 0].set_xlabel("days since start")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path

@@ -1,0 +1,53 @@
+"""Every TensorDict key used by torchrl-hvac, named once.
+
+Nested keys are tuples, as in tensordict. Import the constants instead of writing the strings:
+this module is the only place a key string appears.
+
+Examples:
+    >>> from torchrl_hvac import keys
+    >>> keys.SENSOR_TEMPERATURE
+    ('sensor', 'zone_temperature')
+"""
+
+ACTION = "action"
+REWARD = "reward"
+DONE = "done"
+TERMINATED = "terminated"
+TRUNCATED = "truncated"
+RESET = "_reset"
+
+SENSOR_TEMPERATURE = ("sensor", "zone_temperature")
+SENSOR_FAULT = ("sensor", "fault")
+TRUE_TEMPERATURE = ("truth", "zone_temperature")
+
+OUTDOOR_TEMPERATURE = ("weather", "outdoor_temperature")
+SOLAR_IRRADIANCE = ("weather", "solar_irradiance")
+FORECAST_OUTDOOR_TEMPERATURE = ("forecast", "outdoor_temperature")
+FORECAST_SOLAR_IRRADIANCE = ("forecast", "solar_irradiance")
+
+HOUR_OF_DAY = ("time", "hour_of_day")
+DAY_OF_WEEK = ("time", "day_of_week")
+
+AIRFLOW = ("hvac", "airflow")
+POWER = ("hvac", "power")
+PRICE = ("tariff", "price")
+
+KPI_VIOLATION_MINUTES = ("kpi", "violation_minutes")
+KPI_VIOLATION_DEGREE_MINUTES = ("kpi", "violation_degree_minutes")
+KPI_ENERGY = ("kpi", "energy_kwh")
+KPI_COST = ("kpi", "cost")
+KPI_MINUTES = ("kpi", "minutes")
+KPI_KEYS = (
+    KPI_VIOLATION_MINUTES,
+    KPI_VIOLATION_DEGREE_MINUTES,
+    KPI_ENERGY,
+    KPI_COST,
+    KPI_MINUTES,
+)
+
+HISTORY_STATES = ("history", "states")
+PROPOSAL_PREDICTED = ("proposal", "predicted")
+PROPOSAL_USE_PREDICTED = ("proposal", "use_predicted")
+ESTIMATE_TEMPERATURE = ("estimate", "zone_temperature")
+
+OBSERVATION = "observation"

@@ -1,0 +1,72 @@
+"""A per-zone ON-OFF thermostat with a deadband: the rule-based baseline and data collector."""
+
+from __future__ import annotations
+
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from torchrl_hvac import keys
+
+
+class _Deadband(nn.Module):
+    def __init__(self, on_above_c: float, off_below_c: float, top_level: int):
+        super().__init__()
+        self.register_buffer("on_above_c", torch.tensor(float(on_above_c)))
+        self.register_buffer("off_below_c", torch.tensor(float(off_below_c)))
+        self.top_level = top_level
+
+    def forward(self, temperature: torch.Tensor, airflow: torch.Tensor) -> torch.Tensor:
+        was_on = airflow > 0
+        # A NaN reading (sensor dropout) compares False both ways: the zone keeps its state.
+        on = (temperature > self.on_above_c) | (was_on & ~(temperature < self.off_below_c))
+        return on.long() * self.top_level
+
+
+class OnOffController(TensorDictModule):
+    """Cooling thermostat per zone: full airflow above ``on_above``, off below ``off_below``.
+
+    Between the two thresholds each zone keeps what it did last minute, which it reads from
+    ``("hvac","airflow")``, so the policy itself is stateless and works at any batch size. It
+    reads ``("sensor","zone_temperature")`` (or ``in_key``) and writes ``"action"``.
+
+    Args:
+        n_zones: number of zones (checked against the input's last dimension).
+
+    Keyword Args:
+        on_above: switch cooling on above this temperature, °C. Defaults to ``23.0``.
+        off_below: switch cooling off below this temperature, °C. Defaults to ``21.0``.
+        levels: number of airflow levels; "on" is the highest. Defaults to ``2``.
+        in_key: the temperature it reads. Defaults to ``("sensor","zone_temperature")``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> policy = OnOffController(2)
+        >>> td = TensorDict({("sensor", "zone_temperature"): torch.tensor([[25.0, 22.0]]),
+        ...                  ("hvac", "airflow"): torch.tensor([[0.0, 0.0]])}, [1])
+        >>> policy(td)["action"]
+        tensor([[1, 0]])
+    """
+
+    def __init__(
+        self,
+        n_zones: int,
+        *,
+        on_above: float = 23.0,
+        off_below: float = 21.0,
+        levels: int = 2,
+        in_key: tuple[str, str] = keys.SENSOR_TEMPERATURE,
+    ):
+        if not off_below < on_above:
+            raise ValueError(
+                f"OnOffController needs off_below < on_above, got off_below={off_below}, "
+                f"on_above={on_above}"
+            )
+        if levels < 2:
+            raise ValueError(f"OnOffController needs levels >= 2, got {levels}")
+        super().__init__(
+            _Deadband(on_above, off_below, levels - 1),
+            in_keys=[in_key, keys.AIRFLOW],
+            out_keys=[keys.ACTION],
+        )
+        self.n_zones = n_zones
