@@ -20,23 +20,24 @@ GYM_IDS = {
     "torchrl_hvac/FourZone-v0": "four_zone",
 }
 
-#: The observation vector, in order; each entry is a key and its width.
-OBSERVATION_KEYS = (
-    keys.HOUR_OF_DAY,
-    keys.DAY_OF_WEEK,
-    keys.SENSOR_TEMPERATURE,
-    keys.OUTDOOR_TEMPERATURE,
-    keys.SOLAR_IRRADIANCE,
-    keys.FORECAST_OUTDOOR_TEMPERATURE,
-    keys.FORECAST_SOLAR_IRRADIANCE,
-    keys.PRICE,
-)
+#: The observation vector, in order, with the physical bounds of each entry.
+OBSERVATION_KEYS = {
+    keys.HOUR_OF_DAY: (0.0, 24.0),
+    keys.DAY_OF_WEEK: (0.0, 6.0),
+    keys.SENSOR_TEMPERATURE: (-100.0, 100.0),
+    keys.OUTDOOR_TEMPERATURE: (-100.0, 100.0),
+    keys.SOLAR_IRRADIANCE: (0.0, 2000.0),
+    keys.FORECAST_OUTDOOR_TEMPERATURE: (-100.0, 100.0),
+    keys.FORECAST_SOLAR_IRRADIANCE: (0.0, 2000.0),
+    keys.PRICE: (0.0, 100.0),
+}
 
 
 class GymBuildingEnv(gymnasium.Env):
     """A building as a ``gymnasium.Env`` (one simulated minute per step).
 
-    The observation concatenates :data:`OBSERVATION_KEYS`: hour of day, day of week, the ``n``
+    The observation concatenates :data:`OBSERVATION_KEYS` (NaN readings from a dropout fault
+    fall outside the Box): hour of day, day of week, the ``n``
     sensor readings, outdoor temperature, solar irradiance, the ``h``-step forecasts of both,
     and the price. The reward is the env's; ``truncated`` is set at the end of the period and
     ``terminated`` never is. ``info`` carries the KPIs and the true zone temperatures.
@@ -53,7 +54,7 @@ class GymBuildingEnv(gymnasium.Env):
         >>> env = gymnasium.make("torchrl_hvac/SingleZone-v0", period="august")
         >>> obs, info = env.reset(seed=0)
         >>> obs.shape
-        (13,)
+        (12,)
     """
 
     metadata = {"render_modes": []}
@@ -67,8 +68,13 @@ class GymBuildingEnv(gymnasium.Env):
             )
         self.env = make_building(preset, **kwargs)
         n, m = self.env.n_zones, self.env.config.airflow_levels
-        width = sum(self.env.observation_spec[key].shape[-1] for key in OBSERVATION_KEYS)
-        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (width,), np.float32)
+        widths = [self.env.observation_spec[key].shape[-1] for key in OBSERVATION_KEYS]
+        bounds = list(OBSERVATION_KEYS.values())
+        low = np.concatenate([np.full(w, lo) for w, (lo, _) in zip(widths, bounds, strict=True)])
+        high = np.concatenate([np.full(w, hi) for w, (_, hi) in zip(widths, bounds, strict=True)])
+        self.observation_space = gymnasium.spaces.Box(
+            low.astype(np.float32), high.astype(np.float32), dtype=np.float32
+        )
         self.action_space = gymnasium.spaces.MultiDiscrete([m] * n)
         self._td = None
 
@@ -94,7 +100,8 @@ class GymBuildingEnv(gymnasium.Env):
         action = torch.as_tensor(np.asarray(action), dtype=torch.int64).reshape(-1)
         if action.shape != (self.env.n_zones,):
             raise ValueError(
-                f"action must hold {self.env.n_zones} airflow levels, got shape {tuple(action.shape)}"
+                f"action must hold {self.env.n_zones} airflow levels, "
+                f"got shape {tuple(action.shape)}"
             )
         self._td.set(keys.ACTION, action)
         out = self.env.step(self._td)["next"]

@@ -71,18 +71,17 @@ def kpi_table(rows: dict[str, KPIs]) -> str:
 
     Examples:
         >>> print(kpi_table({"onoff": KPIs([0.5, 1.0], [0.1, 0.2], 700.0, 210.0, 1440.0)}))
-        run      θ zone 1 %  θ zone 2 %  energy kWh  cost $
-        onoff          0.50        1.00       700.0   210.0
+        run       θ zone 1 %  θ zone 2 %  energy kWh      cost $
+        onoff           0.50        1.00       700.0       210.0
     """
     if not rows:
         raise ValueError("kpi_table needs at least one run")
     n = len(next(iter(rows.values())).violation_rate_pct)
     width = max(8, *(len(label) for label in rows))
-    header = [f"{'run':<{width}}"] + [f"θ zone {i + 1} %" for i in range(n)]
-    header += ["energy kWh", "cost $"]
-    lines = [" ".join(header)]
+    columns = [f"θ zone {i + 1} %" for i in range(n)] + ["energy kWh", "cost $"]
+    lines = [" ".join([f"{'run':<{width}}"] + [f"{c:>11}" for c in columns])]
     for label, k in rows.items():
-        cells = [f"{label:<{width}}"] + [f"{v:>10.2f}" for v in k.violation_rate_pct]
-        cells += [f"{k.energy_kwh:>10.1f}", f"{k.cost_usd:>7.1f}"]
-        lines.append(" ".join(cells))
+        values = [f"{v:.2f}" for v in k.violation_rate_pct]
+        values += [f"{k.energy_kwh:.1f}", f"{k.cost_usd:.1f}"]
+        lines.append(" ".join([f"{label:<{width}}"] + [f"{v:>11}" for v in values]))
     return "\n".join(lines)

@@ -1,5 +1,5 @@
 """Networks and rule-based policies, as TensorDictModules."""
 
-from torchrl_hvac.modules.onoff import OnOffController
+from torchrl_hvac.modules.rules import ConstantController, OnOffController
 
-__all__ = ["OnOffController"]
+__all__ = ["ConstantController", "OnOffController"]

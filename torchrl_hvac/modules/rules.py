@@ -1,4 +1,4 @@
-"""A per-zone ON-OFF thermostat with a deadband: the rule-based baseline and data collector."""
+"""Rule-based policies: the ON-OFF thermostat (baseline and data collector) and fixed levels."""
 
 from __future__ import annotations
 
@@ -70,3 +70,33 @@ class OnOffController(TensorDictModule):
             out_keys=[keys.ACTION],
         )
         self.n_zones = n_zones
+
+
+class _Constant(nn.Module):
+    def __init__(self, level: int):
+        super().__init__()
+        self.level = level
+
+    def forward(self, airflow: torch.Tensor) -> torch.Tensor:
+        return torch.full(airflow.shape, self.level, dtype=torch.int64)
+
+
+class ConstantController(TensorDictModule):
+    """Every zone at one fixed airflow level: free-floating (``0``) or full cooling.
+
+    It reads ``("hvac","airflow")`` only for its shape and writes ``"action"``.
+
+    Args:
+        level: the airflow level of every zone.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> td = TensorDict({("hvac", "airflow"): torch.zeros(3, 4)}, [3])
+        >>> ConstantController(1)(td)["action"].sum().item()
+        12
+    """
+
+    def __init__(self, level: int):
+        if level < 0:
+            raise ValueError(f"ConstantController level must be >= 0, got {level}")
+        super().__init__(_Constant(int(level)), in_keys=[keys.AIRFLOW], out_keys=[keys.ACTION])

@@ -1,0 +1,183 @@
+"""The env contract shared by every backend, checked on the RC backend."""
+
+import pytest
+import torch
+from torchrl.envs import ParallelEnv, SerialEnv
+from torchrl.envs.utils import check_env_specs
+
+from torchrl_hvac import keys
+from torchrl_hvac.envs import BuildingConfig, Period, TimeOfUseTariff, Weather, make_building
+from torchrl_hvac.modules import ConstantController
+
+
+class RandomLevels:
+    """A seeded random policy (TorchRL wraps plain callables, so this is a module)."""
+
+    def __new__(cls, seed: int):
+        from tensordict.nn import TensorDictModule
+
+        generator = torch.Generator().manual_seed(seed)
+
+        def levels(airflow):
+            return torch.randint(0, 2, airflow.shape, generator=generator)
+
+        return TensorDictModule(levels, in_keys=[keys.AIRFLOW], out_keys=[keys.ACTION])
+
+
+@pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
+@pytest.mark.parametrize("batch_size", [(), (8,)])
+def test_check_env_specs(preset, batch_size):
+    env = make_building(preset, batch_size=batch_size, seed=0)
+    check_env_specs(env, seed=0)
+    td = env.reset()
+    for key in (keys.SENSOR_TEMPERATURE, keys.TRUE_TEMPERATURE, *keys.KPI_KEYS):
+        assert key in td.keys(True)
+
+
+def test_specs_in_serial_and_parallel_envs():
+    def make():
+        return make_building("single_zone", period=Period(start="08-01", days=1), seed=0)
+
+    check_env_specs(SerialEnv(2, make), seed=0)
+    env = ParallelEnv(2, make, mp_start_method="spawn")
+    try:
+        check_env_specs(env, seed=0)
+    finally:
+        env.close()
+
+
+def test_episode_length_and_done_flags():
+    env = make_building("single_zone", period=Period(start="08-01", days=1), seed=0)
+    td = env.rollout(2000, break_when_any_done=True)
+    assert td.shape == (1440,)
+    done = td["next", keys.DONE][:, 0]
+    assert done[-1] and not done[:-1].any()
+    assert td["next", keys.TRUNCATED][-1] and not td["next", keys.TERMINATED].any()
+    assert td["next", keys.HOUR_OF_DAY][-1].item() == 0.0  # midnight of the next day
+
+
+def test_calendar_and_forecast_follow_the_clock():
+    env = make_building("single_zone", period=Period(start="08-02", days=1), seed=0)
+    td = env.rollout(30)
+    hours = td["next", keys.HOUR_OF_DAY][:, 0]
+    assert torch.allclose(hours, torch.arange(1, 31) / 60.0)
+    # 2021-08-02 is a Monday.
+    assert (td["next", keys.DAY_OF_WEEK] == 0).all()
+    # The forecast 15 minutes ahead is what the weather is 15 minutes later.
+    forecast = td["next", keys.FORECAST_OUTDOOR_TEMPERATURE][:15, 0]
+    later = td["next", keys.OUTDOOR_TEMPERATURE][15:30, 0]
+    assert torch.allclose(forecast, later)
+
+
+def test_training_period_draws_start_days_per_building():
+    env = make_building("single_zone", batch_size=(64,), period="train", seed=0)
+    env.reset()
+    days = env._minute // 1440
+    first, last = Period.parse("train").start_days()
+    assert days.min() >= first and days.max() <= last
+    assert days.unique().numel() > 20
+
+
+def test_same_seed_same_rollout():
+    def rollout(seed):
+        env = make_building("four_zone", batch_size=(3,), seed=seed)
+        generator = torch.Generator().manual_seed(123)
+        env.set_seed(seed)
+        td = env.reset()
+        out = []
+        for _ in range(200):
+            td["action"] = torch.randint(0, 2, (3, 4), generator=generator)
+            _, td = env.step_and_maybe_reset(td)
+            out.append(td.clone())
+        return torch.stack(out)
+
+    a, b, c = rollout(7), rollout(7), rollout(8)
+    assert (a == b).all()
+    assert not torch.equal(a[keys.TRUE_TEMPERATURE], c[keys.TRUE_TEMPERATURE])
+
+
+def test_partial_reset_only_touches_masked_buildings():
+    env = make_building("four_zone", batch_size=(3,), period=Period(start="08-01", days=1), seed=0)
+    td = env.reset()
+    td["action"] = torch.ones(3, 4, dtype=torch.int64)
+    for _ in range(30):
+        td = env.step(td)["next"].set("action", td["action"])
+    before = td.clone()
+    mask = torch.tensor([[True], [False], [True]])
+    after = env.reset(td.clone().set(keys.RESET, mask))
+    assert (
+        after[keys.KPI_MINUTES][:, 0] == torch.tensor([0.0, 30.0, 0.0], dtype=torch.float64)
+    ).all()
+    assert torch.equal(after[keys.TRUE_TEMPERATURE][1], before[keys.TRUE_TEMPERATURE][1])
+    assert torch.equal(after[keys.KPI_COST][1], before[keys.KPI_COST][1])
+    assert (after[keys.HOUR_OF_DAY][:, 0] == torch.tensor([0.0, 0.5, 0.0])).all()
+
+
+def test_kpis_on_a_hand_computed_case():
+    """Everything at 30 °C with no gains: nothing moves while the fan coils are off."""
+    weather = Weather.constant(outdoor_temperature_c=30.0)
+    env = make_building(
+        "four_zone",
+        period=Period(start="08-01", days=1),
+        weather=weather,
+        tariff=TimeOfUseTariff(
+            peak_usd_per_kwh=0.2, mid_peak_usd_per_kwh=0.2, off_peak_usd_per_kwh=0.2
+        ),
+        initial_temperature_range_c=(30.0, 30.0),
+        internal_gain_occupied_w_per_m2=0.0,
+        internal_gain_unoccupied_w_per_m2=0.0,
+        seed=0,
+    )
+    off = env.rollout(90, policy=ConstantController(0))
+    last = off[-1]["next"]
+    assert torch.allclose(off["next", keys.TRUE_TEMPERATURE], torch.full((90, 4), 30.0))
+    assert torch.equal(
+        last[keys.KPI_VIOLATION_MINUTES], torch.full((4,), 90.0, dtype=torch.float64)
+    )
+    # 6 K above the 24 °C bound for 90 minutes.
+    assert torch.allclose(
+        last[keys.KPI_VIOLATION_DEGREE_MINUTES], torch.full((4,), 540.0, dtype=torch.float64)
+    )
+    assert last[keys.KPI_ENERGY].item() == 0.0 and last[keys.KPI_COST].item() == 0.0
+    assert torch.allclose(off["next", keys.REWARD], torch.full((90, 1), -6.25e-4 * 24.0))
+
+
+def test_kpis_add_up_the_minutes():
+    env = make_building("four_zone", period=Period(start="08-03", days=1), seed=3)
+    td = env.rollout(600, policy=RandomLevels(seed=0))
+    nxt = td["next"]
+    energy = (nxt[keys.POWER].double() / 60.0).sum()
+    cost = (nxt[keys.POWER].double() / 60.0 * td[keys.PRICE].double()).sum()
+    truth = nxt[keys.TRUE_TEMPERATURE].double()
+    outside = (truth < 19.0) | (truth > 24.0)
+    degree = (19.0 - truth).clamp_min(0) + (truth - 24.0).clamp_min(0)
+    last = nxt[-1]
+    assert torch.allclose(last[keys.KPI_ENERGY][0], energy)
+    assert torch.allclose(last[keys.KPI_COST][0], cost)
+    assert torch.equal(last[keys.KPI_VIOLATION_MINUTES], outside.sum(0).double())
+    assert torch.allclose(last[keys.KPI_VIOLATION_DEGREE_MINUTES], degree.sum(0), atol=1e-4)
+    reward = -(
+        1e-3 * nxt[keys.POWER] / 60.0 * td[keys.PRICE]
+        + 6.25e-4 * degree.sum(-1, keepdim=True).float()
+    )
+    assert torch.allclose(nxt[keys.REWARD], reward, atol=1e-7)
+
+
+def test_comfort_band_must_be_ordered():
+    with pytest.raises(ValueError, match=r"comfort_low_c < comfort_high_c.*\[24.0, 24.0\]"):
+        BuildingConfig(comfort_low_c=24.0, comfort_high_c=24.0)
+    with pytest.raises(ValueError, match="comfort band"):
+        make_building("single_zone", comfort_low_c=25.0)
+
+
+def test_out_of_range_action_is_a_clear_error(four_zone):
+    td = four_zone.reset().set("action", torch.tensor([0, 1, 2, 0]))
+    with pytest.raises(ValueError, match=r"action levels must be integers in \[0, 1\].*\[0, 2\]"):
+        four_zone.step(td)
+
+
+def test_stepping_past_the_end_is_a_clear_error():
+    env = make_building("single_zone", period=Period(start="08-01", days=1), seed=0)
+    td = env.rollout(1440)[-1]["next"].set("action", torch.zeros(1, dtype=torch.int64))
+    with pytest.raises(RuntimeError, match="past the end"):
+        env.step(td)
