@@ -22,46 +22,99 @@ import torchrl_hvac
 
 @dataclass
 class DemoSettings:
-    """Run the embedded four-zone RC building for one August week under an ON-OFF thermostat."""
+    """Run the four-zone RC building for one August week under an ON-OFF thermostat, with clean
+    sensors and with IID sensor faults."""
 
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
     start: str = field(default="08-01", metadata={"help": "first day, MM-DD"})
     days: int = field(default=7, metadata={"help": "number of simulated days"})
-    seed: int = field(default=0, metadata={"help": "seed of the env's generator"})
+    fault_p: float = field(default=0.2, metadata={"help": "IID fault probability per minute"})
+    seed: int = field(default=0, metadata={"help": "seed of the env and the faults"})
     out: Path = field(default=Path("demo-output"), metadata={"help": "folder for the figure"})
 
 
 def demo(settings: DemoSettings) -> int:
+    from torchrl.envs import TransformedEnv
+
     from torchrl_hvac.envs import Period, make_building
     from torchrl_hvac.evaluation import KPIs, kpi_table, plot_zone_temperatures
     from torchrl_hvac.modules import OnOffController
+    from torchrl_hvac.transforms import IIDFault, SensorFault
+    from torchrl_hvac.transforms.pipeline import fault_seed
 
     period = Period(start=settings.start, days=settings.days)
-    env = make_building(settings.preset, period=period, seed=settings.seed)
-    policy = OnOffController(env.n_zones, levels=env.config.airflow_levels)
+    runs = {
+        "onoff, no faults": make_building(settings.preset, period=period, seed=settings.seed),
+        f"onoff, IID faults p={settings.fault_p:g}": TransformedEnv(
+            make_building(settings.preset, period=period, seed=settings.seed),
+            SensorFault(IIDFault(settings.fault_p), seed=fault_seed(settings.seed)),
+        ),
+    }
+    kpis, trajectories = {}, {}
     started = time.perf_counter()
-    with torch.no_grad():
-        trajectory = env.rollout(period.minutes, policy, break_when_any_done=False)
+    for label, env in runs.items():
+        policy = OnOffController(env.base_env.n_zones if hasattr(env, "base_env") else env.n_zones)
+        with torch.no_grad():
+            trajectory = env.rollout(period.minutes, policy, break_when_any_done=False)
+        trajectories[label] = trajectory
+        kpis[label] = KPIs.from_tensordict(trajectory[-1]["next"])
     elapsed = time.perf_counter() - started
-    kpis = {"onoff, no faults": KPIs.from_tensordict(trajectory[-1]["next"])}
+    building = runs["onoff, no faults"]
     print(
         f"{settings.preset}, {settings.days} days from {settings.start}, weather "
-        f"{env.weather.name}, {period.minutes} simulated minutes in {elapsed:.1f} s"
+        f"{building.weather.name}, {len(runs)} x {period.minutes} simulated minutes in "
+        f"{elapsed:.1f} s; θ = share of minutes the TRUE temperature is outside "
+        f"[{building.config.comfort_low_c:g}, {building.config.comfort_high_c:g}] °C"
     )
     print(kpi_table(kpis))
-    band = (env.config.comfort_low_c, env.config.comfort_high_c)
     figure = plot_zone_temperatures(
-        {label: trajectory for label in kpis},
+        trajectories,
         settings.out / f"{settings.preset}_onoff.png",
-        comfort_band_c=band,
+        comfort_band_c=(building.config.comfort_low_c, building.config.comfort_high_c),
         title=f"{settings.preset}: ON-OFF thermostat, {settings.days} days from {settings.start}",
     )
     print(f"figure: {figure}")
     return 0
 
 
+@dataclass
+class CollectSettings:
+    """Collect ON-OFF training data (the paper's 8 days) and its (history, label) windows."""
+
+    preset: str = field(default="four_zone", metadata={"help": "building preset"})
+    start: str = field(default="07-01", metadata={"help": "first day, MM-DD (before August)"})
+    days: int = field(default=8, metadata={"help": "number of simulated days"})
+    k: int = field(default=20, metadata={"help": "history window, minutes"})
+    stride: int = field(default=2, metadata={"help": "minutes between samples"})
+    seed: int = field(default=0, metadata={"help": "seed of the env"})
+    out: Path = field(default=Path("data.pt"), metadata={"help": "output file"})
+
+
+def collect(settings: CollectSettings) -> int:
+    from torchrl_hvac.envs import Period, make_building
+    from torchrl_hvac.modules import OnOffController
+    from torchrl_hvac.trainers.data import collect as collect_trajectory
+    from torchrl_hvac.trainers.data import save_data, windows
+
+    period = Period(start=settings.start, days=settings.days)
+    env = make_building(settings.preset, period=period, seed=settings.seed)
+    trajectory = collect_trajectory(env, OnOffController(env.n_zones), period.minutes)
+    samples = windows(trajectory, k=settings.k, stride=settings.stride)
+    meta = {
+        **dataclasses.asdict(settings),
+        "out": str(settings.out),
+        "n_zones": env.n_zones,
+        "version": torchrl_hvac.__version__,
+        "policy": "onoff",
+    }
+    save_data(settings.out, {"trajectory": trajectory, "windows": samples}, meta)
+    print(f"{trajectory.shape[-1] - 1} minutes, {samples.shape[-1]} windows -> {settings.out}")
+    return 0
+
+
 COMMANDS: dict[str, tuple[type, Callable[[object], int]]] = {
     "demo": (DemoSettings, demo),
+    "collect": (CollectSettings, collect),
 }
 
 

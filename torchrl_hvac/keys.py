@@ -51,3 +51,5 @@ PROPOSAL_USE_PREDICTED = ("proposal", "use_predicted")
 ESTIMATE_TEMPERATURE = ("estimate", "zone_temperature")
 
 OBSERVATION = "observation"
+
+MAX_AIRFLOW = ("hvac", "max_airflow")  # per zone, in collected trajectories

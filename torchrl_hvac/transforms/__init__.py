@@ -1,0 +1,34 @@
+"""TensorDict transforms: sensor faults, history, estimates, joint action, the canonical stack."""
+
+from torchrl_hvac.transforms.actions import JointAction
+from torchrl_hvac.transforms.faults import (
+    BiasFault,
+    ContinuousFault,
+    DriftFault,
+    DropoutFault,
+    FaultModel,
+    IIDFault,
+    SensorFault,
+    SpoofFault,
+    StuckFault,
+)
+from torchrl_hvac.transforms.history import SensorHistory
+from torchrl_hvac.transforms.pipeline import HVACEnv, make_env
+from torchrl_hvac.transforms.selector import SensorEstimate
+
+__all__ = [
+    "BiasFault",
+    "ContinuousFault",
+    "DriftFault",
+    "DropoutFault",
+    "FaultModel",
+    "HVACEnv",
+    "IIDFault",
+    "JointAction",
+    "SensorEstimate",
+    "SensorFault",
+    "SensorHistory",
+    "SpoofFault",
+    "StuckFault",
+    "make_env",
+]

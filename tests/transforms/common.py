@@ -1,0 +1,66 @@
+"""One test base for every transform, as TorchRL tests its own: check_env_specs on a single,
+a serial and a parallel env, inside a Compose, and the outputs stored in a replay buffer."""
+
+import torch
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.envs import Compose, ParallelEnv, SerialEnv, TransformedEnv
+from torchrl.envs.utils import check_env_specs
+
+from torchrl_hvac.envs import Period, make_building
+
+
+def building(batch_size=()):
+    return make_building(
+        "four_zone", batch_size=batch_size, period=Period(start="08-01", days=1), seed=0
+    )
+
+
+class TransformContract:
+    """Subclasses define ``make_transform()`` returning a fresh transform (or list of them)."""
+
+    def make_transform(self):
+        raise NotImplementedError
+
+    def _compose(self):
+        made = self.make_transform()
+        return Compose(*made) if isinstance(made, list) else Compose(made)
+
+    def test_single_env(self):
+        check_env_specs(TransformedEnv(building(), self._compose()), seed=0)
+
+    def test_batched_env(self):
+        check_env_specs(TransformedEnv(building((4,)), self._compose()), seed=0)
+
+    def test_serial_env(self):
+        env = SerialEnv(2, lambda: TransformedEnv(building(), self._compose()))
+        check_env_specs(env, seed=0)
+
+    def test_parallel_env(self):
+        env = ParallelEnv(2, _Maker(type(self)), mp_start_method="spawn")
+        try:
+            check_env_specs(env, seed=0)
+        finally:
+            env.close()
+
+    def test_transform_outside_a_serial_env(self):
+        env = TransformedEnv(SerialEnv(2, building), self._compose())
+        check_env_specs(env, seed=0)
+
+    def test_rollout_fits_a_replay_buffer(self):
+        env = TransformedEnv(building((2,)), self._compose())
+        td = env.rollout(5)
+        buffer = ReplayBuffer(storage=LazyTensorStorage(100), batch_size=4)
+        buffer.extend(td.reshape(-1))
+        sample = buffer.sample()
+        assert sample.batch_size == torch.Size([4])
+        assert set(td.keys(True, True)) == set(sample.keys(True, True))
+
+
+class _Maker:
+    """Picklable env factory for ParallelEnv workers."""
+
+    def __init__(self, test_class):
+        self.test_class = test_class
+
+    def __call__(self):
+        return TransformedEnv(building(), self.test_class()._compose())

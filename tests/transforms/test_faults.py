@@ -1,0 +1,185 @@
+"""Sensor fault models and the SensorFault transform."""
+
+import math
+
+import pytest
+import torch
+from torchrl.envs import TransformedEnv
+
+from torchrl_hvac import keys
+from torchrl_hvac.modules import ConstantController
+from torchrl_hvac.transforms import (
+    BiasFault,
+    ContinuousFault,
+    DriftFault,
+    DropoutFault,
+    IIDFault,
+    SensorFault,
+    SpoofFault,
+    StuckFault,
+)
+
+from .common import TransformContract, building
+
+
+class TestSensorFaultContract(TransformContract):
+    def make_transform(self):
+        return SensorFault(IIDFault(0.3), ContinuousFault(0.05, 4, hold=True), seed=0)
+
+
+def rollout(*models, minutes=1440, batch_size=(8,), seed=0, fault_seed=0):
+    env = TransformedEnv(
+        building(batch_size) if seed == 0 else _seeded(batch_size, seed),
+        SensorFault(*models, seed=fault_seed),
+    )
+    return env.rollout(minutes, ConstantController(0), break_when_any_done=False)
+
+
+def _seeded(batch_size, seed):
+    env = building(batch_size)
+    env.set_seed(seed)
+    return env
+
+
+def test_iid_rate_within_a_binomial_bound():
+    p = 0.2
+    td = rollout(IIDFault(p))
+    faults = td["next", keys.SENSOR_FAULT]
+    n = faults.numel()
+    assert abs(faults.float().mean().item() - p) < 4 * math.sqrt(p * (1 - p) / n)
+    values = td["next", keys.SENSOR_TEMPERATURE][faults]
+    assert values.min() >= 10.0 and values.max() <= 40.0
+    clean = td["next", keys.SENSOR_TEMPERATURE][~faults]
+    assert torch.equal(clean, td["next", keys.TRUE_TEMPERATURE][~faults])
+
+
+def test_truth_is_bit_identical_with_and_without_faults():
+    faulty = rollout(IIDFault(0.5), SpoofFault(0.1, 3, 15.0))
+    clean = rollout()
+    assert torch.equal(faulty["next", keys.TRUE_TEMPERATURE], clean["next", keys.TRUE_TEMPERATURE])
+    assert not torch.equal(
+        faulty["next", keys.SENSOR_TEMPERATURE], clean["next", keys.SENSOR_TEMPERATURE]
+    )
+
+
+def test_same_seed_same_faults_whatever_the_env_does():
+    a = rollout(IIDFault(0.3), ContinuousFault(0.1, 3), seed=0, fault_seed=5)
+    b = rollout(IIDFault(0.3), ContinuousFault(0.1, 3), seed=11, fault_seed=5)
+    c = rollout(IIDFault(0.3), ContinuousFault(0.1, 3), seed=0, fault_seed=6)
+    assert torch.equal(a["next", keys.SENSOR_FAULT], b["next", keys.SENSOR_FAULT])
+    assert not torch.equal(a["next", keys.SENSOR_FAULT], c["next", keys.SENSOR_FAULT])
+
+
+def _runs(mask_over_time):
+    """Lengths of the complete runs of True along dim 0 of a [T, ...] bool tensor (runs that
+    touch the first or last minute are cut by the window and left out)."""
+    lengths = []
+    for series in mask_over_time.reshape(mask_over_time.shape[0], -1).T.tolist():
+        run, start = 0, 0
+        for t, value in enumerate(series):
+            if value:
+                start = t if run == 0 else start
+                run += 1
+            elif run:
+                if start > 0:
+                    lengths.append(run)
+                run = 0
+    return lengths
+
+
+@pytest.mark.parametrize("duration", [2, 5])
+def test_continuous_faults_last_exactly_duration_minutes(duration):
+    td = rollout(ContinuousFault(0.02, duration, hold=True), minutes=1400)
+    faults = td["next", keys.SENSOR_FAULT].transpose(0, 1)  # [T, B, n]
+    runs = _runs(faults)
+    # A run can be two faults back to back (a new one may start the minute after one ends).
+    assert runs and all(r % duration == 0 for r in runs)
+    assert sum(r == duration for r in runs) > 0.8 * len(runs)
+    held = td["next", keys.SENSOR_TEMPERATURE].transpose(0, 1)
+    starts = faults[1:] & ~faults[:-1]
+    t, b, z = starts.nonzero()[0].tolist()
+    assert torch.all(held[t + 1 : t + 1 + duration, b, z] == held[t + 1, b, z])
+
+
+def test_continuous_duration_one_matches_iid_statistically():
+    p = 0.15
+    iid = rollout(IIDFault(p))["next", keys.SENSOR_FAULT].float()
+    cont = rollout(ContinuousFault(p, 1))["next", keys.SENSOR_FAULT].float()
+    sigma = math.sqrt(p * (1 - p) / iid.numel())
+    assert abs(iid.mean() - cont.mean()) < 5 * sigma
+    assert abs(cont.mean() - p) < 4 * sigma
+    assert not rollout(ContinuousFault(0.5, 0))["next", keys.SENSOR_FAULT].any()
+
+
+def test_faults_carry_across_control_steps_and_end_with_the_episode():
+    from torchrl_hvac.transforms import make_env
+
+    env = make_env(
+        "four_zone", faults=[ContinuousFault(0.01, 40, hold=True)], seed=0, period="august"
+    )
+    env.reset()
+    fault = env.transform[0]
+    env.rollout(10, break_when_any_done=False)
+    assert (fault.models[0]._remaining > 15).any()  # a 40-minute fault spans control steps
+    env.reset()
+    assert (fault.models[0]._remaining <= 40).all()
+    # after a full reset every fault began after the reset: none is older than one minute
+    assert (fault.models[0]._remaining >= 39).sum() == (fault.models[0]._remaining > 0).sum()
+
+
+def test_partial_reset_clears_fault_state_only_where_asked():
+    env = TransformedEnv(building((3,)), SensorFault(ContinuousFault(1.0, 1000), seed=0))
+    td = env.reset()
+    for _ in range(5):
+        td = env.step(td.set("action", torch.zeros(3, 4, dtype=torch.int64)))["next"]
+    model = env.transform.models[0]
+    before = model._remaining.clone()
+    env.reset(td.clone().set(keys.RESET, torch.tensor([[False], [True], [False]])))
+    assert torch.equal(model._remaining[[0, 2]], before[[0, 2]])
+    assert (model._remaining[1] == 999).all()
+
+
+def test_other_fault_models():
+    td = rollout(BiasFault(1.5, zones=(1,)), minutes=30, batch_size=())
+    sensor, truth = td["next", keys.SENSOR_TEMPERATURE], td["next", keys.TRUE_TEMPERATURE]
+    assert torch.allclose(sensor[:, 1] - truth[:, 1], torch.full((30,), 1.5))
+    assert torch.equal(sensor[:, [0, 2, 3]], truth[:, [0, 2, 3]])
+
+    td = rollout(DriftFault(0.6), minutes=120, batch_size=())
+    error = td["next", keys.SENSOR_TEMPERATURE] - td["next", keys.TRUE_TEMPERATURE]
+    assert error[-1].mean().item() == pytest.approx(0.6 * 120 / 60, abs=1e-3)
+
+    td = rollout(StuckFault(0.05, 10), minutes=600, batch_size=(4,))
+    faults = td["next", keys.SENSOR_FAULT]
+    sensor = td["next", keys.SENSOR_TEMPERATURE]
+    b, t, z = faults.nonzero()[0].tolist()
+    assert sensor[b, t, z] == sensor[b, t - 1, z]  # repeats the last good reading
+
+    td = rollout(DropoutFault(0.3), minutes=200)
+    nan = td["next", keys.SENSOR_TEMPERATURE].isnan()
+    assert torch.equal(nan, td["next", keys.SENSOR_FAULT]) and nan.any()
+
+    td = rollout(SpoofFault(0.05, 5, 16.0), minutes=300)
+    attacked = td["next", keys.SENSOR_FAULT]
+    assert (td["next", keys.SENSOR_TEMPERATURE][attacked] == 16.0).all() and attacked.any()
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: IIDFault(1.5), r"probability must be in \[0, 1\], got 1.5"),
+        (lambda: ContinuousFault(-0.1, 3), r"probability must be in \[0, 1\], got -0.1"),
+        (lambda: ContinuousFault(0.1, -2), "duration must be a non-negative integer"),
+        (lambda: IIDFault(0.1, low=30.0, high=20.0), "low <= high, got low=30.0, high=20.0"),
+        (lambda: SensorFault("iid"), "takes FaultModel instances"),
+    ],
+)
+def test_bad_fault_settings(make, message):
+    with pytest.raises((ValueError, TypeError), match=message):
+        make()
+
+
+def test_fault_zone_outside_the_building():
+    env = TransformedEnv(building(), SensorFault(IIDFault(0.1, zones=(7,))))
+    with pytest.raises(ValueError, match=r"fault zones \(7,\) must lie in \[0, 4\)"):
+        env.reset()

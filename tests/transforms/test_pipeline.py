@@ -1,0 +1,101 @@
+"""make_env: the canonical stack."""
+
+import pytest
+import torch
+from torchrl.collectors import Collector
+from torchrl.envs import ParallelEnv
+from torchrl.envs.utils import check_env_specs
+
+from torchrl_hvac import keys
+from torchrl_hvac.envs import Period
+from torchrl_hvac.transforms import ContinuousFault, DropoutFault, IIDFault, SensorHistory, make_env
+
+DAY = Period(start="08-01", days=1)
+STACKS = {
+    "clean": {},
+    "iid": {"faults": [IIDFault(0.2)]},
+    "mixed": {"faults": [ContinuousFault(0.1, 3, hold=True), DropoutFault(0.1)]},
+}
+
+
+@pytest.mark.parametrize("stack", list(STACKS))
+@pytest.mark.parametrize("batch_size", [(), (4,)])
+def test_check_env_specs_on_every_stack(stack, batch_size):
+    env = make_env("four_zone", batch_size=batch_size, period=DAY, seed=0, **STACKS[stack])
+    check_env_specs(env, seed=0)
+
+
+def _make_faulty():
+    return make_env("single_zone", faults=[IIDFault(0.2)], period=DAY, seed=0)
+
+
+def test_parallel_env_of_two():
+    env = ParallelEnv(2, _make_faulty, mp_start_method="spawn")
+    try:
+        check_env_specs(env, seed=0)
+        env.set_seed(3)
+        td = env.rollout(4)
+        faults = td["next", keys.SENSOR_FAULT]
+        assert not torch.equal(faults[0], faults[1])  # workers' faults differ
+    finally:
+        env.close()
+
+
+def test_one_step_is_a_control_step_and_observation_has_9_plus_n_values():
+    env = make_env("four_zone", period=DAY, seed=0)
+    td = env.rollout(96, break_when_any_done=False)
+    assert td["observation"].shape == (96, 13)
+    assert (td["next", keys.KPI_MINUTES][:, 0] == 15 * torch.arange(1, 97)).all()
+    assert td["next", keys.DONE][-1] and not td["next", keys.DONE][:-1].any()
+    # The reward of a control step sums its 15 minutes.
+    summed = td["next", keys.REWARD].sum()
+    last = td[-1]["next"]
+    expected = -(
+        1e-3 * last[keys.KPI_COST] + 6.25e-4 * last[keys.KPI_VIOLATION_DEGREE_MINUTES].sum()
+    )
+    assert torch.allclose(summed.double(), expected.sum(), rtol=1e-4)
+
+
+def test_faults_happen_every_minute_inside_the_frame_skip():
+    env = make_env("four_zone", faults=[IIDFault(0.5)], period=DAY, seed=0)
+    td = env.rollout(3)
+    window = td["next", keys.HISTORY_STATES][-1]  # 20 minutes of readings
+    truth_like = (window[:, 1:5] > 10) & (window[:, 1:5] < 40)
+    assert truth_like.all()
+    changes = (window[1:, 1:5] - window[:-1, 1:5]).abs() > 1.0
+    assert changes.float().mean() > 0.3  # readings jump minute to minute
+
+
+def test_nan_dropout_never_reaches_the_q_network_input():
+    env = make_env("four_zone", faults=[DropoutFault(0.6)], batch_size=(4,), period=DAY, seed=0)
+    td = env.rollout(40)
+    assert td["next", keys.HISTORY_STATES].isfinite().all()
+    assert td["observation"].isfinite().all() and td["next", "observation"].isfinite().all()
+
+
+def test_stock_collector_with_a_random_policy():
+    env = make_env("four_zone", faults=[IIDFault(0.2)], batch_size=(2,), period=DAY, seed=0)
+    collector = Collector(env, policy=None, frames_per_batch=20, total_frames=60)
+    batches = list(collector)
+    collector.shutdown()
+    assert len(batches) == 3
+    assert batches[0]["action"].shape == (2, 10)
+    assert batches[-1]["next", "observation"].shape == (2, 10, 13)
+
+
+def test_online_history_matches_the_offline_windows():
+    from torchrl.envs import TransformedEnv
+
+    from torchrl_hvac.envs import make_building
+    from torchrl_hvac.modules import OnOffController
+    from torchrl_hvac.trainers.data import collect, windows
+
+    def env():
+        return make_building("four_zone", period=DAY, seed=4)
+
+    trajectory = collect(env(), OnOffController(4), 60, progress=False)
+    offline = windows(trajectory, k=20, stride=1)
+    online_env = TransformedEnv(env(), SensorHistory(20))
+    online = online_env.rollout(60, OnOffController(4))
+    assert torch.allclose(offline[keys.HISTORY_STATES], online["next", keys.HISTORY_STATES])
+    assert torch.equal(offline[keys.TRUE_TEMPERATURE], online["next", keys.TRUE_TEMPERATURE])

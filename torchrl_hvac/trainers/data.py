@@ -1,0 +1,161 @@
+"""Training data: per-minute trajectories of a building, and the paper's (history, label) windows.
+
+:func:`collect` runs a policy on a minute-level env (a building, optionally with
+:class:`~torchrl_hvac.transforms.SensorFault`) and returns the trajectory ``[T + 1]``: row 0 is the
+reset observation, row ``t`` the observation after minute ``t``, with the ``"action"`` (airflow
+levels) that led to it (zeros for row 0).
+
+:func:`windows` turns a trajectory into the predictor's samples: for each row ``t = s, 2s, ...``
+(stride ``s``), the k-minute history ending at ``t`` (built exactly as
+:class:`~torchrl_hvac.transforms.SensorHistory` builds it online, back-filled before the first
+row) and the true zone temperatures at ``t`` as the label. The paper's default, 8 days of ON-OFF
+operation with k = 20 and s = 2, gives 11,520 / 2 = 5,760 samples.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tqdm.auto import tqdm
+
+from torchrl_hvac import keys
+from torchrl_hvac.transforms.history import backfill, history_row
+
+TRAJECTORY_KEYS = (
+    keys.ACTION,
+    keys.SENSOR_TEMPERATURE,
+    keys.SENSOR_FAULT,
+    keys.TRUE_TEMPERATURE,
+    keys.AIRFLOW,
+    keys.OUTDOOR_TEMPERATURE,
+    keys.SOLAR_IRRADIANCE,
+    keys.HOUR_OF_DAY,
+    keys.DAY_OF_WEEK,
+)
+
+
+@torch.no_grad()
+def collect(env, policy, minutes: int, *, progress: bool = True) -> TensorDictBase:
+    """Runs ``policy`` on ``env`` for ``minutes`` simulated minutes from a reset.
+
+    Args:
+        env: a minute-level building env (no frame skip), any batch size.
+        policy: a TensorDictModule writing ``"action"`` (airflow levels per zone).
+        minutes: number of steps.
+
+    Keyword Args:
+        progress: show a progress bar. Defaults to ``True``.
+
+    Returns:
+        The trajectory ``[*B, minutes + 1]`` with :data:`TRAJECTORY_KEYS` and ``("hvac",
+        "max_airflow")``.
+
+    Examples:
+        >>> from torchrl_hvac.envs import make_building
+        >>> from torchrl_hvac.modules import OnOffController
+        >>> env = make_building("four_zone", period="august", seed=0)
+        >>> collect(env, OnOffController(4), 30, progress=False).shape
+        torch.Size([31])
+    """
+    if int(minutes) != minutes or minutes < 1:
+        raise ValueError(f"minutes must be a positive integer, got {minutes}")
+    period = getattr(env, "period", None)
+    if period is not None and minutes > period.minutes:
+        raise ValueError(
+            f"cannot collect {minutes} minutes from a {period.days}-day period ({period.minutes} "
+            "minutes): lengthen the period"
+        )
+    max_airflow = env.full_observation_spec[keys.AIRFLOW].space.high
+    td = env.reset()
+    td.set(keys.ACTION, torch.zeros(env.full_action_spec[keys.ACTION].shape, dtype=torch.int64))
+    rows = [td.select(*TRAJECTORY_KEYS).clone()]
+    for _ in tqdm(range(int(minutes)), desc="collect", unit="min", disable=not progress):
+        td = policy(td)
+        out = env.step(td)
+        nxt = out.get("next").set(keys.ACTION, out.get(keys.ACTION))
+        rows.append(nxt.select(*TRAJECTORY_KEYS).clone())
+        td = nxt
+    trajectory = torch.stack(rows, dim=len(env.batch_size))
+    trajectory.set(keys.MAX_AIRFLOW, max_airflow.unsqueeze(-2).expand(*trajectory.shape, -1))
+    return trajectory
+
+
+def windows(trajectory: TensorDictBase, k: int = 20, stride: int = 2) -> TensorDictBase:
+    """The (history, label) samples of a trajectory from :func:`collect`.
+
+    Args:
+        trajectory: ``[T + 1]`` (or ``[*B, T + 1]``) with :data:`TRAJECTORY_KEYS`.
+        k: history length in minutes. Defaults to ``20``.
+        stride: minutes between samples. Defaults to ``2``.
+
+    Returns:
+        ``[L]`` (or ``[*B, L]``) samples, ``L = T // stride``: ``("history","states")``
+        ``[k, 2 + 2n]`` ending at rows ``stride, 2·stride, ...`` and the label
+        ``("truth","zone_temperature")`` ``[n]`` at those rows.
+    """
+    if int(k) != k or k < 1 or int(stride) != stride or stride < 1:
+        raise ValueError(f"k and stride must be positive integers, got k={k}, stride={stride}")
+    batch = trajectory.shape[:-1]
+    flat = trajectory.reshape(-1, trajectory.shape[-1])
+    steps = flat.shape[-1] - 1
+    if steps < stride:
+        raise ValueError(f"a trajectory of {steps} minutes has no sample at stride {stride}")
+    max_airflow = flat.get(keys.MAX_AIRFLOW)[:, 0]
+    histories, labels = [], []
+    for one, top in zip(flat.unbind(0), max_airflow.unbind(0), strict=True):
+        rows = history_row(one, top)  # [T + 1, F]
+        padded = torch.cat([backfill(rows[:1], k)[0, :-1], rows], 0)  # [T + k, F]
+        ends = torch.arange(stride, steps + 1, stride)
+        index = ends[:, None] + torch.arange(k)[None, :]  # padded row of each window entry
+        histories.append(padded[index])
+        labels.append(one.get(keys.TRUE_TEMPERATURE)[ends])
+    out = TensorDict(
+        {keys.HISTORY_STATES: torch.stack(histories), keys.TRUE_TEMPERATURE: torch.stack(labels)},
+        batch_size=[flat.shape[0], histories[0].shape[0]],
+    )
+    return out.reshape(*batch, -1)
+
+
+def save_data(path: str | Path, data: dict[str, TensorDictBase], meta: dict) -> Path:
+    """Writes tensordicts and JSON-able metadata atomically (never a half-written file).
+
+    The file loads with ``torch.load(weights_only=True)``; use :func:`load_data`.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    payload = {
+        "meta": dict(meta),
+        "data": {
+            name: {"batch_size": list(td.batch_size), "tensors": td.flatten_keys(".").to_dict()}
+            for name, td in data.items()
+        },
+    }
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    os.close(fd)
+    try:
+        torch.save(payload, tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def load_data(path: str | Path) -> tuple[dict[str, TensorDictBase], dict]:
+    """Reads a file written by :func:`save_data`: ``(tensordicts, meta)``."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"data file {str(path)!r} does not exist")
+    try:
+        payload = torch.load(path, weights_only=True)
+        data = {
+            name: TensorDict(entry["tensors"], batch_size=entry["batch_size"]).unflatten_keys(".")
+            for name, entry in payload["data"].items()
+        }
+    except Exception as err:
+        raise ValueError(f"{str(path)!r} is not a torchrl-hvac data file: {err}") from err
+    return data, payload["meta"]

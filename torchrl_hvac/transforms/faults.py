@@ -1,0 +1,420 @@
+"""Sensor faults: a transform that corrupts the zone-temperature readings every simulated minute.
+
+:class:`SensorFault` holds one or more fault models and applies them in order to
+``("sensor","zone_temperature")``, writing ``("sensor","fault")`` (which readings a fault
+corrupted this minute). It never touches ``("truth", ...)``. Place it inside the frame skip
+(directly on the building env) so that faults happen per minute, as in the paper.
+
+Fault models, each independent per zone and per batch element, optionally restricted to some
+zones (``zones=(0, 2)``):
+
+============================================  ====================================================
+model                                         reading while faulty
+============================================  ====================================================
+:class:`IIDFault` ``(p)``                     uniform in ``[low, high]`` with probability ``p``
+                                              each minute (the paper's IID faults)
+:class:`ContinuousFault` ``(p, duration)``    a fault starts with probability ``p`` and lasts
+                                              ``duration`` minutes; a new uniform value each
+                                              minute, or one held value with ``hold=True``
+:class:`BiasFault` ``(offset)``               truth + ``offset``, always
+:class:`DriftFault` ``(rate_per_hour)``       truth + ``rate_per_hour`` × hours since reset
+:class:`StuckFault` ``(p, duration)``         the last good reading, repeated
+:class:`DropoutFault` ``(p)``                 NaN (no reading)
+:class:`SpoofFault` ``(p, duration, value)``  ``value``, written by an attacker
+============================================  ====================================================
+
+Randomness comes from the transform's own ``torch.Generator`` (``seed=``). Every minute each
+model draws the same number of random numbers whatever the readings, so the same seed gives the
+same faults whatever the env or the controller does.
+
+NaN readings (:class:`DropoutFault`) are handled downstream: :class:`SensorHistory` and
+:class:`SensorEstimate` hold the last finite reading, so a NaN never reaches a network or the
+Q-network's observation; :class:`~torchrl_hvac.modules.OnOffController` keeps each zone's
+state while its reading is NaN.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Binary, Composite
+from torchrl.envs import Transform
+
+from torchrl_hvac import keys
+
+
+def _check_probability(p: float) -> float:
+    if not 0.0 <= float(p) <= 1.0:
+        raise ValueError(f"fault probability must be in [0, 1], got {p}")
+    return float(p)
+
+
+def _check_duration(duration: int) -> int:
+    if int(duration) != duration or duration < 0:
+        raise ValueError(
+            f"fault duration must be a non-negative integer of minutes, got {duration}"
+        )
+    return int(duration)
+
+
+def _check_range(low: float, high: float) -> tuple[float, float]:
+    if low > high:
+        raise ValueError(f"fault value range needs low <= high, got low={low}, high={high}")
+    return float(low), float(high)
+
+
+class FaultModel:
+    """Base of the fault models: per-(building, zone) state and one ``apply`` per minute.
+
+    Subclasses implement ``apply(reading, truth, generator) -> (reading, faulty)``, where
+    ``reading`` is what the sensors say so far this minute (other models may already have
+    corrupted it) and ``truth`` the true temperatures, both ``[N, n]``. State tensors are
+    ``[N, n]`` and reset with :meth:`reset`.
+
+    Keyword Args:
+        zones: zone indices this model may corrupt, or ``None`` for all. Defaults to ``None``.
+    """
+
+    def __init__(self, *, zones: tuple[int, ...] | None = None):
+        self.zones = None if zones is None else tuple(int(z) for z in zones)
+        self._mask = None
+
+    def bind(self, n_buildings: int, n_zones: int) -> None:
+        """Allocates state for ``n_buildings × n_zones`` sensors."""
+        if self.zones is not None and any(not 0 <= z < n_zones for z in self.zones):
+            raise ValueError(f"fault zones {self.zones} must lie in [0, {n_zones})")
+        self._mask = torch.zeros(n_zones, dtype=torch.bool)
+        self._mask[list(range(n_zones)) if self.zones is None else list(self.zones)] = True
+        self._allocate(n_buildings, n_zones)
+
+    def _allocate(self, n_buildings: int, n_zones: int) -> None:
+        """Creates the state tensors."""
+
+    def reset(self, index: torch.Tensor) -> None:
+        """Clears the state of the buildings at flat positions ``index``."""
+
+    def state(self) -> dict[str, torch.Tensor]:
+        """The per-building state tensors (first dimension: buildings)."""
+        return {k: v for k, v in vars(self).items() if k != "_mask" and torch.is_tensor(v)}
+
+    def restore(self, state: dict[str, torch.Tensor], keep: torch.Tensor) -> None:
+        """Puts back ``state`` for the buildings where ``keep`` ``[N]`` is True."""
+        for name, old in state.items():
+            new = getattr(self, name)
+            setattr(self, name, torch.where(keep.view(-1, *[1] * (old.dim() - 1)), old, new))
+
+    def apply(self, reading, truth, generator):
+        raise NotImplementedError
+
+    def _restrict(self, faulty: torch.Tensor) -> torch.Tensor:
+        return faulty & self._mask
+
+    def __repr__(self) -> str:
+        settings = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_"))
+        return f"{type(self).__name__}({settings})"
+
+
+class IIDFault(FaultModel):
+    """Each minute, with probability ``p``, the reading is replaced by a uniform value.
+
+    Args:
+        p: probability per zone and minute.
+        low: lowest faulty value, °C. Defaults to ``10.0``.
+        high: highest faulty value, °C. Defaults to ``40.0``.
+
+    Keyword Args:
+        zones: zones it may corrupt. Defaults to ``None`` (all).
+
+    Examples:
+        >>> IIDFault(0.2)
+        IIDFault(zones=None, p=0.2, low=10.0, high=40.0)
+    """
+
+    def __init__(self, p: float, low: float = 10.0, high: float = 40.0, *, zones=None):
+        super().__init__(zones=zones)
+        self.p = _check_probability(p)
+        self.low, self.high = _check_range(low, high)
+
+    def apply(self, reading, truth, generator):
+        draw = torch.rand(2, *reading.shape, generator=generator)
+        faulty = self._restrict(draw[0] < self.p)
+        value = self.low + (self.high - self.low) * draw[1]
+        return torch.where(faulty, value, reading), faulty
+
+
+class _EpisodicFault(FaultModel):
+    """A fault that starts with probability ``p`` per minute and lasts ``duration`` minutes."""
+
+    def __init__(self, p: float, duration: int, *, zones=None):
+        super().__init__(zones=zones)
+        self.p = _check_probability(p)
+        self.duration = _check_duration(duration)
+
+    def _allocate(self, n_buildings, n_zones):
+        self._remaining = torch.zeros(n_buildings, n_zones, dtype=torch.int64)
+
+    def reset(self, index):
+        self._remaining = self._remaining.index_fill(0, index, 0)
+
+    def _advance(self, draw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Returns ``(faulty, started)`` this minute and counts the remaining minutes down."""
+        idle = self._remaining == 0
+        started = self._restrict(idle & (draw < self.p)) & (self.duration > 0)
+        remaining = torch.where(started, self.duration, self._remaining)
+        faulty = remaining > 0
+        self._remaining = (remaining - 1).clamp_min(0)
+        return faulty, started
+
+
+class ContinuousFault(_EpisodicFault):
+    """The paper's continuous faults: once started, a fault lasts ``duration`` minutes.
+
+    With ``duration = 1`` this is :class:`IIDFault` ``(p)``; with ``duration = 0`` it never fires.
+
+    Args:
+        p: probability per zone and minute that a fault starts (while none is running).
+        duration: ϖ, minutes a fault lasts.
+        low: lowest faulty value, °C. Defaults to ``10.0``.
+        high: highest faulty value, °C. Defaults to ``40.0``.
+        hold: keep the first faulty value for the whole fault (a stuck or attack value)
+            instead of drawing a new one each minute. Defaults to ``False``.
+
+    Keyword Args:
+        zones: zones it may corrupt. Defaults to ``None`` (all).
+    """
+
+    def __init__(self, p, duration, low=10.0, high=40.0, hold=False, *, zones=None):
+        super().__init__(p, duration, zones=zones)
+        self.low, self.high = _check_range(low, high)
+        self.hold = bool(hold)
+
+    def _allocate(self, n_buildings, n_zones):
+        super()._allocate(n_buildings, n_zones)
+        self._value = torch.zeros(n_buildings, n_zones)
+
+    def apply(self, reading, truth, generator):
+        draw = torch.rand(2, *reading.shape, generator=generator)
+        faulty, started = self._advance(draw[0])
+        fresh = self.low + (self.high - self.low) * draw[1]
+        if self.hold:
+            self._value = torch.where(started, fresh, self._value)
+            fresh = self._value
+        return torch.where(faulty, fresh, reading), faulty
+
+
+class StuckFault(_EpisodicFault):
+    """The sensor freezes: it repeats its last good reading for ``duration`` minutes.
+
+    Args:
+        p: probability per zone and minute that the sensor gets stuck.
+        duration: minutes it stays stuck.
+
+    Keyword Args:
+        zones: zones it may corrupt. Defaults to ``None`` (all).
+    """
+
+    def _allocate(self, n_buildings, n_zones):
+        super()._allocate(n_buildings, n_zones)
+        self._last_good = torch.full((n_buildings, n_zones), float("nan"))
+
+    def reset(self, index):
+        super().reset(index)
+        self._last_good = self._last_good.index_fill(0, index, float("nan"))
+
+    def apply(self, reading, truth, generator):
+        draw = torch.rand(*reading.shape, generator=generator)
+        faulty, _ = self._advance(draw)
+        # A sensor with no good reading yet cannot be stuck on one.
+        faulty = faulty & ~self._last_good.isnan()
+        out = torch.where(faulty, self._last_good, reading)
+        self._last_good = torch.where(faulty, self._last_good, reading)
+        return out, faulty
+
+
+class SpoofFault(_EpisodicFault):
+    """An attacker overwrites the reading with ``value`` for ``duration`` minutes.
+
+    Args:
+        p: probability per zone and minute that an attack starts.
+        duration: minutes an attack lasts.
+        value: the temperature the attacker writes, °C.
+
+    Keyword Args:
+        zones: zones it may corrupt. Defaults to ``None`` (all).
+    """
+
+    def __init__(self, p, duration, value, *, zones=None):
+        super().__init__(p, duration, zones=zones)
+        self.value = float(value)
+
+    def apply(self, reading, truth, generator):
+        draw = torch.rand(*reading.shape, generator=generator)
+        faulty, _ = self._advance(draw)
+        return torch.where(faulty, torch.full_like(reading, self.value), reading), faulty
+
+
+class DropoutFault(FaultModel):
+    """Each minute, with probability ``p``, the sensor reports nothing (NaN).
+
+    Args:
+        p: probability per zone and minute.
+
+    Keyword Args:
+        zones: zones it may corrupt. Defaults to ``None`` (all).
+    """
+
+    def __init__(self, p: float, *, zones=None):
+        super().__init__(zones=zones)
+        self.p = _check_probability(p)
+
+    def apply(self, reading, truth, generator):
+        faulty = self._restrict(torch.rand(*reading.shape, generator=generator) < self.p)
+        return reading.masked_fill(faulty, float("nan")), faulty
+
+
+class BiasFault(FaultModel):
+    """A miscalibrated sensor: it always reads ``offset`` K off.
+
+    Args:
+        offset: the bias, K.
+
+    Keyword Args:
+        zones: zones it affects. Defaults to ``None`` (all).
+    """
+
+    def __init__(self, offset: float, *, zones=None):
+        super().__init__(zones=zones)
+        self.offset = float(offset)
+
+    def apply(self, reading, truth, generator):
+        faulty = self._restrict(torch.full(reading.shape, self.offset != 0.0))
+        return torch.where(faulty, reading + self.offset, reading), faulty
+
+
+class DriftFault(FaultModel):
+    """A sensor whose error grows linearly: ``rate_per_hour`` K per hour since reset.
+
+    Args:
+        rate_per_hour: drift rate, K/h.
+
+    Keyword Args:
+        zones: zones it affects. Defaults to ``None`` (all).
+    """
+
+    def __init__(self, rate_per_hour: float, *, zones=None):
+        super().__init__(zones=zones)
+        self.rate_per_hour = float(rate_per_hour)
+
+    def _allocate(self, n_buildings, n_zones):
+        self._minutes = torch.zeros(n_buildings, 1)
+
+    def reset(self, index):
+        self._minutes = self._minutes.index_fill(0, index, 0.0)
+
+    def apply(self, reading, truth, generator):
+        offset = self.rate_per_hour * self._minutes / 60.0
+        self._minutes = self._minutes + 1.0
+        faulty = self._restrict((offset != 0).expand_as(reading))
+        return torch.where(faulty, reading + offset, reading), faulty
+
+
+class SensorFault(Transform):
+    """Corrupts ``("sensor","zone_temperature")`` with fault models; writes ``("sensor","fault")``.
+
+    It acts on every output of the env it is appended to, reset outputs included, so put it
+    directly on the building env (inside any frame skip) for per-minute faults. It keeps the
+    models' state itself and honours partial resets (``"_reset"``).
+
+    Args:
+        *models: the :class:`FaultModel` instances, applied in order.
+
+    Keyword Args:
+        seed: seed of the transform's own generator. Defaults to ``None`` (non-deterministic).
+
+    Examples:
+        >>> from torchrl.envs import TransformedEnv
+        >>> from torchrl_hvac.envs import make_building
+        >>> building = make_building("four_zone", seed=0)
+        >>> env = TransformedEnv(building, SensorFault(IIDFault(0.5), seed=0))
+        >>> td = env.rollout(100)
+        >>> 0.4 < td["next", "sensor", "fault"].float().mean().item() < 0.6
+        True
+        >>> bool((td["next", "truth", "zone_temperature"] < 30).all())
+        True
+    """
+
+    def __init__(self, *models: FaultModel, seed: int | None = None):
+        super().__init__(in_keys=[keys.SENSOR_TEMPERATURE], out_keys=[keys.SENSOR_TEMPERATURE])
+        for model in models:
+            if not isinstance(model, FaultModel):
+                raise TypeError(f"SensorFault takes FaultModel instances, got {model!r}")
+        self.models = list(models)
+        self.generator = torch.Generator()
+        self.set_seed(seed)
+        self._bound_to = None
+
+    def set_seed(self, seed: int | None) -> None:
+        """Reseeds the fault generator (state is not cleared: reset the env for that)."""
+        if seed is None:
+            self.generator.seed()
+        else:
+            self.generator.manual_seed(int(seed))
+
+    def _ensure_bound(self, reading: torch.Tensor) -> None:
+        shape = (reading.shape[:-1].numel(), reading.shape[-1])
+        if self._bound_to != shape:
+            for model in self.models:
+                model.bind(*shape)
+            self._bound_to = shape
+
+    def _corrupt(self, tensordict: TensorDictBase) -> TensorDictBase:
+        reading = tensordict.get(keys.SENSOR_TEMPERATURE)
+        self._ensure_bound(reading)
+        flat = reading.reshape(self._bound_to)
+        truth = tensordict.get(keys.TRUE_TEMPERATURE).reshape(self._bound_to)
+        fault = tensordict.get(keys.SENSOR_FAULT, None)
+        fault = (
+            torch.zeros_like(flat, dtype=torch.bool)
+            if fault is None
+            else fault.reshape(self._bound_to)
+        )
+        for model in self.models:
+            flat, faulty = model.apply(flat, truth, self.generator)
+            fault = fault | faulty
+        tensordict.set(keys.SENSOR_TEMPERATURE, flat.reshape(reading.shape))
+        tensordict.set(keys.SENSOR_FAULT, fault.reshape(reading.shape))
+        return tensordict
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        return self._corrupt(next_tensordict)
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        reading = tensordict_reset.get(keys.SENSOR_TEMPERATURE)
+        self._ensure_bound(reading)
+        mask = tensordict.get(keys.RESET, None) if tensordict is not None else None
+        if mask is None:
+            for model in self.models:
+                model.reset(torch.arange(self._bound_to[0]))
+            return self._corrupt(tensordict_reset)
+        mask = mask.reshape(self._bound_to[0])
+        states = [model.state() for model in self.models]
+        for model in self.models:
+            model.reset(mask.nonzero().squeeze(-1))
+        self._corrupt(tensordict_reset)
+        # Buildings that were not reset keep their fault state: their reset outputs are unused.
+        for model, state in zip(self.models, states, strict=True):
+            model.restore(state, ~mask)
+        return tensordict_reset
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return self._corrupt(tensordict)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        shape = observation_spec[keys.SENSOR_TEMPERATURE].shape
+        observation_spec[keys.SENSOR_FAULT] = Binary(n=shape[-1], shape=shape, dtype=torch.bool)
+        return observation_spec
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({', '.join(map(repr, self.models))})"

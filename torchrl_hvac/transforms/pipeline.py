@@ -1,0 +1,156 @@
+"""The canonical fault-tolerant env stack, and :func:`make_env` that builds it.
+
+::
+
+    building env (1 step = 1 simulated minute)           make_building(...)
+      └─ SensorFault(*faults)        per minute           (only with faults)
+      └─ SensorHistory(k)            per minute           ("history","states")
+      └─ FrameSkipTransform(15)      1 control step = 15 minutes, rewards summed
+      └─ predictor                   ("proposal","predicted")        (when given)
+      └─ selector | SensorEstimate   ("estimate","zone_temperature")
+      └─ CatTensors                  "observation": hour, estimates, T_out, solar, forecasts
+      └─ ObservationNorm             fixed physical scales (OBSERVATION_SCALES)
+      └─ JointAction                 one action in [0, mⁿ) <-> n airflow levels
+      └─ RewardSum, StepCounter
+
+Every part is an ordinary TorchRL transform: build any sub-stack by hand with
+``TransformedEnv(make_building(...), Compose(...))``. The DQN observation has
+``1 + n + 1 + 1 + 2h`` entries (9 + n for the paper's h = 3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torchrl.envs import (
+    CatTensors,
+    Compose,
+    FrameSkipTransform,
+    ObservationNorm,
+    RewardSum,
+    StepCounter,
+    Transform,
+    TransformedEnv,
+)
+
+from torchrl_hvac import keys
+from torchrl_hvac.envs import Period, make_building
+from torchrl_hvac.transforms.actions import JointAction
+from torchrl_hvac.transforms.faults import FaultModel, SensorFault
+from torchrl_hvac.transforms.history import DEFAULT_WINDOW_MINUTES, SensorHistory
+from torchrl_hvac.transforms.selector import SensorEstimate
+
+#: (loc, scale) per observation part: the Q-network sees (x - loc) / scale.
+OBSERVATION_SCALES = {
+    keys.HOUR_OF_DAY: (12.0, 12.0),
+    keys.ESTIMATE_TEMPERATURE: (22.0, 5.0),
+    keys.OUTDOOR_TEMPERATURE: (25.0, 10.0),
+    keys.SOLAR_IRRADIANCE: (400.0, 400.0),
+    keys.FORECAST_OUTDOOR_TEMPERATURE: (25.0, 10.0),
+    keys.FORECAST_SOLAR_IRRADIANCE: (400.0, 400.0),
+}
+
+
+def fault_seed(seed: int) -> int:
+    """The fault generator's seed derived from an env seed (decorrelated from it)."""
+    return (int(seed) * 6364136223846793005 + 1442695040888963407) % 2**63
+
+
+class HVACEnv(TransformedEnv):
+    """A ``TransformedEnv`` whose ``set_seed`` also reseeds its :class:`SensorFault` transforms.
+
+    TorchRL's ``TransformedEnv.set_seed`` seeds only the base env; fault generators are the
+    transforms' own, so this keeps "same seed, same faults" true through ``set_seed``,
+    including inside ``ParallelEnv``, whose workers get different seeds.
+    """
+
+    def set_seed(self, seed: int | None = None, static_seed: bool = False) -> int | None:
+        if seed is not None:
+            for transform in self.transform:
+                if isinstance(transform, SensorFault):
+                    transform.set_seed(fault_seed(seed))
+        return super().set_seed(seed, static_seed=static_seed)
+
+
+def make_env(
+    preset: str = "four_zone",
+    backend: str = "rc",
+    *,
+    faults: Sequence[FaultModel] = (),
+    predictor: Transform | None = None,
+    selector: Transform | None = None,
+    batch_size: tuple[int, ...] | torch.Size = (),
+    period: str | Period = "train",
+    weather=None,
+    seed: int | None = None,
+    history: int = DEFAULT_WINDOW_MINUTES,
+    **overrides,
+) -> HVACEnv:
+    """Builds the stack of this module's docstring on a named building.
+
+    Args:
+        preset: the building. Defaults to ``"four_zone"``.
+        backend: the simulator. Defaults to ``"rc"``.
+
+    Keyword Args:
+        faults: fault models applied every minute. Defaults to ``()`` (no faults).
+        predictor: a transform writing ``("proposal","predicted")``. Defaults to ``None``.
+        selector: a transform writing ``("estimate","zone_temperature")``. Defaults to
+            ``None``: the raw reading (:class:`SensorEstimate`).
+        batch_size: buildings simulated together. Defaults to ``()``.
+        period: ``"train"``, ``"august"`` or a :class:`~torchrl_hvac.envs.Period`.
+            Defaults to ``"train"``.
+        weather: weather name, EPW path or Weather. Defaults to Fresno, CA TMY3.
+        seed: seeds the building and (through :func:`fault_seed`) the faults.
+            Defaults to ``None``.
+        history: k, the history window in minutes. Defaults to ``20``.
+        **overrides: passed to :func:`~torchrl_hvac.envs.make_building`.
+
+    Examples:
+        >>> from torchrl_hvac.transforms import IIDFault
+        >>> env = make_env("four_zone", faults=[IIDFault(0.2)], seed=0)
+        >>> td = env.rollout(3)
+        >>> td["observation"].shape, env.action_spec.space.n
+        (torch.Size([3, 13]), 16)
+    """
+    base = make_building(
+        preset,
+        backend,
+        batch_size=batch_size,
+        period=period,
+        weather=weather,
+        seed=seed,
+        **overrides,
+    )
+    config = base.config
+    transforms: list[Transform] = []
+    if faults:
+        transforms.append(SensorFault(*faults, seed=None if seed is None else fault_seed(seed)))
+    transforms += [SensorHistory(history), FrameSkipTransform(config.control_step_minutes)]
+    if predictor is not None:
+        transforms.append(predictor)
+    transforms.append(selector if selector is not None else SensorEstimate())
+    loc, scale = _observation_scales(base.n_zones, config.forecast_steps)
+    transforms += [
+        CatTensors(list(OBSERVATION_SCALES), out_key=keys.OBSERVATION, del_keys=False, sort=False),
+        ObservationNorm(loc=loc, scale=scale, in_keys=[keys.OBSERVATION], standard_normal=True),
+        JointAction(base.n_zones, config.airflow_levels),
+        RewardSum(),
+        StepCounter(),
+    ]
+    return HVACEnv(base, Compose(*transforms))
+
+
+def _observation_scales(n_zones: int, horizon: int) -> tuple[torch.Tensor, torch.Tensor]:
+    widths = {
+        keys.ESTIMATE_TEMPERATURE: n_zones,
+        keys.FORECAST_OUTDOOR_TEMPERATURE: horizon,
+        keys.FORECAST_SOLAR_IRRADIANCE: horizon,
+    }
+    loc, scale = [], []
+    for key, (mean, spread) in OBSERVATION_SCALES.items():
+        width = widths.get(key, 1)
+        loc += [mean] * width
+        scale += [spread] * width
+    return torch.tensor(loc), torch.tensor(scale)
