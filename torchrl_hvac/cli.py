@@ -112,9 +112,86 @@ def collect(settings: CollectSettings) -> int:
     return 0
 
 
+@dataclass
+class TrainPredictorSettings:
+    """Train the temperature predictor on the windows `collect` wrote (labelled data only)."""
+
+    data: Path = field(default=Path("data.pt"), metadata={"help": "file written by collect"})
+    out: Path = field(default=Path("predictor.pt"), metadata={"help": "checkpoint to write"})
+    metrics: Path = field(default=Path("predictor.json"), metadata={"help": "metrics JSON"})
+    eval_data: str = field(
+        default="", metadata={"help": "optional second collect file to report RMSE on"}
+    )
+    epochs: int = field(default=100, metadata={"help": "maximum epochs"})
+    fault_p: float = field(default=0.1, metadata={"help": "P_pre, IID faults in training"})
+    lr: float = field(default=1e-3, metadata={"help": "Adam learning rate"})
+    batch_size: int = field(default=32, metadata={"help": "windows per step"})
+    patience: int = field(default=15, metadata={"help": "early-stopping patience, epochs"})
+    seed: int = field(default=0, metadata={"help": "seed"})
+
+
+def train_predictor(settings: TrainPredictorSettings) -> int:
+    from torchrl_hvac.modules import PredictorConfig, save_checkpoint
+    from torchrl_hvac.trainers.data import load_data
+    from torchrl_hvac.trainers.predictor import (
+        PredictorTrainingConfig,
+        predictor_rmse,
+    )
+    from torchrl_hvac.trainers.predictor import train_predictor as train
+
+    data, meta = load_data(settings.data)
+    samples = data["windows"]
+    k, features = samples.get(("history", "states")).shape[-2:]
+    config = PredictorTrainingConfig(
+        network=PredictorConfig(n_zones=(features - 2) // 2, k=k),
+        epochs=settings.epochs,
+        fault_p=settings.fault_p,
+        lr=settings.lr,
+        batch_size=settings.batch_size,
+        patience=settings.patience,
+        seed=settings.seed,
+        log_dir=settings.out.parent / "logs",
+    )
+    started = time.perf_counter()
+    result = train(samples, config)
+    metrics = {
+        **result.metrics,
+        "wall_time_s": time.perf_counter() - started,
+        "data": str(settings.data),
+        "settings": {k: str(v) for k, v in dataclasses.asdict(settings).items()},
+    }
+    if settings.eval_data:
+        evaluation, eval_meta = load_data(settings.eval_data)
+        metrics["eval/data"] = settings.eval_data
+        metrics["eval/rmse_clean"] = predictor_rmse(result.net, evaluation["windows"]).tolist()
+        metrics["eval/rmse_faulty"] = predictor_rmse(
+            result.net, evaluation["windows"], fault_p=settings.fault_p, seed=settings.seed
+        ).tolist()
+    save_checkpoint(settings.out, result.net, {"preset": meta.get("preset"), "data": meta})
+    _write_json(settings.metrics, metrics)
+    for key in ("val/rmse_clean", "eval/rmse_clean", "eval/rmse_faulty"):
+        if key in metrics:
+            print(f"{key} per zone (K): " + ", ".join(f"{v:.3f}" for v in metrics[key]))
+    print(f"checkpoint: {settings.out}, metrics: {settings.metrics}")
+    return 0
+
+
+def _write_json(path: Path, payload: dict) -> None:
+    import json
+    import os
+    import tempfile
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as handle:
+        json.dump(payload, handle, indent=2)
+    os.replace(tmp, path)
+
+
 COMMANDS: dict[str, tuple[type, Callable[[object], int]]] = {
     "demo": (DemoSettings, demo),
     "collect": (CollectSettings, collect),
+    "train-predictor": (TrainPredictorSettings, train_predictor),
 }
 
 

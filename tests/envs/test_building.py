@@ -25,7 +25,7 @@ class RandomLevels:
 
 
 @pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
-@pytest.mark.parametrize("batch_size", [(), (8,)])
+@pytest.mark.parametrize("batch_size", [(), (8,), (2, 3)])
 def test_check_env_specs(preset, batch_size):
     env = make_building(preset, batch_size=batch_size, seed=0)
     check_env_specs(env, seed=0)

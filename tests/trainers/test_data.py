@@ -26,21 +26,22 @@ def hand_trajectory(steps=6, n=1):
 
 def test_windows_on_a_hand_made_trajectory():
     out = windows(hand_trajectory(), k=3, stride=2)
-    assert out.shape == (3,)  # rows 2, 4, 6
+    assert out.shape == (3,)  # labels at rows 2, 4, 6
     history = out[keys.HISTORY_STATES]
+    # The window of the label at row 2 holds rows -1 (back-filled from row 0), 0 and 1.
     expected_first = torch.tensor(
-        [[0 / 60, 20.0, 40.0, 0.0], [1 / 60, 21.0, 41.0, 1.0], [2 / 60, 22.0, 42.0, 0.0]]
+        [[24 - 1 / 60, 20.0, 40.0, 0.0], [0 / 60, 20.0, 40.0, 0.0], [1 / 60, 21.0, 41.0, 1.0]]
     )
     assert torch.allclose(history[0], expected_first)
-    assert torch.allclose(history[2, :, 1], torch.tensor([24.0, 25.0, 26.0]))
+    assert torch.allclose(history[2, :, 1], torch.tensor([23.0, 24.0, 25.0]))  # rows 3, 4, 5
     assert torch.equal(out[keys.TRUE_TEMPERATURE][:, 0], torch.tensor([32.0, 34.0, 36.0]))
 
 
 def test_windows_backfill_before_the_first_row():
     history = windows(hand_trajectory(), k=4, stride=1)[keys.HISTORY_STATES][0]
-    # row 1 is the last; before row 0 the window repeats row 0 with the clock running back
-    assert torch.allclose(history[:, 1], torch.tensor([20.0, 20.0, 20.0, 21.0]))
-    assert torch.allclose(history[:, 0], torch.tensor([24 - 2 / 60, 24 - 1 / 60, 0.0, 1 / 60]))
+    # label at row 1: rows -3..0, i.e. row 0 repeated with the clock running back
+    assert torch.allclose(history[:, 1], torch.tensor([20.0, 20.0, 20.0, 20.0]))
+    assert torch.allclose(history[:, 0], torch.tensor([24 - 3 / 60, 24 - 2 / 60, 24 - 1 / 60, 0.0]))
 
 
 def test_windows_rejects_bad_arguments():

@@ -20,22 +20,26 @@ class TestSensorEstimateContract(TransformContract):
         return [SensorFault(DropoutFault(0.5), seed=0), SensorEstimate()]
 
 
-def test_window_is_the_last_k_minutes_oldest_first():
+def test_window_is_the_k_minutes_before_the_current_one_oldest_first():
     env = TransformedEnv(building(), SensorHistory(5))
     td = env.rollout(12, ConstantController(1))
-    window = td["next", keys.HISTORY_STATES][-1]  # [5, 10]
-    expected_temps = td["next", keys.SENSOR_TEMPERATURE][-5:]
+    window = td["next", keys.HISTORY_STATES][-1]  # [5, 10] at minute 12: minutes 7..11
+    expected_temps = td["next", keys.SENSOR_TEMPERATURE][-6:-1]
     assert torch.equal(window[:, 1:5], expected_temps)
-    assert torch.allclose(window[:, 0], td["next", keys.HOUR_OF_DAY][-5:, 0])
-    assert torch.equal(window[:, 5], td["next", keys.OUTDOOR_TEMPERATURE][-5:, 0])
+    assert torch.allclose(window[:, 0], td["next", keys.HOUR_OF_DAY][-6:-1, 0])
+    assert torch.equal(window[:, 5], td["next", keys.OUTDOOR_TEMPERATURE][-6:-1, 0])
     assert (window[:, 6:] == 1.0).all()  # full airflow as a fraction of the maximum
+    assert not (window[:, 1:5] == td["next", keys.SENSOR_TEMPERATURE][-1]).all(-1).any()
 
 
 def test_reset_backfills_with_the_clock_running_back():
     env = TransformedEnv(building(), SensorHistory(4))
-    window = env.reset()[keys.HISTORY_STATES]
-    assert torch.allclose(window[:, 0], torch.tensor([24 - 3 / 60, 24 - 2 / 60, 24 - 1 / 60, 0.0]))
-    assert (window[:, 1:5] == window[-1, 1:5]).all()
+    td = env.reset()
+    window = td[keys.HISTORY_STATES]
+    assert torch.allclose(
+        window[:, 0], torch.tensor([24 - 4 / 60, 24 - 3 / 60, 24 - 2 / 60, 24 - 1 / 60])
+    )
+    assert (window[:, 1:5] == td[keys.SENSOR_TEMPERATURE]).all()
 
 
 def test_partial_reset_clears_history_only_where_asked():

@@ -59,7 +59,7 @@ def test_one_step_is_a_control_step_and_observation_has_9_plus_n_values():
 def test_faults_happen_every_minute_inside_the_frame_skip():
     env = make_env("four_zone", faults=[IIDFault(0.5)], period=DAY, seed=0)
     td = env.rollout(3)
-    window = td["next", keys.HISTORY_STATES][-1]  # 20 minutes of readings
+    window = td["next", keys.HISTORY_STATES][-1]  # the 20 minutes before the current one
     truth_like = (window[:, 1:5] > 10) & (window[:, 1:5] < 40)
     assert truth_like.all()
     changes = (window[1:, 1:5] - window[:-1, 1:5]).abs() > 1.0

@@ -1,5 +1,14 @@
 """Networks and rule-based policies, as TensorDictModules."""
 
+from torchrl_hvac.modules.checkpoint import load_checkpoint, save_checkpoint
+from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet
 from torchrl_hvac.modules.rules import ConstantController, OnOffController
 
-__all__ = ["ConstantController", "OnOffController"]
+__all__ = [
+    "ConstantController",
+    "OnOffController",
+    "PredictorConfig",
+    "PredictorNet",
+    "load_checkpoint",
+    "save_checkpoint",
+]

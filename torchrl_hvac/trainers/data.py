@@ -6,8 +6,8 @@ reset observation, row ``t`` the observation after minute ``t``, with the ``"act
 levels) that led to it (zeros for row 0).
 
 :func:`windows` turns a trajectory into the predictor's samples: for each row ``t = s, 2s, ...``
-(stride ``s``), the k-minute history ending at ``t`` (built exactly as
-:class:`~torchrl_hvac.transforms.SensorHistory` builds it online, back-filled before the first
+(stride ``s``), the k minutes before ``t`` (rows ``t − k … t − 1``, built exactly as
+:class:`~torchrl_hvac.transforms.SensorHistory` builds them online, back-filled before the first
 row) and the true zone temperatures at ``t`` as the label. The paper's default, 8 days of ON-OFF
 operation with k = 20 and s = 2, gives 11,520 / 2 = 5,760 samples.
 """
@@ -94,7 +94,7 @@ def windows(trajectory: TensorDictBase, k: int = 20, stride: int = 2) -> TensorD
 
     Returns:
         ``[L]`` (or ``[*B, L]``) samples, ``L = T // stride``: ``("history","states")``
-        ``[k, 2 + 2n]`` ending at rows ``stride, 2·stride, ...`` and the label
+        ``[k, 2 + 2n]`` of the k rows before rows ``stride, 2·stride, ...`` and the label
         ``("truth","zone_temperature")`` ``[n]`` at those rows.
     """
     if int(k) != k or k < 1 or int(stride) != stride or stride < 1:
@@ -108,9 +108,9 @@ def windows(trajectory: TensorDictBase, k: int = 20, stride: int = 2) -> TensorD
     histories, labels = [], []
     for one, top in zip(flat.unbind(0), max_airflow.unbind(0), strict=True):
         rows = history_row(one, top)  # [T + 1, F]
-        padded = torch.cat([backfill(rows[:1], k)[0, :-1], rows], 0)  # [T + k, F]
+        padded = torch.cat([backfill(rows[:1], k + 1)[0, :-1], rows], 0)  # row r at r + k
         ends = torch.arange(stride, steps + 1, stride)
-        index = ends[:, None] + torch.arange(k)[None, :]  # padded row of each window entry
+        index = ends[:, None] + torch.arange(k)[None, :]  # padded rows r .. r + k - 1
         histories.append(padded[index])
         labels.append(one.get(keys.TRUE_TEMPERATURE)[ends])
     out = TensorDict(

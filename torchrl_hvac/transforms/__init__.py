@@ -14,6 +14,7 @@ from torchrl_hvac.transforms.faults import (
 )
 from torchrl_hvac.transforms.history import SensorHistory
 from torchrl_hvac.transforms.pipeline import HVACEnv, make_env
+from torchrl_hvac.transforms.predictor import TemperaturePredictor
 from torchrl_hvac.transforms.selector import SensorEstimate
 
 __all__ = [
@@ -30,5 +31,6 @@ __all__ = [
     "SensorHistory",
     "SpoofFault",
     "StuckFault",
+    "TemperaturePredictor",
     "make_env",
 ]

@@ -2,10 +2,13 @@
 
 Each row of ``("history","states")`` is built from one minute's observation by
 :func:`history_row`: ``[hour_of_day, T_sensor(1..n), T_out, airflow(1..n)]`` with the airflow as
-a fraction of each zone's maximum (for m = 2 levels, exactly the action). The window is
-``[*B, k, 2 + 2n]``, oldest minute first; its last row is the current minute. The same function
-builds the offline training windows (:func:`torchrl_hvac.trainers.data.windows`), so the
-predictor sees the same layout at training and at run time.
+a fraction of each zone's maximum (for m = 2 levels, exactly the action). At minute ``t`` the
+window ``[*B, k, 2 + 2n]`` holds minutes ``t − k … t − 1``, oldest first: as in the paper
+(S_{t−i}, A_{t−i}, i ∈ [1, k]) the current reading is *not* in it, so a fault at ``t`` cannot leak
+into the prediction of ``T_t``, and the raw reading and the prediction are two independent
+proposals. The same functions build the offline training windows
+(:func:`torchrl_hvac.trainers.data.windows`), so the predictor sees the same layout at training
+and at run time.
 
 Missing readings (NaN, from :class:`~torchrl_hvac.transforms.DropoutFault`) are replaced by the
 zone's previous reading in the window (at reset, by ``fallback_c``).
@@ -57,7 +60,7 @@ def fill_missing(row: torch.Tensor, previous: torch.Tensor, n_zones: int) -> tor
 
 
 class SensorHistory(Transform):
-    """Keeps the last ``k`` minutes of observations in ``("history","states")``.
+    """Keeps the ``k`` minutes before the current one in ``("history","states")``.
 
     Place it inside the frame skip, after any :class:`~torchrl_hvac.transforms.SensorFault`, so
     that it records every minute as read. At reset the window is back-filled with the reset
@@ -107,7 +110,8 @@ class SensorHistory(Transform):
         row = history_row(tensordict_reset, self._max_airflow_kg_per_s())
         n = (row.shape[-1] - 2) // 2
         row = fill_missing(row, torch.full_like(row, self.fallback_c), n)
-        window = backfill(row, self.k)
+        # k + 1 rows: the k minutes before the reset minute (the output), then the reset minute.
+        window = backfill(row, self.k + 1)
         mask = tensordict.get(keys.RESET, None) if tensordict is not None else None
         if mask is not None and self._states is not None and self._states.shape == window.shape:
             window = torch.where(mask.reshape(-1, 1, 1), window, self._states)
@@ -122,9 +126,9 @@ class SensorHistory(Transform):
         return self._write(next_tensordict)
 
     def _write(self, td: TensorDictBase) -> TensorDictBase:
-        return td.set(
-            keys.HISTORY_STATES, self._states.reshape(*td.batch_size, *self._states.shape[1:])
-        )
+        """Writes the k minutes before the current one (all buffered rows but the last)."""
+        window = self._states[:, :-1]
+        return td.set(keys.HISTORY_STATES, window.reshape(*td.batch_size, *window.shape[1:]))
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         raise RuntimeError("SensorHistory is stateful: append it to an env, it has no offline use")

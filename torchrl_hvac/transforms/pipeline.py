@@ -78,7 +78,7 @@ def make_env(
     backend: str = "rc",
     *,
     faults: Sequence[FaultModel] = (),
-    predictor: Transform | None = None,
+    predictor: Transform | torch.nn.Module | None = None,
     selector: Transform | None = None,
     batch_size: tuple[int, ...] | torch.Size = (),
     period: str | Period = "train",
@@ -95,7 +95,9 @@ def make_env(
 
     Keyword Args:
         faults: fault models applied every minute. Defaults to ``()`` (no faults).
-        predictor: a transform writing ``("proposal","predicted")``. Defaults to ``None``.
+        predictor: a transform writing ``("proposal","predicted")``, or a network (such as a
+            :class:`~torchrl_hvac.modules.PredictorNet`) to wrap in
+            :class:`~torchrl_hvac.transforms.TemperaturePredictor`. Defaults to ``None``.
         selector: a transform writing ``("estimate","zone_temperature")``. Defaults to
             ``None``: the raw reading (:class:`SensorEstimate`).
         batch_size: buildings simulated together. Defaults to ``()``.
@@ -129,6 +131,10 @@ def make_env(
         transforms.append(SensorFault(*faults, seed=None if seed is None else fault_seed(seed)))
     transforms += [SensorHistory(history), FrameSkipTransform(config.control_step_minutes)]
     if predictor is not None:
+        if not isinstance(predictor, Transform):
+            from torchrl_hvac.transforms.predictor import TemperaturePredictor
+
+            predictor = TemperaturePredictor(predictor)
         transforms.append(predictor)
     transforms.append(selector if selector is not None else SensorEstimate())
     loc, scale = _observation_scales(base.n_zones, config.forecast_steps)

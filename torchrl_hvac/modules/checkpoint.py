@@ -1,0 +1,79 @@
+"""Checkpoints: weights plus the config that built them, written atomically, read safely."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet
+
+_KINDS = {"predictor": (PredictorNet, PredictorConfig)}
+
+
+def save_checkpoint(path: str | Path, net: nn.Module, meta: dict | None = None) -> Path:
+    """Writes ``net``'s weights and config to ``path`` atomically.
+
+    Args:
+        path: the file.
+        net: a :class:`~torchrl_hvac.modules.PredictorNet`.
+        meta: JSON-able facts to keep with it (building preset, training data...).
+            Defaults to ``None``.
+    """
+    kind = next((k for k, (cls, _) in _KINDS.items() if isinstance(net, cls)), None)
+    if kind is None:
+        raise TypeError(f"cannot checkpoint a {type(net).__name__}: expected one of {list(_KINDS)}")
+    payload = {
+        "kind": kind,
+        "config": dataclasses.asdict(net.config),
+        "state_dict": net.state_dict(),
+        "meta": dict(meta or {}),
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    os.close(fd)
+    try:
+        torch.save(payload, tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def load_checkpoint(
+    path: str | Path, *, n_zones: int | None = None, k: int | None = None
+) -> tuple[nn.Module, dict]:
+    """Rebuilds a network from a checkpoint: ``(net, meta)``, the net in eval mode.
+
+    Keyword Args:
+        n_zones: if given, the number of zones the checkpoint must be for. Defaults to ``None``.
+        k: if given, the history length it must be for. Defaults to ``None``.
+
+    Raises:
+        ValueError: for a missing or foreign file, or a checkpoint made for another n or k.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"checkpoint {str(path)!r} does not exist")
+    try:
+        payload = torch.load(path, weights_only=True)
+        net_type, config_type = _KINDS[payload["kind"]]
+        config = payload["config"]
+        config = config_type(**{**config, "hidden": tuple(config["hidden"])})
+    except Exception as err:
+        raise ValueError(f"{str(path)!r} is not a torchrl-hvac checkpoint: {err}") from err
+    for name, wanted in (("n_zones", n_zones), ("k", k)):
+        if wanted is not None and getattr(config, name) != wanted:
+            raise ValueError(
+                f"checkpoint {str(path)!r} was made for {name}={getattr(config, name)}, "
+                f"expected {name}={wanted}"
+            )
+    net = net_type(config)
+    net.load_state_dict(payload["state_dict"])
+    return net.eval(), payload["meta"]

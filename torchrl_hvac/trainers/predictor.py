@@ -1,0 +1,195 @@
+"""Training the temperature predictor on labelled windows (the paper's "labelled data only").
+
+Histories carry IID sensor faults at P_pre = 0.1 (a fresh draw every epoch, so the network
+never sees the same corruption twice); labels are the true temperatures. Adam, MSE on
+``T_pre`` (the network adds T_ofs itself). The last ``validation_fraction`` of the windows in
+time order is held out, so overlapping windows never straddle the split; early stopping
+watches the held-out RMSE under the training faults.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+from tqdm.auto import tqdm
+
+from torchrl_hvac import keys
+from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet
+from torchrl_hvac.transforms.faults import IIDFault
+
+
+@dataclass
+class PredictorTrainingConfig:
+    """How :func:`train_predictor` trains; the defaults are the paper's where it gives them.
+
+    Keyword Args:
+        network: the predictor's shape (n and k are checked against the data).
+            Defaults to :class:`PredictorConfig` ``()``.
+        fault_p: P_pre, IID fault probability in the training histories. Defaults to ``0.1``.
+        epochs: maximum passes over the training windows. Defaults to ``100``.
+        batch_size: windows per step. Defaults to ``32``.
+        lr: Adam learning rate. Defaults to ``1e-3``.
+        validation_fraction: the time-ordered tail held out. Defaults to ``0.2``.
+        patience: epochs without a better held-out RMSE before stopping; ``None`` never stops
+            early. Defaults to ``15``.
+        seed: seeds initialisation, shuffling and faults. Defaults to ``0``.
+        log_dir: folder for a TorchRL CSV log; ``None`` logs nothing. Defaults to ``None``.
+        progress: show a progress bar. Defaults to ``True``.
+    """
+
+    network: PredictorConfig = field(default_factory=PredictorConfig)
+    fault_p: float = 0.1
+    epochs: int = 100
+    batch_size: int = 32
+    lr: float = 1e-3
+    validation_fraction: float = 0.2
+    patience: int | None = 15
+    seed: int = 0
+    log_dir: Path | None = None
+    progress: bool = True
+
+    def __post_init__(self):
+        if not 0.0 < self.validation_fraction < 1.0:
+            raise ValueError(
+                f"validation_fraction must be in (0, 1), got {self.validation_fraction}"
+            )
+        if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
+            raise ValueError(
+                f"epochs and batch_size must be >= 1 and lr > 0, got {self.epochs}, "
+                f"{self.batch_size}, {self.lr}"
+            )
+
+
+def corrupt_histories(
+    histories: torch.Tensor, p: float, generator: torch.Generator, low=10.0, high=40.0
+) -> torch.Tensor:
+    """Histories ``[L, k, 2+2n]`` with IID faults on their temperature readings."""
+    n = (histories.shape[-1] - 2) // 2
+    if p == 0:
+        return histories
+    readings = histories[..., 1 : 1 + n].reshape(-1, n)
+    model = IIDFault(p, low, high)
+    model.bind(*readings.shape)
+    faulty, _ = model.apply(readings, readings, generator)
+    out = histories.clone()
+    out[..., 1 : 1 + n] = faulty.reshape(*histories.shape[:-1], n)
+    return out
+
+
+@torch.no_grad()
+def predictor_rmse(
+    net: nn.Module, samples: TensorDictBase, *, fault_p: float = 0.0, seed: int = 0
+) -> torch.Tensor:
+    """RMSE per zone ``[n]`` (K) of ``net`` on windows, optionally with IID faults."""
+    histories = samples.get(keys.HISTORY_STATES)
+    histories = corrupt_histories(histories, fault_p, torch.Generator().manual_seed(seed))
+    was_training = net.training
+    net.eval()
+    predicted = torch.cat([net(chunk) for chunk in histories.split(4096)])
+    net.train(was_training)
+    return (predicted - samples.get(keys.TRUE_TEMPERATURE)).pow(2).mean(0).sqrt()
+
+
+@dataclass
+class PredictorResult:
+    """What :func:`train_predictor` returns: the best network and its numbers."""
+
+    net: PredictorNet
+    metrics: dict
+
+
+def train_predictor(
+    samples: TensorDictBase, config: PredictorTrainingConfig | None = None
+) -> PredictorResult:
+    """Trains a :class:`PredictorNet` on ``(history, label)`` windows.
+
+    Args:
+        samples: windows from :func:`torchrl_hvac.trainers.data.windows` ``[L]``.
+        config: how to train. Defaults to :class:`PredictorTrainingConfig` ``()``.
+
+    Returns:
+        The network with the best held-out RMSE, and metrics: ``train/loss`` per epoch,
+        ``val/rmse_faulty`` and ``val/rmse_clean`` per zone, ``best_epoch``, ``epochs``.
+
+    Examples:
+        >>> from torchrl_hvac.envs import Period, make_building
+        >>> from torchrl_hvac.modules import OnOffController
+        >>> from torchrl_hvac.trainers.data import collect, windows
+        >>> env = make_building("single_zone", period=Period("07-01", 1), seed=0)
+        >>> data = windows(collect(env, OnOffController(1), 600, progress=False), k=5)
+        >>> cfg = PredictorTrainingConfig(network=PredictorConfig(1, 5, (32,)), epochs=2,
+        ...                               progress=False)
+        >>> result = train_predictor(data, cfg)
+        >>> result.metrics["epochs"]
+        2
+    """
+    config = config if config is not None else PredictorTrainingConfig()
+    histories = samples.get(keys.HISTORY_STATES)
+    labels = samples.get(keys.TRUE_TEMPERATURE)
+    if samples.batch_dims != 1:
+        raise ValueError(f"expected windows of shape [L], got batch shape {tuple(samples.shape)}")
+    k, features = histories.shape[-2:]
+    network = config.network
+    if (network.k, network.features) != (k, features):
+        raise ValueError(
+            f"the data has k={k} and {features} features per row (n={(features - 2) // 2}); "
+            f"the network config has k={network.k}, n={network.n_zones}"
+        )
+    split = int(round(len(samples) * (1.0 - config.validation_fraction)))
+    if split < 1 or split >= len(samples):
+        raise ValueError(f"{len(samples)} windows are too few to hold out a validation split")
+    generator = torch.Generator().manual_seed(config.seed)
+    # nn.Linear initialises from the global RNG: fork it so training never touches the caller's.
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(config.seed)
+        net = PredictorNet(network)
+    optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
+    train_x, train_y = histories[:split], labels[:split]
+    val = samples[split:]
+    logger = None
+    if config.log_dir is not None:
+        from torchrl.record.loggers.csv import CSVLogger
+
+        logger = CSVLogger(exp_name="predictor", log_dir=str(config.log_dir))
+    best, best_epoch, best_state, losses = float("inf"), -1, None, []
+    bar = tqdm(range(config.epochs), desc="predictor", unit="epoch", disable=not config.progress)
+    for epoch in bar:
+        net.train()
+        corrupted = corrupt_histories(train_x, config.fault_p, generator)
+        order = torch.randperm(split, generator=generator)
+        total = 0.0
+        for batch in order.split(config.batch_size):
+            loss = (net(corrupted[batch]) - train_y[batch]).pow(2).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            total += loss.item() * len(batch)
+        losses.append(total / split)
+        rmse = predictor_rmse(net, val, fault_p=config.fault_p, seed=config.seed).mean().item()
+        if logger is not None:
+            logger.log_scalar("train/loss", losses[-1], step=epoch)
+            logger.log_scalar("val/rmse_faulty", rmse, step=epoch)
+        bar.set_postfix(loss=f"{losses[-1]:.4f}", val_rmse=f"{rmse:.3f}")
+        if rmse < best:
+            best, best_epoch = rmse, epoch
+            best_state = {name: t.clone() for name, t in net.state_dict().items()}
+        elif config.patience is not None and epoch - best_epoch >= config.patience:
+            break
+    net.load_state_dict(best_state)
+    net.eval()
+    metrics = {
+        "train/loss": losses,
+        "val/rmse_faulty": predictor_rmse(
+            net, val, fault_p=config.fault_p, seed=config.seed
+        ).tolist(),
+        "val/rmse_clean": predictor_rmse(net, val).tolist(),
+        "best_epoch": best_epoch,
+        "epochs": len(losses),
+        "train_windows": split,
+        "val_windows": len(samples) - split,
+    }
+    return PredictorResult(net=net, metrics=metrics)
