@@ -178,14 +178,10 @@ def train_predictor(settings: TrainPredictorSettings) -> int:
 
 def _write_json(path: Path, payload: dict) -> None:
     import json
-    import os
-    import tempfile
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as handle:
-        json.dump(payload, handle, indent=2)
-    os.replace(tmp, path)
+    from torchrl_hvac._io import atomic_write
+
+    atomic_write(path, lambda tmp: Path(tmp).write_text(json.dumps(payload, indent=2)))
 
 
 COMMANDS: dict[str, tuple[type, Callable[[object], int]]] = {

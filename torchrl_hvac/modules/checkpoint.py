@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import os
-import tempfile
 from pathlib import Path
 
 import torch
 from torch import nn
 
+from torchrl_hvac._io import atomic_write
 from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet
 
 _KINDS = {"predictor": (PredictorNet, PredictorConfig)}
@@ -33,17 +32,7 @@ def save_checkpoint(path: str | Path, net: nn.Module, meta: dict | None = None) 
         "state_dict": net.state_dict(),
         "meta": dict(meta or {}),
     }
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.close(fd)
-    try:
-        torch.save(payload, tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return atomic_write(path, lambda tmp: torch.save(payload, tmp))
 
 
 def load_checkpoint(

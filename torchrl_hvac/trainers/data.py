@@ -14,8 +14,6 @@ operation with k = 20 and s = 2, gives 11,520 / 2 = 5,760 samples.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import torch
@@ -23,6 +21,7 @@ from tensordict import TensorDict, TensorDictBase
 from tqdm.auto import tqdm
 
 from torchrl_hvac import keys
+from torchrl_hvac._io import atomic_write
 from torchrl_hvac.transforms.history import backfill, history_row
 
 TRAJECTORY_KEYS = (
@@ -125,8 +124,6 @@ def save_data(path: str | Path, data: dict[str, TensorDictBase], meta: dict) -> 
 
     The file loads with ``torch.load(weights_only=True)``; use :func:`load_data`.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     payload = {
         "meta": dict(meta),
         "data": {
@@ -134,15 +131,7 @@ def save_data(path: str | Path, data: dict[str, TensorDictBase], meta: dict) -> 
             for name, td in data.items()
         },
     }
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.close(fd)
-    try:
-        torch.save(payload, tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return atomic_write(path, lambda tmp: torch.save(payload, tmp))
 
 
 def load_data(path: str | Path) -> tuple[dict[str, TensorDictBase], dict]:
