@@ -18,6 +18,7 @@ from pathlib import Path
 import torch
 
 import torchrl_hvac
+from torchrl_hvac import keys
 
 
 @dataclass
@@ -53,7 +54,7 @@ def demo(settings: DemoSettings) -> int:
     kpis, trajectories = {}, {}
     started = time.perf_counter()
     for label, env in runs.items():
-        policy = OnOffController(env.base_env.n_zones if hasattr(env, "base_env") else env.n_zones)
+        policy = OnOffController(env.full_action_spec[keys.ACTION].shape[-1])
         with torch.no_grad():
             trajectory = env.rollout(period.minutes, policy, break_when_any_done=False)
         trajectories[label] = trajectory
