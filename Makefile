@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed-dev
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint pretrained clean
 
 $(STAMP): pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -22,6 +22,12 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/env_throughput.py
+
+# The shipped predictor/selector weights and their reports (about 15 min on 2 cores; 15 selector epochs, not the paper's 50, see docs/predictor.md).
+pretrained: $(STAMP)
+	for preset in single_zone four_zone; do \
+		$(VENV)/bin/torchrl-hvac pretrain --preset $$preset --selector-epochs 15 --out torchrl_hvac/pretrained || exit 1; \
+	done
 
 clean:
 	rm -rf $(VENV) demo-output .pytest_cache

@@ -142,9 +142,9 @@ def train_predictor(settings: TrainPredictorSettings) -> int:
 
     data, meta = load_data(settings.data)
     samples = data["windows"]
-    k, features = samples.get(("history", "states")).shape[-2:]
+    n_zones, k = _window_shape(samples)
     config = PredictorTrainingConfig(
-        network=PredictorConfig(n_zones=(features - 2) // 2, k=k),
+        network=PredictorConfig(n_zones=n_zones, k=k),
         epochs=settings.epochs,
         fault_p=settings.fault_p,
         lr=settings.lr,
@@ -177,6 +177,243 @@ def train_predictor(settings: TrainPredictorSettings) -> int:
     return 0
 
 
+@dataclass
+class TrainSelectorSettings:
+    """Train the proposal selector on the windows `collect` wrote (self-supervised pairs)."""
+
+    data: Path = field(default=Path("data.pt"), metadata={"help": "file written by collect"})
+    predictor: str = field(
+        default="",
+        metadata={"help": "predictor checkpoint for the run-time pairs ('' = paper pairs only)"},
+    )
+    out: Path = field(default=Path("selector.pt"), metadata={"help": "checkpoint to write"})
+    metrics: Path = field(default=Path("selector.json"), metadata={"help": "metrics JSON"})
+    eval_data: str = field(
+        default="",
+        metadata={"help": "optional collect file to measure the choices on (needs --predictor)"},
+    )
+    epochs: int = field(default=50, metadata={"help": "epochs"})
+    fault_p: float = field(default=0.3, metadata={"help": "P_sel, IID faults in the histories"})
+    predicted_pairs: int = field(
+        default=4, metadata={"help": "run-time (raw, predicted) pairs per window"}
+    )
+    lr: float = field(default=1e-4, metadata={"help": "Adam learning rate"})
+    batch_size: int = field(default=128, metadata={"help": "pairs per step"})
+    seed: int = field(default=0, metadata={"help": "seed"})
+
+
+def train_selector(settings: TrainSelectorSettings) -> int:
+    from torchrl_hvac.modules import SelectorConfig, load_checkpoint, save_checkpoint
+    from torchrl_hvac.trainers.data import load_data
+    from torchrl_hvac.trainers.selector import SelectorTrainingConfig
+    from torchrl_hvac.trainers.selector import train_selector as train
+
+    data, meta = load_data(settings.data)
+    samples = data["windows"]
+    n_zones, k = _window_shape(samples)
+    predictor = None
+    if settings.predictor:
+        predictor, _ = load_checkpoint(settings.predictor, n_zones=n_zones, k=k, kind="predictor")
+    elif settings.eval_data:
+        raise ValueError("--eval-data measures predictor + selector: give --predictor too")
+    config = SelectorTrainingConfig(
+        network=SelectorConfig(n_zones=n_zones, k=k),
+        epochs=settings.epochs,
+        fault_p=settings.fault_p,
+        predicted_pairs=settings.predicted_pairs,
+        lr=settings.lr,
+        batch_size=settings.batch_size,
+        seed=settings.seed,
+        log_dir=settings.out.parent / "logs",
+    )
+    started = time.perf_counter()
+    result = train(samples, config, predictor=predictor)
+    metrics = {
+        **result.metrics,
+        "wall_time_s": time.perf_counter() - started,
+        "data": str(settings.data),
+        "settings": {k: str(v) for k, v in dataclasses.asdict(settings).items()},
+    }
+    if settings.eval_data:
+        evaluation, _ = load_data(settings.eval_data)
+        metrics["eval"] = _selection_report(result.net, predictor, evaluation["trajectory"], k)
+    save_checkpoint(settings.out, result.net, {"preset": meta.get("preset"), "data": meta})
+    _write_json(settings.metrics, metrics)
+    print(f"val/accuracy {metrics['val/accuracy'][result.metrics['best_epoch']]:.4f}")
+    for faults, quality in metrics.get("eval", {}).items():
+        print(
+            f"{faults}: closer pick "
+            + ", ".join(f"{v:.4f}" for v in quality["closer_pick"])
+            + "; let through "
+            + ", ".join(f"{v:.4f}" for v in quality["let_through"])
+        )
+    print(f"checkpoint: {settings.out}, metrics: {settings.metrics}")
+    return 0
+
+
+def _selection_report(selector, predictor, trajectory, k: int, seed: int = 1) -> dict:
+    """Selection quality under the issue's IID p = 0.3 and the paper's continuous faults
+    (p2 = 0.1, 5 minutes), on windows of a clean trajectory with faults added."""
+    from torchrl_hvac.trainers.data import windows, with_faults
+    from torchrl_hvac.trainers.selector import selection_quality
+    from torchrl_hvac.transforms import ContinuousFault, IIDFault
+
+    settings = {
+        "iid_p0.3": [IIDFault(0.3)],
+        "continuous_p0.1_d5": [ContinuousFault(0.1, 5)],
+    }
+    return {
+        name: selection_quality(
+            selector, predictor, windows(with_faults(trajectory, *models, seed=seed), k=k)
+        )
+        for name, models in settings.items()
+    }
+
+
+def _window_shape(samples) -> tuple[int, int]:
+    """``(n_zones, k)`` of collected windows."""
+    k, features = samples.get(keys.HISTORY_STATES).shape[-2:]
+    return (features - 2) // 2, k
+
+
+@dataclass
+class PretrainSettings:
+    """Produce the pretrained predictor and selector of a preset: collect 8 ON-OFF days, train
+    both, measure them on an unseen August week, write weights and a report."""
+
+    preset: str = field(default="four_zone", metadata={"help": "building preset"})
+    out: Path = field(
+        default=Path("torchrl_hvac/pretrained"), metadata={"help": "folder for weights + report"}
+    )
+    start: str = field(default="07-01", metadata={"help": "first training day, MM-DD"})
+    days: int = field(default=8, metadata={"help": "training days"})
+    eval_days: int = field(default=7, metadata={"help": "evaluation days from 08-01"})
+    selector_epochs: int = field(default=50, metadata={"help": "selector epochs"})
+    seed: int = field(default=0, metadata={"help": "seed of training (evaluation: seed + 1)"})
+
+
+def pretrain(settings: PretrainSettings) -> int:
+    from torchrl_hvac.envs import Period, make_building
+    from torchrl_hvac.modules import (
+        OnOffController,
+        PredictorConfig,
+        SelectorConfig,
+        load_checkpoint,
+        save_checkpoint,
+    )
+    from torchrl_hvac.trainers.data import collect as collect_trajectory
+    from torchrl_hvac.trainers.data import windows
+    from torchrl_hvac.trainers.predictor import (
+        PredictorTrainingConfig,
+        predictor_rmse,
+    )
+    from torchrl_hvac.trainers.predictor import train_predictor as fit_predictor
+    from torchrl_hvac.trainers.selector import SelectorTrainingConfig
+    from torchrl_hvac.trainers.selector import train_selector as fit_selector
+
+    started = time.perf_counter()
+    runs = {}
+    for name, period, seed in (
+        ("train", Period(start=settings.start, days=settings.days), settings.seed),
+        ("eval", Period(start="08-01", days=settings.eval_days), settings.seed + 1),
+    ):
+        env = make_building(settings.preset, period=period, seed=seed)
+        runs[name] = collect_trajectory(env, OnOffController(env.n_zones), period.minutes)
+    train = windows(runs["train"])
+    n_zones, k = _window_shape(train)
+    predictor = fit_predictor(
+        train,
+        PredictorTrainingConfig(network=PredictorConfig(n_zones, k), seed=settings.seed),
+    )
+    selector = fit_selector(
+        train,
+        SelectorTrainingConfig(
+            network=SelectorConfig(n_zones, k),
+            epochs=settings.selector_epochs,
+            seed=settings.seed,
+        ),
+        predictor=predictor.net,
+    )
+    meta = {
+        "preset": settings.preset,
+        "command": "torchrl-hvac pretrain "
+        + " ".join(
+            f"--{f.name.replace('_', '-')} {getattr(settings, f.name)}"
+            for f in dataclasses.fields(settings)
+        ),
+        "versions": _versions(),
+    }
+    paths = {}
+    for part, result in (("predictor", predictor), ("selector", selector)):
+        paths[part] = save_checkpoint(
+            settings.out / f"{settings.preset}_{part}.pt", result.net, meta, half=True
+        )
+    # Measure what was written (float16 weights), not the in-memory float32 nets.
+    loaded = {part: load_checkpoint(path, kind=part)[0] for part, path in paths.items()}
+    evaluation = windows(runs["eval"])
+    report = {
+        **meta,
+        "train": {
+            "start": settings.start,
+            "days": settings.days,
+            "seed": settings.seed,
+            "windows": len(train),
+        },
+        "eval": {"start": "08-01", "days": settings.eval_days, "seed": settings.seed + 1},
+        "predictor": {
+            "rmse_clean": predictor_rmse(loaded["predictor"], evaluation).tolist(),
+            "rmse_iid_p0.1": predictor_rmse(
+                loaded["predictor"], evaluation, fault_p=0.1, seed=settings.seed + 1
+            ).tolist(),
+            "rmse_last_reading": (
+                evaluation.get(keys.HISTORY_STATES)[:, -1, 1 : 1 + n_zones]
+                - evaluation.get(keys.TRUE_TEMPERATURE)
+            )
+            .pow(2)
+            .mean(0)
+            .sqrt()
+            .tolist(),
+            "training": {k: v for k, v in predictor.metrics.items() if k != "train/loss"},
+        },
+        "selector": {
+            **_selection_report(
+                loaded["selector"], loaded["predictor"], runs["eval"], k, seed=settings.seed + 1
+            ),
+            "training": {
+                k: v for k, v in selector.metrics.items() if k not in ("train/loss", "val/loss")
+            },
+        },
+        "wall_time_s": time.perf_counter() - started,
+    }
+    _write_json(settings.out / f"{settings.preset}.json", report)
+    print(
+        f"{settings.preset}: predictor RMSE clean (K) "
+        + ", ".join(f"{v:.3f}" for v in report["predictor"]["rmse_clean"])
+    )
+    for faults in ("iid_p0.3", "continuous_p0.1_d5"):
+        quality = report["selector"][faults]
+        print(
+            f"{faults}: closer pick "
+            + ", ".join(f"{v:.4f}" for v in quality["closer_pick"])
+            + "; let through "
+            + ", ".join(f"{v:.4f}" for v in quality["let_through"])
+        )
+    print(f"weights and report in {settings.out} ({report['wall_time_s']:.0f} s)")
+    return 0
+
+
+def _versions() -> dict:
+    import tensordict
+    import torchrl
+
+    return {
+        "torchrl_hvac": torchrl_hvac.__version__,
+        "torch": str(torch.__version__),
+        "torchrl": str(torchrl.__version__),
+        "tensordict": str(tensordict.__version__),
+    }
+
+
 def _write_json(path: Path, payload: dict) -> None:
     import json
 
@@ -189,6 +426,8 @@ COMMANDS: dict[str, tuple[type, Callable[[object], int]]] = {
     "demo": (DemoSettings, demo),
     "collect": (CollectSettings, collect),
     "train-predictor": (TrainPredictorSettings, train_predictor),
+    "train-selector": (TrainSelectorSettings, train_selector),
+    "pretrain": (PretrainSettings, pretrain),
 }
 
 

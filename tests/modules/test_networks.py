@@ -1,9 +1,16 @@
-"""PredictorNet shapes and checkpoints."""
+"""PredictorNet and SelectorNet shapes, references and checkpoints."""
 
 import pytest
 import torch
 
-from torchrl_hvac.modules import PredictorConfig, PredictorNet, load_checkpoint, save_checkpoint
+from torchrl_hvac.modules import (
+    PredictorConfig,
+    PredictorNet,
+    SelectorConfig,
+    SelectorNet,
+    load_checkpoint,
+    save_checkpoint,
+)
 
 
 @pytest.mark.parametrize("n", [1, 4])
@@ -17,17 +24,49 @@ def test_shapes(n, k):
     assert linear[0].in_features == (2 + 2 * n) * k
 
 
-def test_output_is_offset_by_t_ofs():
-    net = PredictorNet(PredictorConfig(n_zones=2, k=5))
+def _zeroed(net):
     for p in net.mlp.parameters():
         torch.nn.init.zeros_(p)
+    return net
+
+
+def test_fixed_reference_offsets_the_output_by_t_ofs():
+    net = _zeroed(PredictorNet(PredictorConfig(n_zones=2, k=5, reference="fixed")))
     assert torch.equal(net(torch.randn(3, 5, 6)), torch.full((3, 2), 22.0))
 
 
-def test_wrong_history_shape_is_a_clear_error():
-    net = PredictorNet(PredictorConfig(n_zones=4, k=20))
-    with pytest.raises(ValueError, match=r"expects histories \[..., 20, 10\], got \(3, 20, 4\)"):
-        net(torch.randn(3, 20, 4))
+def test_median_reference_ignores_a_minority_of_faulty_readings():
+    net = _zeroed(PredictorNet(PredictorConfig(n_zones=2, k=5)))
+    history = torch.zeros(1, 5, 6)
+    history[0, :, 1] = torch.tensor([21.0, 21.2, 40.0, 21.1, 10.0])
+    history[0, :, 2] = 25.0
+    assert torch.equal(net(history), torch.tensor([[21.1, 25.0]]))
+
+
+def test_one_wild_reading_cannot_swamp_the_first_layer():
+    net = PredictorNet(PredictorConfig(n_zones=1, k=5))
+    history = torch.full((2, 5, 4), 22.0)
+    history[0, 2, 1], history[1, 2, 1] = 32.0, 1000.0  # both beyond the ±3 K clip
+    out = net(history)
+    assert torch.equal(out[0], out[1])
+
+
+@pytest.mark.parametrize("n", [1, 4])
+@pytest.mark.parametrize("k", [5, 20])
+def test_selector_shapes(n, k):
+    net = SelectorNet(SelectorConfig(n_zones=n, k=k))
+    history, proposal = torch.randn(7, k, 2 + 2 * n) + 22, torch.randn(7, n) + 22
+    assert net(history, proposal, proposal).shape == (7, n, 2)
+    assert net(history[:2], proposal[:2], proposal[:2] + 1).shape == (2, n, 2)
+    convs = [m for m in net.conv if isinstance(m, torch.nn.Conv1d)]
+    assert [(m.in_channels, m.out_channels) for m in convs] == [
+        (2 + 2 * n, 512),
+        (512, 256),
+        (256, 256),
+        (256, 128),
+    ]
+    linear = [m for m in net.head if isinstance(m, torch.nn.Linear)]
+    assert [m.out_features for m in linear] == [256, 256, 256, 2 * n]
 
 
 def test_checkpoint_round_trip_is_exact(tmp_path):
@@ -41,6 +80,23 @@ def test_checkpoint_round_trip_is_exact(tmp_path):
     ):
         assert torch.equal(a, b), name
     assert list(tmp_path.iterdir()) == [path]
+
+
+def test_selector_checkpoint_round_trip_and_half_precision(tmp_path):
+    net = SelectorNet(SelectorConfig(n_zones=2, k=5, channels=(8, 8, 8, 8), hidden=(16,)))
+    loaded, _ = load_checkpoint(save_checkpoint(tmp_path / "s.pt", net), kind="selector")
+    assert loaded.config == net.config
+    assert all(
+        torch.equal(a, b) for a, b in zip(net.parameters(), loaded.parameters(), strict=True)
+    )
+    half, _ = load_checkpoint(save_checkpoint(tmp_path / "h.pt", net, half=True))
+    history, proposal = torch.randn(4, 5, 6) + 22, torch.randn(4, 2) + 22
+    assert all(p.dtype == torch.float32 for p in half.parameters())
+    assert torch.allclose(
+        half(history, proposal, proposal), net(history, proposal, proposal), atol=1e-2
+    )
+    with pytest.raises(ValueError, match="holds a selector, expected a predictor"):
+        load_checkpoint(tmp_path / "s.pt", kind="predictor")
 
 
 def test_mismatched_or_foreign_checkpoint_raises(tmp_path):

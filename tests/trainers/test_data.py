@@ -6,7 +6,7 @@ from tensordict import TensorDict
 
 from torchrl_hvac import keys
 from torchrl_hvac.cli import main
-from torchrl_hvac.trainers.data import load_data, save_data, windows
+from torchrl_hvac.trainers.data import load_data, save_data, windows, with_faults
 
 
 def hand_trajectory(steps=6, n=1):
@@ -19,6 +19,7 @@ def hand_trajectory(steps=6, n=1):
             keys.OUTDOOR_TEMPERATURE: (40.0 + t)[:, None],
             keys.AIRFLOW: (t % 2)[:, None].expand(-1, n) * 0.5,
             keys.MAX_AIRFLOW: torch.full((steps + 1, n), 0.5),
+            keys.SENSOR_FAULT: torch.zeros(steps + 1, n, dtype=torch.bool),
         },
         batch_size=[steps + 1],
     )
@@ -35,6 +36,7 @@ def test_windows_on_a_hand_made_trajectory():
     assert torch.allclose(history[0], expected_first)
     assert torch.allclose(history[2, :, 1], torch.tensor([23.0, 24.0, 25.0]))  # rows 3, 4, 5
     assert torch.equal(out[keys.TRUE_TEMPERATURE][:, 0], torch.tensor([32.0, 34.0, 36.0]))
+    assert torch.equal(out[keys.SENSOR_TEMPERATURE][:, 0], torch.tensor([22.0, 24.0, 26.0]))
 
 
 def test_windows_backfill_before_the_first_row():
@@ -73,3 +75,31 @@ def test_data_file_round_trip_and_bad_files(tmp_path):
         load_data(tmp_path / "bad.pt")
     with pytest.raises(ValueError, match="does not exist"):
         load_data(tmp_path / "missing.pt")
+
+
+def test_windows_fill_missing_readings_like_the_online_history():
+    trajectory = hand_trajectory()
+    readings = trajectory[keys.SENSOR_TEMPERATURE].clone()
+    readings[3] = float("nan")
+    trajectory[keys.SENSOR_TEMPERATURE] = readings
+    history = windows(trajectory, k=3, stride=2)[keys.HISTORY_STATES]
+    assert torch.equal(history[2, :, 1], torch.tensor([22.0, 24.0, 25.0]))  # row 3 holds row 2
+
+
+def test_with_faults_runs_continuous_faults_over_time():
+    from torchrl_hvac.transforms import ContinuousFault
+
+    clean = hand_trajectory(steps=2000)
+    faulty = with_faults(clean, ContinuousFault(0.05, 5), seed=1)
+    fault = faulty[keys.SENSOR_FAULT][:, 0]
+    changed = faulty[keys.SENSOR_TEMPERATURE] != clean[keys.SENSOR_TEMPERATURE]
+    assert torch.equal(changed[:, 0], fault)
+    assert torch.equal(faulty[keys.TRUE_TEMPERATURE], clean[keys.TRUE_TEMPERATURE])
+    starts = (fault[1:] & ~fault[:-1]).nonzero().squeeze(-1) + 1
+    ends = (~fault[1:] & fault[:-1]).nonzero().squeeze(-1) + 1
+    runs = ends[: len(starts)] - starts[: len(ends)]
+    assert len(runs) > 10 and (runs % 5 == 0).all()  # back-to-back faults join into longer runs
+    assert torch.equal(
+        with_faults(clean, ContinuousFault(0.05, 5), seed=1)[keys.SENSOR_FAULT],
+        faulty[keys.SENSOR_FAULT],
+    )

@@ -1,7 +1,12 @@
 """Networks and rule-based policies, as TensorDictModules."""
 
 from torchrl_hvac.modules.checkpoint import load_checkpoint, save_checkpoint
-from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet
+from torchrl_hvac.modules.networks import (
+    PredictorConfig,
+    PredictorNet,
+    SelectorConfig,
+    SelectorNet,
+)
 from torchrl_hvac.modules.rules import ConstantController, OnOffController
 
 __all__ = [
@@ -9,6 +14,8 @@ __all__ = [
     "OnOffController",
     "PredictorConfig",
     "PredictorNet",
+    "SelectorConfig",
+    "SelectorNet",
     "load_checkpoint",
     "save_checkpoint",
 ]

@@ -9,19 +9,33 @@ import torch
 from torch import nn
 
 from torchrl_hvac._io import atomic_write
-from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet
+from torchrl_hvac.modules.networks import (
+    PredictorConfig,
+    PredictorNet,
+    SelectorConfig,
+    SelectorNet,
+)
 
-_KINDS = {"predictor": (PredictorNet, PredictorConfig)}
+_KINDS = {"predictor": (PredictorNet, PredictorConfig), "selector": (SelectorNet, SelectorConfig)}
+_TUPLE_FIELDS = ("hidden", "channels")
 
 
-def save_checkpoint(path: str | Path, net: nn.Module, meta: dict | None = None) -> Path:
+def save_checkpoint(
+    path: str | Path, net: nn.Module, meta: dict | None = None, *, half: bool = False
+) -> Path:
     """Writes ``net``'s weights and config to ``path`` atomically.
 
     Args:
         path: the file.
-        net: a :class:`~torchrl_hvac.modules.PredictorNet`.
+        net: a :class:`~torchrl_hvac.modules.PredictorNet` or
+            :class:`~torchrl_hvac.modules.SelectorNet`.
         meta: JSON-able facts to keep with it (building preset, training data...).
             Defaults to ``None``.
+
+    Keyword Args:
+        half: store floating-point weights as float16, halving the file (the shipped
+            pretrained weights); :func:`load_checkpoint` returns float32 either way.
+            Defaults to ``False``.
     """
     kind = next((k for k, (cls, _) in _KINDS.items() if isinstance(net, cls)), None)
     if kind is None:
@@ -29,23 +43,33 @@ def save_checkpoint(path: str | Path, net: nn.Module, meta: dict | None = None) 
     payload = {
         "kind": kind,
         "config": dataclasses.asdict(net.config),
-        "state_dict": net.state_dict(),
+        "state_dict": {
+            name: t.half() if half and t.is_floating_point() else t
+            for name, t in net.state_dict().items()
+        },
         "meta": dict(meta or {}),
     }
     return atomic_write(path, lambda tmp: torch.save(payload, tmp))
 
 
 def load_checkpoint(
-    path: str | Path, *, n_zones: int | None = None, k: int | None = None
+    path: str | Path,
+    *,
+    n_zones: int | None = None,
+    k: int | None = None,
+    kind: str | None = None,
 ) -> tuple[nn.Module, dict]:
     """Rebuilds a network from a checkpoint: ``(net, meta)``, the net in eval mode.
 
     Keyword Args:
+        kind: if given, ``"predictor"`` or ``"selector"``, what the checkpoint must hold.
+            Defaults to ``None``.
         n_zones: if given, the number of zones the checkpoint must be for. Defaults to ``None``.
         k: if given, the history length it must be for. Defaults to ``None``.
 
     Raises:
-        ValueError: for a missing or foreign file, or a checkpoint made for another n or k.
+        ValueError: for a missing or foreign file, a checkpoint of another kind, or one made
+            for another n or k.
     """
     path = Path(path)
     if not path.is_file():
@@ -54,9 +78,12 @@ def load_checkpoint(
         payload = torch.load(path, weights_only=True)
         net_type, config_type = _KINDS[payload["kind"]]
         config = payload["config"]
-        config = config_type(**{**config, "hidden": tuple(config["hidden"])})
+        tuples = {name: tuple(config[name]) for name in _TUPLE_FIELDS if name in config}
+        config = config_type(**{**config, **tuples})
     except Exception as err:
         raise ValueError(f"{str(path)!r} is not a torchrl-hvac checkpoint: {err}") from err
+    if kind is not None and payload["kind"] != kind:
+        raise ValueError(f"checkpoint {str(path)!r} holds a {payload['kind']}, expected a {kind}")
     for name, wanted in (("n_zones", n_zones), ("k", k)):
         if wanted is not None and getattr(config, name) != wanted:
             raise ValueError(

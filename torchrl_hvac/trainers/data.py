@@ -22,7 +22,13 @@ from tqdm.auto import tqdm
 
 from torchrl_hvac import keys
 from torchrl_hvac._io import atomic_write
-from torchrl_hvac.transforms.history import backfill, history_row
+from torchrl_hvac.transforms.faults import SensorFault
+from torchrl_hvac.transforms.history import (
+    FALLBACK_TEMPERATURE_C,
+    backfill,
+    fill_missing,
+    history_row,
+)
 
 TRAJECTORY_KEYS = (
     keys.ACTION,
@@ -35,6 +41,9 @@ TRAJECTORY_KEYS = (
     keys.HOUR_OF_DAY,
     keys.DAY_OF_WEEK,
 )
+
+#: What a window carries beside its history: the true and the sensed values at its label row.
+WINDOW_LABEL_KEYS = (keys.TRUE_TEMPERATURE, keys.SENSOR_TEMPERATURE, keys.SENSOR_FAULT)
 
 
 @torch.no_grad()
@@ -93,8 +102,10 @@ def windows(trajectory: TensorDictBase, k: int = 20, stride: int = 2) -> TensorD
 
     Returns:
         ``[L]`` (or ``[*B, L]``) samples, ``L = T // stride``: ``("history","states")``
-        ``[k, 2 + 2n]`` of the k rows before rows ``stride, 2·stride, ...`` and the label
-        ``("truth","zone_temperature")`` ``[n]`` at those rows.
+        ``[k, 2 + 2n]`` of the k rows before rows ``stride, 2·stride, ...``, the label
+        ``("truth","zone_temperature")`` ``[n]`` at those rows, and what the sensor said
+        there: ``("sensor","zone_temperature")`` and ``("sensor","fault")`` (the selector's
+        first proposal at run time).
     """
     if int(k) != k or k < 1 or int(stride) != stride or stride < 1:
         raise ValueError(f"k and stride must be positive integers, got k={k}, stride={stride}")
@@ -104,18 +115,77 @@ def windows(trajectory: TensorDictBase, k: int = 20, stride: int = 2) -> TensorD
     if steps < stride:
         raise ValueError(f"a trajectory of {steps} minutes has no sample at stride {stride}")
     max_airflow = flat.get(keys.MAX_AIRFLOW)[:, 0]
-    histories, labels = [], []
+    ends = torch.arange(stride, steps + 1, stride)
+    histories = []
     for one, top in zip(flat.unbind(0), max_airflow.unbind(0), strict=True):
-        rows = history_row(one, top)  # [T + 1, F]
+        rows = fill_history_rows(history_row(one, top))  # [T + 1, F]
         padded = torch.cat([backfill(rows[:1], k + 1)[0, :-1], rows], 0)  # row r at r + k
-        ends = torch.arange(stride, steps + 1, stride)
         index = ends[:, None] + torch.arange(k)[None, :]  # padded rows r .. r + k - 1
         histories.append(padded[index])
-        labels.append(one.get(keys.TRUE_TEMPERATURE)[ends])
-    out = TensorDict(
-        {keys.HISTORY_STATES: torch.stack(histories), keys.TRUE_TEMPERATURE: torch.stack(labels)},
-        batch_size=[flat.shape[0], histories[0].shape[0]],
-    )
+    labels = flat[:, ends].select(*WINDOW_LABEL_KEYS)
+    labels.set(keys.HISTORY_STATES, torch.stack(histories))
+    return labels.reshape(*batch, -1)
+
+
+def fill_history_rows(rows: torch.Tensor) -> torch.Tensor:
+    """History rows ``[T, F]`` with each NaN reading replaced by the zone's previous one.
+
+    The offline twin of what :class:`~torchrl_hvac.transforms.SensorHistory` does online.
+    """
+    n = (rows.shape[-1] - 2) // 2
+    if not rows[:, 1 : 1 + n].isnan().any():
+        return rows
+    filled = [fill_missing(rows[:1], torch.full_like(rows[:1], FALLBACK_TEMPERATURE_C), n)]
+    for row in rows[1:].split(1):
+        filled.append(fill_missing(row, filled[-1], n))
+    return torch.cat(filled)
+
+
+@torch.no_grad()
+def with_faults(trajectory: TensorDictBase, *models, seed: int = 0) -> TensorDictBase:
+    """A copy of a clean trajectory whose readings carry sensor faults, minute by minute.
+
+    A :class:`~torchrl_hvac.transforms.SensorFault` runs over the trajectory in time order,
+    exactly as it runs online (state carried from minute to minute, so continuous faults last
+    their duration), from fresh fault state at row 0.
+    The actions stay those of the clean run: this measures estimators, not controllers.
+
+    Args:
+        trajectory: ``[*B, T + 1]`` from :func:`collect`.
+        *models: :class:`~torchrl_hvac.transforms.FaultModel` instances.
+
+    Keyword Args:
+        seed: seeds the faults. Defaults to ``0``.
+
+    Examples:
+        >>> from torchrl_hvac.envs import make_building
+        >>> from torchrl_hvac.modules import OnOffController
+        >>> from torchrl_hvac.transforms import IIDFault
+        >>> env = make_building("four_zone", period="august", seed=0)
+        >>> faulty = with_faults(collect(env, OnOffController(4), 600, progress=False),
+        ...                      IIDFault(0.3))
+        >>> round(faulty["sensor", "fault"].float().mean().item(), 1)
+        0.3
+    """
+    batch = trajectory.shape[:-1]
+    flat = trajectory.reshape(-1, trajectory.shape[-1])
+    truth = flat.get(keys.TRUE_TEMPERATURE)
+    sensors = SensorFault(*models, seed=seed)
+    readings, faults = [], []
+    for minute in range(flat.shape[-1]):
+        step = TensorDict(
+            {
+                keys.SENSOR_TEMPERATURE: flat.get(keys.SENSOR_TEMPERATURE)[:, minute],
+                keys.TRUE_TEMPERATURE: truth[:, minute],
+            },
+            batch_size=flat.shape[:1],
+        )
+        step = sensors(step)
+        readings.append(step.get(keys.SENSOR_TEMPERATURE))
+        faults.append(step.get(keys.SENSOR_FAULT))
+    out = flat.clone()
+    out.set(keys.SENSOR_TEMPERATURE, torch.stack(readings, 1))
+    out.set(keys.SENSOR_FAULT, torch.stack(faults, 1))
     return out.reshape(*batch, -1)
 
 

@@ -94,6 +94,37 @@ def predictor_rmse(
     return (predicted - samples.get(keys.TRUE_TEMPERATURE)).pow(2).mean(0).sqrt()
 
 
+def held_out_split(
+    samples: TensorDictBase, k: int, n_zones: int, validation_fraction: float
+) -> tuple[torch.Tensor, torch.Tensor, int]:
+    """``(histories, labels, split)`` of windows checked against a network's k and n.
+
+    Rows ``[:split]`` train, rows ``[split:]`` (the time-ordered tail) are held out.
+    """
+    if samples.batch_dims != 1:
+        raise ValueError(f"expected windows of shape [L], got batch shape {tuple(samples.shape)}")
+    histories = samples.get(keys.HISTORY_STATES)
+    data_k, features = histories.shape[-2:]
+    if (data_k, features) != (k, 2 + 2 * n_zones):
+        raise ValueError(
+            f"the data has k={data_k} and {features} features per row (n={(features - 2) // 2}); "
+            f"the network config has k={k}, n={n_zones}"
+        )
+    split = int(round(len(samples) * (1.0 - validation_fraction)))
+    if split < 1 or split >= len(samples):
+        raise ValueError(f"{len(samples)} windows are too few to hold out a validation split")
+    return histories, samples.get(keys.TRUE_TEMPERATURE), split
+
+
+def make_logger(name: str, log_dir: Path | None):
+    """A TorchRL CSV logger writing under ``log_dir``, or ``None``."""
+    if log_dir is None:
+        return None
+    from torchrl.record.loggers.csv import CSVLogger
+
+    return CSVLogger(exp_name=name, log_dir=str(log_dir))
+
+
 @dataclass
 class PredictorResult:
     """What :func:`train_predictor` returns: the best network and its numbers."""
@@ -128,20 +159,10 @@ def train_predictor(
         2
     """
     config = config if config is not None else PredictorTrainingConfig()
-    histories = samples.get(keys.HISTORY_STATES)
-    labels = samples.get(keys.TRUE_TEMPERATURE)
-    if samples.batch_dims != 1:
-        raise ValueError(f"expected windows of shape [L], got batch shape {tuple(samples.shape)}")
-    k, features = histories.shape[-2:]
     network = config.network
-    if (network.k, network.features) != (k, features):
-        raise ValueError(
-            f"the data has k={k} and {features} features per row (n={(features - 2) // 2}); "
-            f"the network config has k={network.k}, n={network.n_zones}"
-        )
-    split = int(round(len(samples) * (1.0 - config.validation_fraction)))
-    if split < 1 or split >= len(samples):
-        raise ValueError(f"{len(samples)} windows are too few to hold out a validation split")
+    histories, labels, split = held_out_split(
+        samples, network.k, network.n_zones, config.validation_fraction
+    )
     generator = torch.Generator().manual_seed(config.seed)
     # nn.Linear initialises from the global RNG: fork it so training never touches the caller's.
     with torch.random.fork_rng(devices=[]):
@@ -150,11 +171,7 @@ def train_predictor(
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
     train_x, train_y = histories[:split], labels[:split]
     val = samples[split:]
-    logger = None
-    if config.log_dir is not None:
-        from torchrl.record.loggers.csv import CSVLogger
-
-        logger = CSVLogger(exp_name="predictor", log_dir=str(config.log_dir))
+    logger = make_logger("predictor", config.log_dir)
     best, best_epoch, best_state, losses = float("inf"), -1, None, []
     bar = tqdm(range(config.epochs), desc="predictor", unit="epoch", disable=not config.progress)
     for epoch in bar:

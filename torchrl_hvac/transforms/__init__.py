@@ -15,7 +15,7 @@ from torchrl_hvac.transforms.faults import (
 from torchrl_hvac.transforms.history import SensorHistory
 from torchrl_hvac.transforms.pipeline import HVACEnv, make_env
 from torchrl_hvac.transforms.predictor import TemperaturePredictor
-from torchrl_hvac.transforms.selector import SensorEstimate
+from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
 
 __all__ = [
     "BiasFault",
@@ -26,6 +26,7 @@ __all__ = [
     "HVACEnv",
     "IIDFault",
     "JointAction",
+    "ProposalSelector",
     "SensorEstimate",
     "SensorFault",
     "SensorHistory",

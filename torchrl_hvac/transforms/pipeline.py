@@ -39,7 +39,8 @@ from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.transforms.actions import JointAction
 from torchrl_hvac.transforms.faults import FaultModel, SensorFault
 from torchrl_hvac.transforms.history import DEFAULT_WINDOW_MINUTES, SensorHistory
-from torchrl_hvac.transforms.selector import SensorEstimate
+from torchrl_hvac.transforms.predictor import TemperaturePredictor
+from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
 
 #: (loc, scale) per observation part: the Q-network sees (x - loc) / scale.
 OBSERVATION_SCALES = {
@@ -79,7 +80,7 @@ def make_env(
     *,
     faults: Sequence[FaultModel] = (),
     predictor: Transform | torch.nn.Module | None = None,
-    selector: Transform | None = None,
+    selector: Transform | torch.nn.Module | None = None,
     batch_size: tuple[int, ...] | torch.Size = (),
     period: str | Period = "train",
     weather=None,
@@ -98,8 +99,10 @@ def make_env(
         predictor: a transform writing ``("proposal","predicted")``, or a network (such as a
             :class:`~torchrl_hvac.modules.PredictorNet`) to wrap in
             :class:`~torchrl_hvac.transforms.TemperaturePredictor`. Defaults to ``None``.
-        selector: a transform writing ``("estimate","zone_temperature")``. Defaults to
-            ``None``: the raw reading (:class:`SensorEstimate`).
+        selector: a transform writing ``("estimate","zone_temperature")``, or a network (such
+            as a :class:`~torchrl_hvac.modules.SelectorNet`) to wrap in
+            :class:`~torchrl_hvac.transforms.ProposalSelector`, which needs ``predictor``.
+            Defaults to ``None``: the raw reading (:class:`SensorEstimate`).
         batch_size: buildings simulated together. Defaults to ``()``.
         period: ``"train"``, ``"august"`` or a :class:`~torchrl_hvac.envs.Period`.
             Defaults to ``"train"``.
@@ -116,6 +119,10 @@ def make_env(
         >>> td["observation"].shape, env.action_spec.space.n
         (torch.Size([3, 13]), 16)
     """
+    if selector is not None and not isinstance(selector, Transform) and predictor is None:
+        raise ValueError(
+            "a selector network chooses between the reading and a prediction: pass predictor= too"
+        )
     base = make_building(
         preset,
         backend,
@@ -132,11 +139,13 @@ def make_env(
     transforms += [SensorHistory(history), FrameSkipTransform(config.control_step_minutes)]
     if predictor is not None:
         if not isinstance(predictor, Transform):
-            from torchrl_hvac.transforms.predictor import TemperaturePredictor
-
             predictor = TemperaturePredictor(predictor)
         transforms.append(predictor)
-    transforms.append(selector if selector is not None else SensorEstimate())
+    if selector is None:
+        selector = SensorEstimate()
+    elif not isinstance(selector, Transform):
+        selector = ProposalSelector(selector)
+    transforms.append(selector)
     loc, scale = _observation_scales(base.n_zones, config.forecast_steps)
     transforms += [
         CatTensors(list(OBSERVATION_SCALES), out_key=keys.OBSERVATION, del_keys=False, sort=False),

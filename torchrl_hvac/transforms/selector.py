@@ -2,13 +2,16 @@
 
 :class:`SensorEstimate` is the plain copy used without fault tolerance (the paper's "DQN"
 column): the raw reading, holding the last finite value when a sensor reports NaN.
+:class:`ProposalSelector` is the paper's selector (the "FTF" column): per zone it chooses
+between the raw reading and the predictor's ``("proposal","predicted")``.
 """
 
 from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import Composite, Unbounded
+from torch import nn
+from torchrl.data import Binary, Composite, Unbounded
 from torchrl.envs import Transform
 
 from torchrl_hvac import keys
@@ -63,5 +66,74 @@ class SensorEstimate(Transform):
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         shape = observation_spec[keys.SENSOR_TEMPERATURE].shape
+        observation_spec[keys.ESTIMATE_TEMPERATURE] = Unbounded(shape=shape)
+        return observation_spec
+
+
+@torch.no_grad()
+def select(
+    selector: nn.Module, history: torch.Tensor, reading: torch.Tensor, predicted: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The run-time choice: ``(use_predicted [*B, n] bool, estimate [*B, n])``.
+
+    A missing (NaN) reading always takes the prediction.
+    """
+    missing = reading.isnan()
+    logits = selector(history, torch.where(missing, predicted, reading), predicted)
+    use_predicted = (logits[..., 1] > logits[..., 0]) | missing
+    return use_predicted, torch.where(use_predicted, predicted, reading)
+
+
+class ProposalSelector(Transform):
+    """Chooses, per zone, the raw reading or the prediction as the controller's estimate.
+
+    Reads ``("history","states")``, ``("sensor","zone_temperature")`` and
+    ``("proposal","predicted")`` (so it goes after a
+    :class:`~torchrl_hvac.transforms.TemperaturePredictor`); writes
+    ``("proposal","use_predicted")`` and ``("estimate","zone_temperature")``. The module runs in
+    eval mode under ``torch.no_grad``, batched; a NaN reading always takes the prediction.
+
+    Args:
+        module: maps ``(history [*B, k, 2+2n], raw [*B, n], predicted [*B, n])`` to logits
+            ``[*B, n, 2]`` (index 1: use the prediction), e.g. a
+            :class:`~torchrl_hvac.modules.SelectorNet`.
+
+    Examples:
+        >>> from torchrl_hvac.modules import PredictorNet, SelectorNet
+        >>> from torchrl_hvac.transforms import make_env
+        >>> env = make_env("four_zone", predictor=PredictorNet(),
+        ...                selector=ProposalSelector(SelectorNet()), seed=0)
+        >>> env.reset()["proposal", "use_predicted"].shape
+        torch.Size([4])
+    """
+
+    def __init__(self, module: nn.Module):
+        super().__init__(
+            in_keys=[keys.HISTORY_STATES, keys.SENSOR_TEMPERATURE, keys.PROPOSAL_PREDICTED],
+            out_keys=[keys.PROPOSAL_USE_PREDICTED, keys.ESTIMATE_TEMPERATURE],
+        )
+        self.module = module.eval()
+
+    def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        self.module.eval()
+        use_predicted, estimate = select(
+            self.module,
+            tensordict.get(keys.HISTORY_STATES),
+            tensordict.get(keys.SENSOR_TEMPERATURE),
+            tensordict.get(keys.PROPOSAL_PREDICTED),
+        )
+        tensordict.set(keys.PROPOSAL_USE_PREDICTED, use_predicted)
+        return tensordict.set(keys.ESTIMATE_TEMPERATURE, estimate)
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        return self._call(tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        shape = observation_spec[keys.SENSOR_TEMPERATURE].shape
+        observation_spec[keys.PROPOSAL_USE_PREDICTED] = Binary(
+            n=shape[-1], shape=shape, dtype=torch.bool
+        )
         observation_spec[keys.ESTIMATE_TEMPERATURE] = Unbounded(shape=shape)
         return observation_spec

@@ -1,0 +1,341 @@
+"""Training the proposal selector on self-supervised pairs, and measuring how well it chooses.
+
+Per window and zone, the paper's three pair types, with a fresh draw every epoch:
+
+============================  ==========================  =================================
+pair (first, second)          per window                  label
+============================  ==========================  =================================
+(normal, faulty)              ``normal_pairs`` (3)        first
+(faulty, normal)              ``normal_pairs`` (3)        second
+(faulty, faulty)              ``faulty_pairs`` (4)        the one closer to the truth
+============================  ==========================  =================================
+
+"Normal" is the true temperature at the window's minute, "faulty" a uniform draw in [10, 40] °C
+(the IID fault model), and the history carries IID faults at P_sel = 0.3. The label is always
+"the proposal closer to the truth", which is the rule all three rows follow.
+
+At run time the second proposal is a *prediction*, close to the truth but never equal to it,
+and the first is the true reading whenever the sensor is healthy. No paper pair shows the
+selector that case, so given a predictor :func:`train_selector` adds ``predicted_pairs`` run-time
+pairs per window: (raw reading under P_sel IID faults, the predictor's output on the faulty
+history), labelled the same way. ``predicted_pairs=0`` (or no predictor) trains the paper's
+pairs only; docs/predictor.md measures both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+from torch.nn import functional as F
+from tqdm.auto import tqdm
+
+from torchrl_hvac import keys
+from torchrl_hvac.modules.networks import SelectorConfig, SelectorNet
+from torchrl_hvac.trainers.predictor import corrupt_histories, held_out_split, make_logger
+from torchrl_hvac.transforms.selector import select
+
+
+@dataclass
+class SelectorTrainingConfig:
+    """How :func:`train_selector` trains; the defaults are the paper's where it gives them.
+
+    Keyword Args:
+        network: the selector's shape. Defaults to :class:`SelectorConfig` ``()``.
+        fault_p: P_sel, IID fault probability in the histories (and of a faulty raw reading
+            in the run-time pairs). Defaults to ``0.3``.
+        normal_pairs: faulty draws per normal value, for each of the two orders.
+            Defaults to ``3``.
+        faulty_pairs: (faulty, faulty) draws per history. Defaults to ``4``.
+        predicted_pairs: run-time (raw, predicted) pairs per history, used when a predictor
+            is given. Defaults to ``4``.
+        fault_low_c: lowest faulty value, °C. Defaults to ``10.0``.
+        fault_high_c: highest faulty value, °C. Defaults to ``40.0``.
+        epochs: maximum passes. Defaults to ``50``.
+        batch_size: pairs per step (the paper does not say). Defaults to ``128``.
+        lr: Adam learning rate. Defaults to ``1e-4``.
+        validation_fraction: the time-ordered tail held out. Defaults to ``0.2``.
+        patience: epochs without a better held-out loss before stopping; ``None`` never stops
+            early. Defaults to ``None``.
+        seed: seeds initialisation, shuffling, pairs and faults. Defaults to ``0``.
+        log_dir: folder for a TorchRL CSV log; ``None`` logs nothing. Defaults to ``None``.
+        progress: show a progress bar. Defaults to ``True``.
+    """
+
+    network: SelectorConfig = field(default_factory=SelectorConfig)
+    fault_p: float = 0.3
+    normal_pairs: int = 3
+    faulty_pairs: int = 4
+    predicted_pairs: int = 4
+    fault_low_c: float = 10.0
+    fault_high_c: float = 40.0
+    epochs: int = 50
+    batch_size: int = 128
+    lr: float = 1e-4
+    validation_fraction: float = 0.2
+    patience: int | None = None
+    seed: int = 0
+    log_dir: Path | None = None
+    progress: bool = True
+
+    def __post_init__(self):
+        if not 0.0 <= self.fault_p <= 1.0:
+            raise ValueError(f"fault probability must be in [0, 1], got {self.fault_p}")
+        counts = (self.normal_pairs, self.faulty_pairs, self.predicted_pairs)
+        if min(counts) < 0 or 2 * self.normal_pairs + self.faulty_pairs < 1:
+            raise ValueError(
+                f"pair counts must be >= 0 with at least one paper pair, got normal_pairs="
+                f"{self.normal_pairs}, faulty_pairs={self.faulty_pairs}, predicted_pairs="
+                f"{self.predicted_pairs}"
+            )
+        if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
+            raise ValueError(
+                f"epochs and batch_size must be >= 1 and lr > 0, got {self.epochs}, "
+                f"{self.batch_size}, {self.lr}"
+            )
+        if not self.fault_low_c <= self.fault_high_c:
+            raise ValueError(
+                f"fault value range needs low <= high, got {self.fault_low_c}, {self.fault_high_c}"
+            )
+
+
+@dataclass
+class SelectorPairs:
+    """Training pairs: histories ``[P, k, F]``, proposals ``[P, n]`` each, labels ``[P, n]``."""
+
+    history: torch.Tensor
+    first: torch.Tensor
+    second: torch.Tensor
+    label: torch.Tensor
+
+    def __len__(self) -> int:
+        return self.history.shape[0]
+
+    def __getitem__(self, index) -> SelectorPairs:
+        return SelectorPairs(
+            self.history[index], self.first[index], self.second[index], self.label[index]
+        )
+
+
+def closer_label(first: torch.Tensor, second: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
+    """1 where ``second`` is strictly closer to ``truth`` than ``first``, else 0."""
+    return ((second - truth).abs() < (first - truth).abs()).long()
+
+
+def make_pairs(
+    histories: torch.Tensor,
+    truth: torch.Tensor,
+    config: SelectorTrainingConfig,
+    generator: torch.Generator,
+    predictor: nn.Module | None = None,
+) -> SelectorPairs:
+    """One epoch's self-supervised pairs for windows ``[L, k, F]`` with labels ``[L, n]``.
+
+    Zone ``i`` of replica ``r`` gets pair type ``(r + 3 i) mod R`` of the paper's
+    ``R = 2·normal_pairs + faulty_pairs`` slots, so every zone sees every type in the paper's
+    proportions while the zones of one sample differ; run-time pairs follow when a predictor
+    is given.
+    """
+    length, n = truth.shape
+    paper = 2 * config.normal_pairs + config.faulty_pairs
+    extra = config.predicted_pairs if predictor is not None else 0
+    replicas = paper + extra
+    history = corrupt_histories(histories.repeat(replicas, 1, 1), config.fault_p, generator)
+    target = truth.repeat(replicas, 1)
+    span = config.fault_high_c - config.fault_low_c
+    draws = config.fault_low_c + span * torch.rand(2, *target.shape, generator=generator)
+    slot = (torch.arange(replicas)[:, None] + 3 * torch.arange(n)[None, :]) % max(paper, 1)
+    slot = slot.repeat_interleave(length, 0)  # [replicas * L, n]
+    first = torch.where(slot < config.normal_pairs, target, draws[0])
+    second = torch.where(
+        (slot >= config.normal_pairs) & (slot < 2 * config.normal_pairs), target, draws[1]
+    )
+    if extra:
+        rows = slice(paper * length, None)
+        faulty = torch.rand(extra * length, n, generator=generator) < config.fault_p
+        first[rows] = torch.where(faulty, draws[0][rows], target[rows])
+        second[rows] = _predict(predictor, history[rows])
+    return SelectorPairs(history, first, second, closer_label(first, second, target))
+
+
+@torch.no_grad()
+def _predict(net: nn.Module, histories: torch.Tensor) -> torch.Tensor:
+    was_training = net.training
+    net.eval()
+    out = torch.cat([net(chunk) for chunk in histories.split(4096)])
+    net.train(was_training)
+    return out
+
+
+@torch.no_grad()
+def _evaluate(net: SelectorNet, pairs: SelectorPairs) -> tuple[float, float]:
+    """Held-out (cross-entropy, accuracy) over zone-pairs."""
+    net.eval()
+    losses, hits = [], []
+    for start in range(0, len(pairs), 4096):
+        chunk = pairs[start : start + 4096]
+        logits = net(chunk.history, chunk.first, chunk.second)
+        losses.append(
+            F.cross_entropy(logits.reshape(-1, 2), chunk.label.reshape(-1), reduction="sum")
+        )
+        hits.append((logits.argmax(-1) == chunk.label).sum())
+    total = pairs.label.numel()
+    return (sum(losses) / total).item(), (sum(hits) / total).item()
+
+
+@dataclass
+class SelectorResult:
+    """What :func:`train_selector` returns: the best network and its numbers."""
+
+    net: SelectorNet
+    metrics: dict
+
+
+def train_selector(
+    samples: TensorDictBase,
+    config: SelectorTrainingConfig | None = None,
+    *,
+    predictor: nn.Module | None = None,
+) -> SelectorResult:
+    """Trains a :class:`SelectorNet` with cross-entropy on self-supervised pairs.
+
+    Args:
+        samples: windows from :func:`torchrl_hvac.trainers.data.windows` ``[L]``.
+        config: how to train. Defaults to :class:`SelectorTrainingConfig` ``()``.
+
+    Keyword Args:
+        predictor: a trained predictor for the run-time pairs. Defaults to ``None`` (the
+            paper's three pair types only).
+
+    Returns:
+        The network with the best held-out loss, and metrics: ``train/loss`` per epoch,
+        ``val/loss`` and ``val/accuracy`` per epoch, ``best_epoch``, ``epochs``.
+
+    Examples:
+        >>> from torchrl_hvac.envs import Period, make_building
+        >>> from torchrl_hvac.modules import OnOffController
+        >>> from torchrl_hvac.trainers.data import collect, windows
+        >>> env = make_building("single_zone", period=Period("07-01", 1), seed=0)
+        >>> data = windows(collect(env, OnOffController(1), 300, progress=False), k=5)
+        >>> cfg = SelectorTrainingConfig(network=SelectorConfig(1, 5, (8,) * 4, (16,)),
+        ...                              epochs=2, progress=False)
+        >>> train_selector(data, cfg).metrics["epochs"]
+        2
+    """
+    config = config if config is not None else SelectorTrainingConfig()
+    network = config.network
+    histories, labels, split = held_out_split(
+        samples, network.k, network.n_zones, config.validation_fraction
+    )
+    generator = torch.Generator().manual_seed(config.seed)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(config.seed)
+        net = SelectorNet(network)
+    optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
+    val_pairs = make_pairs(
+        histories[split:],
+        labels[split:],
+        config,
+        torch.Generator().manual_seed(config.seed + 1),
+        predictor,
+    )
+    logger = make_logger("selector", config.log_dir)
+    best, best_epoch, best_state = float("inf"), -1, None
+    history = {"train/loss": [], "val/loss": [], "val/accuracy": []}
+    bar = tqdm(range(config.epochs), desc="selector", unit="epoch", disable=not config.progress)
+    for epoch in bar:
+        pairs = make_pairs(histories[:split], labels[:split], config, generator, predictor)
+        net.train()
+        total = 0.0
+        for batch in torch.randperm(len(pairs), generator=generator).split(config.batch_size):
+            chunk = pairs[batch]
+            logits = net(chunk.history, chunk.first, chunk.second)
+            loss = F.cross_entropy(logits.reshape(-1, 2), chunk.label.reshape(-1))
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            total += loss.item() * len(batch)
+        val_loss, val_accuracy = _evaluate(net, val_pairs)
+        values = {
+            "train/loss": total / len(pairs),
+            "val/loss": val_loss,
+            "val/accuracy": val_accuracy,
+        }
+        for name, value in values.items():
+            history[name].append(value)
+            if logger is not None:
+                logger.log_scalar(name, value, step=epoch)
+        bar.set_postfix(loss=f"{values['train/loss']:.4f}", val_acc=f"{val_accuracy:.4f}")
+        if val_loss < best:
+            best, best_epoch = val_loss, epoch
+            best_state = {name: t.clone() for name, t in net.state_dict().items()}
+        elif config.patience is not None and epoch - best_epoch >= config.patience:
+            break
+    net.load_state_dict(best_state)
+    net.eval()
+    metrics = {
+        **history,
+        "best_epoch": best_epoch,
+        "epochs": len(history["train/loss"]),
+        "train_windows": split,
+        "val_windows": len(samples) - split,
+        "pairs_per_window": len(val_pairs) // (len(samples) - split),
+        "predicted_pairs": predictor is not None and config.predicted_pairs > 0,
+    }
+    return SelectorResult(net=net, metrics=metrics)
+
+
+@torch.no_grad()
+def selection_quality(
+    selector: nn.Module, predictor: nn.Module, samples: TensorDictBase, *, margin_k: float = 1.0
+) -> dict[str, list[float]]:
+    """How well predictor + selector estimate the truth on windows of a faulty trajectory.
+
+    ``samples`` are :func:`~torchrl_hvac.trainers.data.windows` of a trajectory from
+    :func:`~torchrl_hvac.trainers.data.with_faults`: each carries the faulty history, the raw
+    reading and the fault flag at its minute, and the truth.
+
+    Returns per zone: ``closer_pick`` (share of zone-minutes where the chosen proposal is the
+    one closer to the truth; a tie counts as closer), ``let_through`` (share of *faulty*
+    zone-minutes where the estimate ends up more than ``margin_k`` off because the faulty
+    reading was kept), ``estimate_rmse`` and ``raw_rmse`` in K, ``fault_share`` and
+    ``use_predicted`` (how often the prediction was chosen).
+    """
+    histories = samples.get(keys.HISTORY_STATES)
+    reading = samples.get(keys.SENSOR_TEMPERATURE)
+    truth = samples.get(keys.TRUE_TEMPERATURE)
+    fault = samples.get(keys.SENSOR_FAULT)
+    predicted = _predict(predictor, histories)
+    choices = [
+        select(selector, *chunk)
+        for chunk in zip(
+            histories.split(4096), reading.split(4096), predicted.split(4096), strict=True
+        )
+    ]
+    use_predicted = torch.cat([c[0] for c in choices])
+    estimate = torch.cat([c[1] for c in choices])
+    raw_error = (reading - truth).abs().nan_to_num(nan=float("inf"))
+    predicted_error = (predicted - truth).abs()
+    chosen, other = (
+        torch.where(use_predicted, predicted_error, raw_error),
+        torch.where(use_predicted, raw_error, predicted_error),
+    )
+    kept_bad = fault & ~use_predicted & (raw_error > margin_k)
+    faulty_minutes = fault.sum(0).clamp(min=1)
+    return {
+        "closer_pick": (chosen <= other).float().mean(0).tolist(),
+        "let_through": (kept_bad.sum(0) / faulty_minutes).tolist(),
+        "estimate_rmse": (estimate - truth).pow(2).mean(0).sqrt().tolist(),
+        "raw_rmse": _finite_rmse(reading - truth).tolist(),
+        "fault_share": fault.float().mean(0).tolist(),
+        "use_predicted": use_predicted.float().mean(0).tolist(),
+    }
+
+
+def _finite_rmse(error: torch.Tensor) -> torch.Tensor:
+    finite = error.isfinite()
+    squared = torch.where(finite, error, 0.0).pow(2).sum(0)
+    return (squared / finite.sum(0).clamp(min=1)).sqrt()
