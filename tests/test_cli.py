@@ -27,3 +27,82 @@ def test_demo_prints_kpis_and_writes_the_figure(tmp_path, capsys):
 def test_bad_preset_is_a_clear_error_not_a_traceback(tmp_path, capsys):
     assert main(["demo", "--preset", "office", "--out", str(tmp_path)]) == 2
     assert "unknown building preset 'office'" in capsys.readouterr().err
+
+
+def test_collect_train_predictor_train_selector_chain(tmp_path, capsys):
+    import json
+
+    data, evaluation = tmp_path / "train.pt", tmp_path / "aug.pt"
+    assert main(["collect", "--preset", "single_zone", "--days", "1", "--out", str(data)]) == 0
+    assert (
+        main(
+            [
+                "collect",
+                "--preset",
+                "single_zone",
+                "--days",
+                "1",
+                "--start",
+                "08-01",
+                "--seed",
+                "1",
+                "--out",
+                str(evaluation),
+            ]
+        )
+        == 0
+    )
+    predictor = tmp_path / "predictor.pt"
+    assert (
+        main(
+            [
+                "train-predictor",
+                "--data",
+                str(data),
+                "--epochs",
+                "1",
+                "--out",
+                str(predictor),
+                "--metrics",
+                str(tmp_path / "predictor.json"),
+            ]
+        )
+        == 0
+    )
+    selector_metrics = tmp_path / "selector.json"
+    assert (
+        main(
+            [
+                "train-selector",
+                "--data",
+                str(data),
+                "--predictor",
+                str(predictor),
+                "--eval-data",
+                str(evaluation),
+                "--epochs",
+                "1",
+                "--out",
+                str(tmp_path / "selector.pt"),
+                "--metrics",
+                str(selector_metrics),
+            ]
+        )
+        == 0
+    )
+    metrics = json.loads(selector_metrics.read_text())
+    assert set(metrics["eval"]) == {"iid_p0.3", "continuous_p0.1_d5"}
+    assert len(metrics["eval"]["iid_p0.3"]["closer_pick"]) == 1 and metrics["epochs"] == 1
+    assert "closer pick" in capsys.readouterr().out
+
+
+def test_train_selector_bad_inputs_are_clear_errors(tmp_path, capsys):
+    data = tmp_path / "train.pt"
+    assert main(["collect", "--preset", "four_zone", "--days", "1", "--out", str(data)]) == 0
+    assert main(["train-selector", "--data", str(data), "--eval-data", str(data)]) == 2
+    assert "give --predictor too" in capsys.readouterr().err
+    from torchrl_hvac import pretrained
+
+    single = str(pretrained.Path(pretrained.__file__).parent / "single_zone_predictor.pt")
+    assert main(["train-selector", "--data", str(data), "--predictor", single]) == 2
+    assert "made for n_zones=1, expected n_zones=4" in capsys.readouterr().err

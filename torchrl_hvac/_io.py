@@ -34,3 +34,30 @@ def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
         if os.path.exists(tmp):
             os.unlink(tmp)
     return path
+
+
+def write_json(path: str | Path, payload) -> Path:
+    """Writes ``payload`` as indented JSON, atomically."""
+    import json
+
+    text = json.dumps(payload, indent=2)
+    return atomic_write(path, lambda tmp: Path(tmp).write_text(text))
+
+
+def versions() -> dict[str, str]:
+    """The versions a result was produced with (recorded in every report)."""
+    import platform
+
+    import tensordict
+    import torch
+    import torchrl
+
+    import torchrl_hvac
+
+    return {
+        "torchrl_hvac": torchrl_hvac.__version__,
+        "torch": str(torch.__version__),
+        "torchrl": str(torchrl.__version__),
+        "tensordict": str(tensordict.__version__),
+        "python": platform.python_version(),
+    }

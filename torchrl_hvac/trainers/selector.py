@@ -339,3 +339,20 @@ def _finite_rmse(error: torch.Tensor) -> torch.Tensor:
     finite = error.isfinite()
     squared = torch.where(finite, error, 0.0).pow(2).sum(0)
     return (squared / finite.sum(0).clamp(min=1)).sqrt()
+
+
+def selection_report(
+    selector: nn.Module, predictor: nn.Module, trajectory: TensorDictBase, k: int, seed: int = 1
+) -> dict[str, dict]:
+    """:func:`selection_quality` under the IID (p = 0.3) and the paper's continuous faults
+    (p₂ = 0.1, ϖ = 5 minutes), added to a clean trajectory with ``seed``."""
+    from torchrl_hvac.trainers.data import windows, with_faults
+    from torchrl_hvac.transforms import ContinuousFault, IIDFault
+
+    settings = {"iid_p0.3": [IIDFault(0.3)], "continuous_p0.1_d5": [ContinuousFault(0.1, 5)]}
+    return {
+        name: selection_quality(
+            selector, predictor, windows(with_faults(trajectory, *models, seed=seed), k=k)
+        )
+        for name, models in settings.items()
+    }

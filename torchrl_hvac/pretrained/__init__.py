@@ -1,0 +1,60 @@
+"""Pretrained predictor and selector weights for the RC presets, and their measured quality.
+
+The weights ship with the package (float16, a few MB) and are produced by ``make pretrained``,
+which runs ``torchrl-hvac pretrain --preset P --selector-epochs 15 --out
+torchrl_hvac/pretrained`` for each preset: 8 days of ON-OFF data from 07-01 (seed 0), the
+predictor and the selector trained on it, and both measured on the August week from 08-01
+(seed 1), which training never sees. The report
+(``<preset>.json``, read by :func:`report`) holds those numbers, the command and the versions.
+
+Examples:
+    >>> from torchrl_hvac import pretrained
+    >>> pretrained.available()
+    ('four_zone', 'single_zone')
+    >>> pretrained.load("four_zone", "predictor").config.n_zones
+    4
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from torch import nn
+
+PARTS = ("predictor", "selector")
+_HERE = Path(__file__).parent
+
+
+def available() -> tuple[str, ...]:
+    """The presets with shipped weights."""
+    return tuple(sorted(p.stem for p in _HERE.glob("*.json")))
+
+
+def _check(preset: str) -> None:
+    if preset not in available():
+        raise ValueError(
+            f"no pretrained weights for preset {preset!r}; available: {list(available())} "
+            "(train your own with torchrl-hvac pretrain --preset NAME --out DIR)"
+        )
+
+
+def load(preset: str, part: str) -> nn.Module:
+    """The pretrained ``part`` (``"predictor"`` or ``"selector"``) of ``preset``, in eval mode.
+
+    Raises:
+        ValueError: for a preset without weights or an unknown part.
+    """
+    from torchrl_hvac.modules.checkpoint import load_checkpoint
+
+    _check(preset)
+    if part not in PARTS:
+        raise ValueError(f"part must be one of {PARTS}, got {part!r}")
+    net, _ = load_checkpoint(_HERE / f"{preset}_{part}.pt", kind=part)
+    return net
+
+
+def report(preset: str) -> dict:
+    """The measurements written when ``preset``'s weights were produced."""
+    _check(preset)
+    return json.loads((_HERE / f"{preset}.json").read_text())

@@ -1,0 +1,137 @@
+"""From nothing to a measured predictor and selector for one building preset.
+
+:func:`pretrain` collects the paper's 8 ON-OFF days, trains the predictor (labelled data
+only) and the selector on them, writes both as float16 checkpoints, and measures the weights
+as written on an August week that training never sees: predictor RMSE and selector quality
+under IID (p = 0.3) and continuous (p₂ = 0.1, ϖ = 5) faults. ``make pretrained`` and
+``torchrl-hvac reproduce`` both go through it.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from torchrl_hvac import keys
+from torchrl_hvac._io import versions, write_json
+from torchrl_hvac.envs import Period, make_building
+from torchrl_hvac.modules import (
+    OnOffController,
+    PredictorConfig,
+    SelectorConfig,
+    load_checkpoint,
+    save_checkpoint,
+)
+from torchrl_hvac.trainers.data import collect, windows
+from torchrl_hvac.trainers.predictor import (
+    PredictorTrainingConfig,
+    predictor_rmse,
+    train_predictor,
+)
+from torchrl_hvac.trainers.selector import (
+    SelectorTrainingConfig,
+    selection_report,
+    train_selector,
+)
+
+EVAL_START = "08-01"
+
+
+def pretrain(
+    preset: str,
+    out: str | Path,
+    *,
+    start: str = "07-01",
+    days: int = 8,
+    eval_days: int = 7,
+    selector_epochs: int = 50,
+    predictor_epochs: int = 100,
+    seed: int = 0,
+    command: str = "",
+    progress: bool = True,
+) -> dict:
+    """Trains and measures ``preset``'s predictor and selector; writes them under ``out``.
+
+    Writes ``out/<preset>_predictor.pt``, ``out/<preset>_selector.pt`` and the report
+    ``out/<preset>.json``, which it also returns.
+
+    Args:
+        preset: the building.
+        out: the folder.
+
+    Keyword Args:
+        start: first training day, MM-DD. Defaults to ``"07-01"``.
+        days: training days. Defaults to ``8``.
+        eval_days: evaluation days from 08-01. Defaults to ``7``.
+        selector_epochs: selector epochs. Defaults to ``50``.
+        predictor_epochs: most predictor epochs. Defaults to ``100``.
+        seed: training seed; the evaluation week uses ``seed + 1``. Defaults to ``0``.
+        command: the command line to record. Defaults to ``""``.
+        progress: show progress bars. Defaults to ``True``.
+    """
+    out = Path(out)
+    started = time.perf_counter()
+    runs = {}
+    for name, period, run_seed in (
+        ("train", Period(start=start, days=days), seed),
+        ("eval", Period(start=EVAL_START, days=eval_days), seed + 1),
+    ):
+        env = make_building(preset, period=period, seed=run_seed)
+        runs[name] = collect(env, OnOffController(env.n_zones), period.minutes, progress=progress)
+    train = windows(runs["train"])
+    k, features = train.get(keys.HISTORY_STATES).shape[-2:]
+    n_zones = (features - 2) // 2
+    predictor = train_predictor(
+        train,
+        PredictorTrainingConfig(
+            network=PredictorConfig(n_zones, k),
+            epochs=predictor_epochs,
+            seed=seed,
+            progress=progress,
+        ),
+    )
+    selector = train_selector(
+        train,
+        SelectorTrainingConfig(
+            network=SelectorConfig(n_zones, k),
+            epochs=selector_epochs,
+            seed=seed,
+            progress=progress,
+        ),
+        predictor=predictor.net,
+    )
+    meta = {"preset": preset, "command": command, "versions": versions()}
+    paths = {
+        part: save_checkpoint(out / f"{preset}_{part}.pt", result.net, meta, half=True)
+        for part, result in (("predictor", predictor), ("selector", selector))
+    }
+    # Measure what was written (float16 weights), not the in-memory float32 nets.
+    loaded = {part: load_checkpoint(path, kind=part)[0] for part, path in paths.items()}
+    evaluation = windows(runs["eval"])
+    last_reading = evaluation.get(keys.HISTORY_STATES)[:, -1, 1 : 1 + n_zones]
+    report = {
+        **meta,
+        "train": {"start": start, "days": days, "seed": seed, "windows": len(train)},
+        "eval": {"start": EVAL_START, "days": eval_days, "seed": seed + 1},
+        "predictor": {
+            "rmse_clean": predictor_rmse(loaded["predictor"], evaluation).tolist(),
+            "rmse_iid_p0.1": predictor_rmse(
+                loaded["predictor"], evaluation, fault_p=0.1, seed=seed + 1
+            ).tolist(),
+            "rmse_last_reading": (last_reading - evaluation.get(keys.TRUE_TEMPERATURE))
+            .pow(2)
+            .mean(0)
+            .sqrt()
+            .tolist(),
+            "training": {k: v for k, v in predictor.metrics.items() if k != "train/loss"},
+        },
+        "selector": {
+            **selection_report(loaded["selector"], loaded["predictor"], runs["eval"], k, seed + 1),
+            "training": {
+                k: v for k, v in selector.metrics.items() if k not in ("train/loss", "val/loss")
+            },
+        },
+        "wall_time_s": time.perf_counter() - started,
+    }
+    write_json(out / f"{preset}.json", report)
+    return report
