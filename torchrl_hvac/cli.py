@@ -19,6 +19,7 @@ import torch
 
 import torchrl_hvac
 from torchrl_hvac import keys
+from torchrl_hvac._io import versions, write_json
 
 
 @dataclass
@@ -125,10 +126,19 @@ class TrainPredictorSettings:
     )
     epochs: int = field(default=100, metadata={"help": "maximum epochs"})
     fault_p: float = field(default=0.1, metadata={"help": "P_pre, IID faults in training"})
+    reference: str = field(
+        default="median",
+        metadata={"help": "predict the deviation from the window 'median' or the 'fixed' T_ofs"},
+    )
     lr: float = field(default=1e-3, metadata={"help": "Adam learning rate"})
     batch_size: int = field(default=32, metadata={"help": "windows per step"})
     patience: int = field(default=15, metadata={"help": "early-stopping patience, epochs"})
     seed: int = field(default=0, metadata={"help": "seed"})
+
+
+#: IID fault probabilities in the evaluation histories that train-predictor reports RMSE for.
+EVAL_FAULT_PROBABILITIES = (0.1, 0.3, 0.6)
+EVAL_FAULT_KEYS = tuple(f"eval/rmse_iid_p{p:g}" for p in EVAL_FAULT_PROBABILITIES)
 
 
 def train_predictor(settings: TrainPredictorSettings) -> int:
@@ -144,7 +154,7 @@ def train_predictor(settings: TrainPredictorSettings) -> int:
     samples = data["windows"]
     n_zones, k = _window_shape(samples)
     config = PredictorTrainingConfig(
-        network=PredictorConfig(n_zones=n_zones, k=k),
+        network=PredictorConfig(n_zones=n_zones, k=k, reference=settings.reference),
         epochs=settings.epochs,
         fault_p=settings.fault_p,
         lr=settings.lr,
@@ -165,12 +175,13 @@ def train_predictor(settings: TrainPredictorSettings) -> int:
         evaluation, eval_meta = load_data(settings.eval_data)
         metrics["eval/data"] = settings.eval_data
         metrics["eval/rmse_clean"] = predictor_rmse(result.net, evaluation["windows"]).tolist()
-        metrics["eval/rmse_faulty"] = predictor_rmse(
-            result.net, evaluation["windows"], fault_p=settings.fault_p, seed=settings.seed
-        ).tolist()
+        for p in EVAL_FAULT_PROBABILITIES:
+            metrics[f"eval/rmse_iid_p{p:g}"] = predictor_rmse(
+                result.net, evaluation["windows"], fault_p=p, seed=settings.seed
+            ).tolist()
     save_checkpoint(settings.out, result.net, {"preset": meta.get("preset"), "data": meta})
-    _write_json(settings.metrics, metrics)
-    for key in ("val/rmse_clean", "eval/rmse_clean", "eval/rmse_faulty"):
+    write_json(settings.metrics, metrics)
+    for key in ("val/rmse_clean", "eval/rmse_clean", *EVAL_FAULT_KEYS):
         if key in metrics:
             print(f"{key} per zone (K): " + ", ".join(f"{v:.3f}" for v in metrics[key]))
     print(f"checkpoint: {settings.out}, metrics: {settings.metrics}")
@@ -205,7 +216,7 @@ class TrainSelectorSettings:
 def train_selector(settings: TrainSelectorSettings) -> int:
     from torchrl_hvac.modules import SelectorConfig, load_checkpoint, save_checkpoint
     from torchrl_hvac.trainers.data import load_data
-    from torchrl_hvac.trainers.selector import SelectorTrainingConfig
+    from torchrl_hvac.trainers.selector import SelectorTrainingConfig, selection_report
     from torchrl_hvac.trainers.selector import train_selector as train
 
     data, meta = load_data(settings.data)
@@ -236,9 +247,11 @@ def train_selector(settings: TrainSelectorSettings) -> int:
     }
     if settings.eval_data:
         evaluation, _ = load_data(settings.eval_data)
-        metrics["eval"] = _selection_report(result.net, predictor, evaluation["trajectory"], k)
+        metrics["eval"] = selection_report(
+            result.net, predictor, evaluation["trajectory"], k, seed=settings.seed + 1
+        )
     save_checkpoint(settings.out, result.net, {"preset": meta.get("preset"), "data": meta})
-    _write_json(settings.metrics, metrics)
+    write_json(settings.metrics, metrics)
     print(f"val/accuracy {metrics['val/accuracy'][result.metrics['best_epoch']]:.4f}")
     for faults, quality in metrics.get("eval", {}).items():
         print(
@@ -251,23 +264,53 @@ def train_selector(settings: TrainSelectorSettings) -> int:
     return 0
 
 
-def _selection_report(selector, predictor, trajectory, k: int, seed: int = 1) -> dict:
-    """Selection quality under the issue's IID p = 0.3 and the paper's continuous faults
-    (p2 = 0.1, 5 minutes), on windows of a clean trajectory with faults added."""
-    from torchrl_hvac.trainers.data import windows, with_faults
-    from torchrl_hvac.trainers.selector import selection_quality
-    from torchrl_hvac.transforms import ContinuousFault, IIDFault
+@dataclass
+class TrainDQNSettings:
+    """Train the DQN controller with TorchRL's stock DQNTrainer on fault-free RC buildings
+    (one random June-September day per episode); writes OUT/qnet.pt and OUT/metrics.json."""
 
-    settings = {
-        "iid_p0.3": [IIDFault(0.3)],
-        "continuous_p0.1_d5": [ContinuousFault(0.1, 5)],
+    preset: str = field(default="four_zone", metadata={"help": "building preset"})
+    frames: int = field(default=200_000, metadata={"help": "control steps to train for"})
+    num_envs: int = field(default=16, metadata={"help": "buildings simulated together"})
+    lr: float = field(default=1e-3, metadata={"help": "Adam learning rate"})
+    eval_interval: int = field(
+        default=20_000, metadata={"help": "frames between greedy August-week evaluations"}
+    )
+    logger: str = field(default="csv", metadata={"help": "csv, tensorboard or none"})
+    seed: int = field(default=0, metadata={"help": "seed"})
+    out: Path = field(default=Path("runs/dqn"), metadata={"help": "folder for logs + weights"})
+
+
+def train_dqn(settings: TrainDQNSettings) -> int:
+    from torchrl_hvac.trainers.dqn import DQNConfig
+    from torchrl_hvac.trainers.dqn import train_dqn as train
+
+    config = DQNConfig(
+        preset=settings.preset,
+        total_frames=settings.frames,
+        num_envs=settings.num_envs,
+        lr=settings.lr,
+        eval_interval=settings.eval_interval,
+        eps_frames=max(1, settings.frames // 2),
+        logger=settings.logger,
+        seed=settings.seed,
+        log_dir=settings.out,
+    )
+    result = train(config)
+    metrics = {
+        **result.metrics,
+        "settings": {k: str(v) for k, v in dataclasses.asdict(settings).items()},
+        "versions": versions(),
     }
-    return {
-        name: selection_quality(
-            selector, predictor, windows(with_faults(trajectory, *models, seed=seed), k=k)
-        )
-        for name, models in settings.items()
-    }
+    write_json(settings.out / "metrics.json", metrics)
+    final = result.metrics["final"]
+    print(
+        f"{settings.preset}: greedy August week θ per zone (%) "
+        + ", ".join(f"{v:.2f}" for v in final["theta"])
+        + f", cost ${final['cost']:.2f}, {final['energy_kwh']:.1f} kWh"
+    )
+    print(f"weights: {settings.out / 'qnet.pt'}, metrics: {settings.out / 'metrics.json'}")
+    return 0
 
 
 def _window_shape(samples) -> tuple[int, int]:
@@ -293,99 +336,22 @@ class PretrainSettings:
 
 
 def pretrain(settings: PretrainSettings) -> int:
-    from torchrl_hvac.envs import Period, make_building
-    from torchrl_hvac.modules import (
-        OnOffController,
-        PredictorConfig,
-        SelectorConfig,
-        load_checkpoint,
-        save_checkpoint,
-    )
-    from torchrl_hvac.trainers.data import collect as collect_trajectory
-    from torchrl_hvac.trainers.data import windows
-    from torchrl_hvac.trainers.predictor import (
-        PredictorTrainingConfig,
-        predictor_rmse,
-    )
-    from torchrl_hvac.trainers.predictor import train_predictor as fit_predictor
-    from torchrl_hvac.trainers.selector import SelectorTrainingConfig
-    from torchrl_hvac.trainers.selector import train_selector as fit_selector
+    from torchrl_hvac.trainers.pretrain import pretrain as run
 
-    started = time.perf_counter()
-    runs = {}
-    for name, period, seed in (
-        ("train", Period(start=settings.start, days=settings.days), settings.seed),
-        ("eval", Period(start="08-01", days=settings.eval_days), settings.seed + 1),
-    ):
-        env = make_building(settings.preset, period=period, seed=seed)
-        runs[name] = collect_trajectory(env, OnOffController(env.n_zones), period.minutes)
-    train = windows(runs["train"])
-    n_zones, k = _window_shape(train)
-    predictor = fit_predictor(
-        train,
-        PredictorTrainingConfig(network=PredictorConfig(n_zones, k), seed=settings.seed),
+    command = "torchrl-hvac pretrain " + " ".join(
+        f"--{f.name.replace('_', '-')} {getattr(settings, f.name)}"
+        for f in dataclasses.fields(settings)
     )
-    selector = fit_selector(
-        train,
-        SelectorTrainingConfig(
-            network=SelectorConfig(n_zones, k),
-            epochs=settings.selector_epochs,
-            seed=settings.seed,
-        ),
-        predictor=predictor.net,
+    report = run(
+        settings.preset,
+        settings.out,
+        start=settings.start,
+        days=settings.days,
+        eval_days=settings.eval_days,
+        selector_epochs=settings.selector_epochs,
+        seed=settings.seed,
+        command=command,
     )
-    meta = {
-        "preset": settings.preset,
-        "command": "torchrl-hvac pretrain "
-        + " ".join(
-            f"--{f.name.replace('_', '-')} {getattr(settings, f.name)}"
-            for f in dataclasses.fields(settings)
-        ),
-        "versions": _versions(),
-    }
-    paths = {}
-    for part, result in (("predictor", predictor), ("selector", selector)):
-        paths[part] = save_checkpoint(
-            settings.out / f"{settings.preset}_{part}.pt", result.net, meta, half=True
-        )
-    # Measure what was written (float16 weights), not the in-memory float32 nets.
-    loaded = {part: load_checkpoint(path, kind=part)[0] for part, path in paths.items()}
-    evaluation = windows(runs["eval"])
-    report = {
-        **meta,
-        "train": {
-            "start": settings.start,
-            "days": settings.days,
-            "seed": settings.seed,
-            "windows": len(train),
-        },
-        "eval": {"start": "08-01", "days": settings.eval_days, "seed": settings.seed + 1},
-        "predictor": {
-            "rmse_clean": predictor_rmse(loaded["predictor"], evaluation).tolist(),
-            "rmse_iid_p0.1": predictor_rmse(
-                loaded["predictor"], evaluation, fault_p=0.1, seed=settings.seed + 1
-            ).tolist(),
-            "rmse_last_reading": (
-                evaluation.get(keys.HISTORY_STATES)[:, -1, 1 : 1 + n_zones]
-                - evaluation.get(keys.TRUE_TEMPERATURE)
-            )
-            .pow(2)
-            .mean(0)
-            .sqrt()
-            .tolist(),
-            "training": {k: v for k, v in predictor.metrics.items() if k != "train/loss"},
-        },
-        "selector": {
-            **_selection_report(
-                loaded["selector"], loaded["predictor"], runs["eval"], k, seed=settings.seed + 1
-            ),
-            "training": {
-                k: v for k, v in selector.metrics.items() if k not in ("train/loss", "val/loss")
-            },
-        },
-        "wall_time_s": time.perf_counter() - started,
-    }
-    _write_json(settings.out / f"{settings.preset}.json", report)
     print(
         f"{settings.preset}: predictor RMSE clean (K) "
         + ", ".join(f"{v:.3f}" for v in report["predictor"]["rmse_clean"])
@@ -402,32 +368,13 @@ def pretrain(settings: PretrainSettings) -> int:
     return 0
 
 
-def _versions() -> dict:
-    import tensordict
-    import torchrl
-
-    return {
-        "torchrl_hvac": torchrl_hvac.__version__,
-        "torch": str(torch.__version__),
-        "torchrl": str(torchrl.__version__),
-        "tensordict": str(tensordict.__version__),
-    }
-
-
-def _write_json(path: Path, payload: dict) -> None:
-    import json
-
-    from torchrl_hvac._io import atomic_write
-
-    atomic_write(path, lambda tmp: Path(tmp).write_text(json.dumps(payload, indent=2)))
-
-
 COMMANDS: dict[str, tuple[type, Callable[[object], int]]] = {
     "demo": (DemoSettings, demo),
     "collect": (CollectSettings, collect),
     "train-predictor": (TrainPredictorSettings, train_predictor),
     "train-selector": (TrainSelectorSettings, train_selector),
     "pretrain": (PretrainSettings, pretrain),
+    "train-dqn": (TrainDQNSettings, train_dqn),
 }
 
 

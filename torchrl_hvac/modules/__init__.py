@@ -4,6 +4,8 @@ from torchrl_hvac.modules.checkpoint import load_checkpoint, save_checkpoint
 from torchrl_hvac.modules.networks import (
     PredictorConfig,
     PredictorNet,
+    QNet,
+    QNetConfig,
     SelectorConfig,
     SelectorNet,
 )
@@ -14,6 +16,8 @@ __all__ = [
     "OnOffController",
     "PredictorConfig",
     "PredictorNet",
+    "QNet",
+    "QNetConfig",
     "SelectorConfig",
     "SelectorNet",
     "load_checkpoint",

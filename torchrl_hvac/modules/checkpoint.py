@@ -12,11 +12,17 @@ from torchrl_hvac._io import atomic_write
 from torchrl_hvac.modules.networks import (
     PredictorConfig,
     PredictorNet,
+    QNet,
+    QNetConfig,
     SelectorConfig,
     SelectorNet,
 )
 
-_KINDS = {"predictor": (PredictorNet, PredictorConfig), "selector": (SelectorNet, SelectorConfig)}
+_KINDS = {
+    "predictor": (PredictorNet, PredictorConfig),
+    "selector": (SelectorNet, SelectorConfig),
+    "qnet": (QNet, QNetConfig),
+}
 _TUPLE_FIELDS = ("hidden", "channels")
 
 
@@ -27,8 +33,8 @@ def save_checkpoint(
 
     Args:
         path: the file.
-        net: a :class:`~torchrl_hvac.modules.PredictorNet` or
-            :class:`~torchrl_hvac.modules.SelectorNet`.
+        net: a :class:`~torchrl_hvac.modules.PredictorNet`,
+            :class:`~torchrl_hvac.modules.SelectorNet` or :class:`~torchrl_hvac.modules.QNet`.
         meta: JSON-able facts to keep with it (building preset, training data...).
             Defaults to ``None``.
 
@@ -62,7 +68,8 @@ def load_checkpoint(
     """Rebuilds a network from a checkpoint: ``(net, meta)``, the net in eval mode.
 
     Keyword Args:
-        kind: if given, ``"predictor"`` or ``"selector"``, what the checkpoint must hold.
+        kind: if given, ``"predictor"``, ``"selector"`` or ``"qnet"``, what the checkpoint
+            must hold.
             Defaults to ``None``.
         n_zones: if given, the number of zones the checkpoint must be for. Defaults to ``None``.
         k: if given, the history length it must be for. Defaults to ``None``.
@@ -84,12 +91,13 @@ def load_checkpoint(
         raise ValueError(f"{str(path)!r} is not a torchrl-hvac checkpoint: {err}") from err
     if kind is not None and payload["kind"] != kind:
         raise ValueError(f"checkpoint {str(path)!r} holds a {payload['kind']}, expected a {kind}")
+    meta = payload["meta"]
     for name, wanted in (("n_zones", n_zones), ("k", k)):
-        if wanted is not None and getattr(config, name) != wanted:
+        have = getattr(config, name, meta.get(name))  # a Q-network keeps n_zones in meta
+        if wanted is not None and have != wanted:
             raise ValueError(
-                f"checkpoint {str(path)!r} was made for {name}={getattr(config, name)}, "
-                f"expected {name}={wanted}"
+                f"checkpoint {str(path)!r} was made for {name}={have}, expected {name}={wanted}"
             )
     net = net_type(config)
     net.load_state_dict(payload["state_dict"])
-    return net.eval(), payload["meta"]
+    return net.eval(), meta

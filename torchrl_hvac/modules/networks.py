@@ -257,3 +257,50 @@ class SelectorNet(nn.Module):
         relative = self._squash(proposals - reference.unsqueeze(-1)).reshape(-1, 2 * c.n_zones)
         logits = self.head(torch.cat([features, relative], -1))
         return logits.reshape(*batch, c.n_zones, 2)
+
+
+@dataclass(frozen=True)
+class QNetConfig:
+    """Shape of a :class:`QNet`; the defaults are the paper's four-zone table.
+
+    Keyword Args:
+        n_observations: inputs, 9 + n for the paper's state. Defaults to ``13``.
+        n_actions: outputs, mⁿ joint airflow settings. Defaults to ``16``.
+        hidden: hidden widths. Defaults to ``(50, 100, 200, 400)``.
+    """
+
+    n_observations: int = 13
+    n_actions: int = 16
+    hidden: tuple[int, ...] = (50, 100, 200, 400)
+
+    def __post_init__(self):
+        if self.n_observations < 1 or self.n_actions < 2 or min(self.hidden, default=1) < 1:
+            raise ValueError(
+                f"QNetConfig needs n_observations >= 1, n_actions >= 2 and positive widths, "
+                f"got {self.n_observations}, {self.n_actions}, {self.hidden}"
+            )
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+
+
+class QNet(nn.Module):
+    """The DQN's MLP ``[9+n, 50, 100, 200, 400, mⁿ]``: one Q-value per joint action.
+
+    Wrap it in TorchRL's ``QValueActor`` (as :func:`~torchrl_hvac.trainers.dqn.make_dqn_trainer`
+    does) to act.
+
+    Args:
+        config: the shape. Defaults to :class:`QNetConfig` ``()``.
+
+    Examples:
+        >>> QNet(QNetConfig(n_observations=13, n_actions=16))(torch.zeros(2, 13)).shape
+        torch.Size([2, 16])
+    """
+
+    def __init__(self, config: QNetConfig | None = None):
+        super().__init__()
+        self.config = config if config is not None else QNetConfig()
+        c = self.config
+        self.mlp = _mlp([c.n_observations, *c.hidden, c.n_actions])
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return self.mlp(observation)

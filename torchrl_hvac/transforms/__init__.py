@@ -12,6 +12,7 @@ from torchrl_hvac.transforms.faults import (
     SpoofFault,
     StuckFault,
 )
+from torchrl_hvac.transforms.filters import HampelEstimate
 from torchrl_hvac.transforms.history import SensorHistory
 from torchrl_hvac.transforms.pipeline import HVACEnv, make_env
 from torchrl_hvac.transforms.predictor import TemperaturePredictor
@@ -24,6 +25,7 @@ __all__ = [
     "DropoutFault",
     "FaultModel",
     "HVACEnv",
+    "HampelEstimate",
     "IIDFault",
     "JointAction",
     "ProposalSelector",

@@ -1,0 +1,59 @@
+"""make_dqn_trainer: stock TorchRL parts, a few hundred frames, checkpoints."""
+
+import math
+
+import pytest
+import torch
+from torchrl.trainers.algorithms import DQNTrainer
+
+from torchrl_hvac.modules import QNet, load_checkpoint
+from torchrl_hvac.trainers.dqn import DQNConfig, make_dqn_trainer, train_dqn
+
+
+def _config(tmp_path, **kwargs):
+    settings = dict(
+        preset="single_zone",
+        num_envs=4,
+        total_frames=320,
+        frames_per_batch=64,
+        optim_steps_per_batch=16,
+        init_random_frames=64,
+        eval_interval=0,
+        eval_days=1,
+        progress=False,
+        log_dir=tmp_path,
+    )
+    settings.update(kwargs)
+    return DQNConfig(**settings)
+
+
+def test_trainer_is_the_stock_dqn_trainer_and_trains(tmp_path):
+    trainer = make_dqn_trainer(_config(tmp_path, logger="none"))
+    assert isinstance(trainer, DQNTrainer)
+    qnet = trainer.loss_module.value_network
+    before = [p.clone() for p in qnet.parameters()]
+    trainer.train()
+    assert trainer.collected_frames == 320 and len(trainer.replay_buffer) == 320
+    loss = trainer.loss_module(trainer.replay_buffer.sample())["loss"]
+    assert math.isfinite(loss.item())
+    assert any(not torch.equal(a, b) for a, b in zip(before, qnet.parameters(), strict=True))
+
+
+def test_train_dqn_evaluates_logs_and_checkpoints(tmp_path):
+    result = train_dqn(_config(tmp_path, eval_interval=128))
+    assert [e["frames"] for e in result.metrics["eval"]] == [128, 256, 320]
+    assert len(result.metrics["final"]["theta"]) == 1
+    net, meta = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=1)
+    assert isinstance(net, QNet) and meta["frames"] == 320 and meta["preset"] == "single_zone"
+    assert list((tmp_path / "dqn").rglob("*.csv"))  # the TorchRL CSV logger wrote scalars
+    with pytest.raises(ValueError, match="made for n_zones=1, expected n_zones=4"):
+        load_checkpoint(tmp_path / "qnet.pt", n_zones=4)
+
+
+def test_bad_settings_are_clear_errors(tmp_path):
+    with pytest.raises(ValueError, match="must be a multiple of num_envs"):
+        DQNConfig(num_envs=3, frames_per_batch=64)
+    with pytest.raises(ValueError, match="logger must be one of"):
+        DQNConfig(logger="wandb")
+    with pytest.raises(ValueError, match=r"must be >= 1: \{'batch_size': 0\}"):
+        DQNConfig(batch_size=0)

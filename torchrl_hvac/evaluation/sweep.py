@@ -1,0 +1,169 @@
+"""The paper's fault grid, evaluated cell by cell in parallel, each cell saved as it finishes.
+
+A cell is (preset, table, x, controller): table ``"iid"`` sweeps p₁ over
+{0, 0.1, 0.2, 0.4, 0.6, 0.8}, table ``"continuous"`` sweeps the duration ϖ over {0, …, 5}
+at p₂ = 0.1 (ϖ = 0 and p₁ = 0 are the same fault-free run, evaluated once). Each finished
+cell is written atomically to ``out/cells/<name>.json`` with the settings it ran under; a rerun
+skips cells already done under the same settings, so an interrupted sweep resumes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from multiprocessing import get_context
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+from torchrl_hvac._io import atomic_write
+from torchrl_hvac.envs import Period
+from torchrl_hvac.evaluation.evaluate import CONTROLLERS, LearnedParts, evaluate
+from torchrl_hvac.transforms import ContinuousFault, FaultModel, IIDFault
+
+#: The paper's continuous-fault start probability p₂.
+CONTINUOUS_P = 0.1
+#: table -> (x name, x values)
+TABLES = {
+    "iid": ("p1", (0.0, 0.1, 0.2, 0.4, 0.6, 0.8)),
+    "continuous": ("duration", (0, 1, 2, 3, 4, 5)),
+}
+
+
+def fault_models(table: str, x: float) -> list[FaultModel]:
+    """Fresh fault models for one grid point."""
+    if table == "iid":
+        return [IIDFault(float(x))] if x > 0 else []
+    if table == "continuous":
+        return [ContinuousFault(CONTINUOUS_P, int(x))] if x > 0 else []
+    raise ValueError(f"unknown fault table {table!r}; expected one of {list(TABLES)}")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One evaluation of the grid."""
+
+    preset: str
+    table: str
+    x: float
+    controller: str
+
+    @property
+    def clean(self) -> bool:
+        return self.x == 0
+
+    @property
+    def name(self) -> str:
+        if self.clean:
+            return f"{self.preset}-clean-{self.controller}"
+        return f"{self.preset}-{self.table}-{self.x:g}-{self.controller}"
+
+
+def grid(
+    presets: Sequence[str],
+    tables: Sequence[str] = tuple(TABLES),
+    controllers: Sequence[str] = CONTROLLERS,
+) -> list[Cell]:
+    """Every cell of the grid, the fault-free cell listed once per (preset, controller)."""
+    for controller in controllers:
+        if controller not in CONTROLLERS:
+            raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
+    cells, seen = [], set()
+    for preset in presets:
+        for table in tables:
+            if table not in TABLES:
+                raise ValueError(f"unknown fault table {table!r}; expected one of {list(TABLES)}")
+            for x in TABLES[table][1]:
+                for controller in controllers:
+                    cell = Cell(preset, table, x, controller)
+                    if cell.name not in seen:
+                        seen.add(cell.name)
+                        cells.append(cell)
+    return cells
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """How every cell runs (stored with each cell, so a rerun knows what it may reuse)."""
+
+    replicas: int = 3
+    seed: int = 0
+    period_start: str = "08-01"
+    period_days: int = 31
+    backend: str = "rc"
+
+
+def run_cell(cell: Cell, parts: dict[str, str], settings: SweepSettings) -> dict:
+    """Evaluates one cell; ``parts`` maps ``qnet``/``predictor``/``selector`` to checkpoints."""
+    import torch
+
+    torch.set_num_threads(1)
+    result = evaluate(
+        cell.controller,
+        cell.preset,
+        fault_models(cell.table, cell.x),
+        parts=LearnedParts(**parts),
+        replicas=settings.replicas,
+        seed=settings.seed,
+        period=Period(settings.period_start, settings.period_days),
+        backend=settings.backend,
+    )
+    return {"cell": asdict(cell), "settings": asdict(settings), "result": result}
+
+
+def _cached(path: Path, settings: SweepSettings) -> dict | None:
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return saved if saved.get("settings") == asdict(settings) else None
+
+
+def sweep(
+    cells: Sequence[Cell],
+    parts: Callable[[str], dict[str, str]],
+    out: str | Path,
+    settings: SweepSettings | None = None,
+    *,
+    workers: int | None = None,
+    progress: bool = True,
+) -> dict[str, dict]:
+    """Runs every cell not already saved under ``out/cells``; returns ``{cell name: record}``.
+
+    Args:
+        cells: from :func:`grid`.
+        parts: ``preset -> {"qnet": path, "predictor": path, "selector": path}``.
+        out: the results folder.
+        settings: how each cell runs. Defaults to :class:`SweepSettings` ``()``.
+
+    Keyword Args:
+        workers: processes; ``None`` uses every core. Defaults to ``None``.
+        progress: show a progress bar. Defaults to ``True``.
+    """
+    settings = settings if settings is not None else SweepSettings()
+    folder = Path(out) / "cells"
+    records, todo = {}, []
+    for cell in cells:
+        saved = _cached(folder / f"{cell.name}.json", settings)
+        if saved is not None:
+            records[cell.name] = saved
+        else:
+            todo.append(cell)
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    bar = tqdm(
+        total=len(cells), initial=len(records), desc="sweep", unit="cell", disable=not progress
+    )
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(run_cell, c, parts(c.preset), settings): c for c in todo}
+        for future in as_completed(futures):
+            cell = futures[future]
+            record = future.result()
+            text = json.dumps(record, indent=1)
+            atomic_write(folder / f"{cell.name}.json", lambda tmp, t=text: Path(tmp).write_text(t))
+            records[cell.name] = record
+            bar.update(1)
+    bar.close()
+    return records

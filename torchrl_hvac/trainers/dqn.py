@@ -1,0 +1,360 @@
+"""The DQN controller, trained by TorchRL's stock ``DQNTrainer`` on fault-free RC buildings.
+
+:func:`make_dqn_trainer` wires stock parts only: the :func:`~torchrl_hvac.transforms.make_env`
+stack on a batch of buildings (each episode one day from a random June–September start),
+a ``QValueActor`` around the paper's :class:`~torchrl_hvac.modules.QNet`, ``EGreedyModule``,
+a ``Collector``, ``DQNLoss`` with ``HardUpdate``, a ``ReplayBuffer`` and
+``torchrl.trainers.algorithms.DQNTrainer``. There is no hand-written DQN loop here; what this
+module adds is the configuration, a periodic greedy evaluation on a fixed August week (a
+trainer hook) and atomic checkpoints of the Q-network.
+
+One frame is one control step (15 simulated minutes): the frame skip lives inside the env.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import EGreedyModule, QValueActor
+from torchrl.objectives import DQNLoss, HardUpdate
+
+from torchrl_hvac import keys
+from torchrl_hvac.envs import Period
+from torchrl_hvac.modules.checkpoint import save_checkpoint
+from torchrl_hvac.modules.networks import QNet, QNetConfig
+from torchrl_hvac.transforms.pipeline import make_env
+
+LOGGERS = ("csv", "tensorboard", "none")
+
+
+@dataclass
+class DQNConfig:
+    """Everything :func:`make_dqn_trainer` builds; the defaults are the paper's where it gives them.
+
+    The reward weights are the building's (``BuildingConfig``: α = 1e-3 on cost, β = 6.25e-4
+    on degree-minutes outside the band, the paper's), overridable here.
+
+    Keyword Args:
+        preset: building preset. Defaults to ``"four_zone"``.
+        backend: simulator. Defaults to ``"rc"``.
+        num_envs: buildings simulated together, each on its own random day. Defaults to ``16``.
+        total_frames: control steps to train for, over all buildings. Defaults to ``200_000``.
+        frames_per_batch: control steps per collection. Defaults to ``384``.
+        optim_steps_per_batch: gradient steps per collection. Defaults to ``96``.
+        init_random_frames: uniformly random steps before learning. Defaults to ``2_000``.
+        buffer_size: replay capacity, transitions. Defaults to ``100_000``.
+        batch_size: transitions per gradient step. Defaults to ``32``.
+        gamma: discount per control step. Defaults to ``0.99``.
+        lr: Adam learning rate. Defaults to ``1e-3``.
+        hidden: Q-network hidden widths. Defaults to ``(50, 100, 200, 400)``.
+        eps_init: initial exploration rate. Defaults to ``1.0``.
+        eps_end: final exploration rate. Defaults to ``0.05``.
+        eps_frames: frames over which epsilon anneals. Defaults to ``100_000``.
+        target_update_interval: gradient steps between hard target updates. Defaults to ``500``.
+        cost_weight: α, or ``None`` for the building's. Defaults to ``None``.
+        violation_weight: β, or ``None`` for the building's. Defaults to ``None``.
+        eval_interval: frames between greedy evaluations; ``0`` never. Defaults to ``20_000``.
+        eval_days: days of the evaluation period (from 08-01). Defaults to ``7``.
+        seed: seeds the env, the networks and exploration. Defaults to ``0``.
+        log_dir: folder for logs and checkpoints. Defaults to ``Path("runs/dqn")``.
+        logger: ``"csv"``, ``"tensorboard"`` or ``"none"``. Defaults to ``"csv"``.
+        progress: show a progress bar. Defaults to ``True``.
+    """
+
+    preset: str = "four_zone"
+    backend: str = "rc"
+    num_envs: int = 16
+    total_frames: int = 200_000
+    frames_per_batch: int = 384
+    optim_steps_per_batch: int = 96
+    init_random_frames: int = 2_000
+    buffer_size: int = 100_000
+    batch_size: int = 32
+    gamma: float = 0.99
+    lr: float = 1e-3
+    hidden: tuple[int, ...] = (50, 100, 200, 400)
+    eps_init: float = 1.0
+    eps_end: float = 0.05
+    eps_frames: int = 100_000
+    target_update_interval: int = 500
+    cost_weight: float | None = None
+    violation_weight: float | None = None
+    eval_interval: int = 20_000
+    eval_days: int = 7
+    seed: int = 0
+    log_dir: Path = field(default_factory=lambda: Path("runs/dqn"))
+    logger: str = "csv"
+    progress: bool = True
+
+    def __post_init__(self):
+        positive = {
+            "num_envs": self.num_envs,
+            "total_frames": self.total_frames,
+            "frames_per_batch": self.frames_per_batch,
+            "optim_steps_per_batch": self.optim_steps_per_batch,
+            "buffer_size": self.buffer_size,
+            "batch_size": self.batch_size,
+            "eps_frames": self.eps_frames,
+            "target_update_interval": self.target_update_interval,
+            "eval_days": self.eval_days,
+        }
+        bad = {name: value for name, value in positive.items() if int(value) < 1}
+        if bad:
+            raise ValueError(f"these DQN settings must be >= 1: {bad}")
+        if self.frames_per_batch % self.num_envs:
+            raise ValueError(
+                f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs "
+                f"({self.num_envs})"
+            )
+        if not 0.0 < self.gamma <= 1.0 or not self.lr > 0:
+            raise ValueError(f"gamma must be in (0, 1] and lr > 0, got {self.gamma}, {self.lr}")
+        if not 0.0 <= self.eps_end <= self.eps_init <= 1.0:
+            raise ValueError(
+                f"need 0 <= eps_end <= eps_init <= 1, got {self.eps_end}, {self.eps_init}"
+            )
+        if self.logger not in LOGGERS:
+            raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
+        self.hidden = tuple(int(h) for h in self.hidden)
+        self.log_dir = Path(self.log_dir)
+
+    def reward_overrides(self) -> dict:
+        """The reward weights to pass to the building, where set."""
+        weights = {"cost_weight": self.cost_weight, "violation_weight": self.violation_weight}
+        return {name: value for name, value in weights.items() if value is not None}
+
+
+def make_actor(env, hidden=(50, 100, 200, 400)) -> QValueActor:
+    """A greedy ``QValueActor`` around a fresh :class:`QNet` sized for ``env``."""
+    config = QNetConfig(
+        n_observations=env.observation_spec[keys.OBSERVATION].shape[-1],
+        n_actions=env.action_spec_unbatched.space.n,
+        hidden=tuple(hidden),
+    )
+    return actor_from_qnet(QNet(config), env)
+
+
+def actor_from_qnet(qnet: QNet, env) -> QValueActor:
+    """Wraps a :class:`QNet` in a ``QValueActor`` reading ``"observation"`` of ``env``."""
+    wanted = (env.observation_spec[keys.OBSERVATION].shape[-1], env.action_spec_unbatched.space.n)
+    have = (qnet.config.n_observations, qnet.config.n_actions)
+    if have != wanted:
+        raise ValueError(
+            f"the Q-network has {have[0]} inputs and {have[1]} actions; the env needs "
+            f"{wanted[0]} and {wanted[1]}"
+        )
+    return QValueActor(qnet, in_keys=[keys.OBSERVATION], spec=env.action_spec_unbatched)
+
+
+def make_dqn_trainer(config: DQNConfig | None = None, env=None):
+    """Builds the stock TorchRL DQN pipeline of this module's docstring.
+
+    Args:
+        config: the settings. Defaults to :class:`DQNConfig` ``()``.
+        env: the training env; ``None`` builds ``make_env(config.preset, ...)`` on
+            ``config.num_envs`` fault-free buildings with random training days.
+            Defaults to ``None``.
+
+    Returns:
+        A ``torchrl.trainers.algorithms.DQNTrainer``; its ``loss_module.value_network`` is
+        the greedy ``QValueActor`` and its ``evaluation`` the :class:`GreedyEvaluation` hook
+        (registered when ``config.eval_interval`` > 0). Call ``.train()``.
+
+    Examples:
+        >>> import tempfile
+        >>> from torchrl.trainers.algorithms import DQNTrainer
+        >>> cfg = DQNConfig(num_envs=2, total_frames=64, frames_per_batch=32,
+        ...                 init_random_frames=0, eval_interval=0, progress=False,
+        ...                 logger="none", log_dir=tempfile.mkdtemp())
+        >>> trainer = make_dqn_trainer(cfg)
+        >>> isinstance(trainer, DQNTrainer)
+        True
+        >>> trainer.train()
+    """
+    config = config if config is not None else DQNConfig()
+    if env is None:
+        env = make_env(
+            config.preset,
+            config.backend,
+            batch_size=(config.num_envs,),
+            period="train",
+            seed=config.seed,
+            **config.reward_overrides(),
+        )
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(config.seed)
+        actor = make_actor(env, config.hidden)
+    greedy = EGreedyModule(
+        env.action_spec_unbatched,
+        eps_init=config.eps_init,
+        eps_end=config.eps_end,
+        annealing_num_steps=config.eps_frames,
+    )
+    collector = Collector(
+        env,
+        TensorDictSequential(actor, greedy),
+        frames_per_batch=config.frames_per_batch,
+        total_frames=config.total_frames,
+        init_random_frames=config.init_random_frames,
+        auto_register_policy_transforms=False,
+    )
+    loss = DQNLoss(actor, delay_value=True, action_space=env.action_spec_unbatched)
+    loss.make_value_estimator(gamma=config.gamma)
+    buffer = ReplayBuffer(
+        storage=LazyTensorStorage(config.buffer_size), batch_size=config.batch_size
+    )
+    logger = _make_logger(config)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="DQNTrainer is an experimental")
+        from torchrl.trainers.algorithms import DQNTrainer
+
+        trainer = DQNTrainer(
+            collector=collector,
+            total_frames=config.total_frames,
+            frame_skip=1,
+            optim_steps_per_batch=config.optim_steps_per_batch,
+            loss_module=loss,
+            optimizer=torch.optim.Adam(loss.parameters(), lr=config.lr),
+            logger=logger,
+            progress_bar=config.progress,
+            seed=config.seed,
+            replay_buffer=buffer,
+            target_net_updater=HardUpdate(
+                loss, value_network_update_interval=config.target_update_interval
+            ),
+            greedy_module=greedy,
+            log_interval=config.frames_per_batch,
+            episode_reward_key="episode_reward",  # what the stock RewardSum writes
+        )
+    trainer.evaluation = GreedyEvaluation(trainer, actor, config, logger)
+    if config.eval_interval:
+        trainer.register_op("post_steps", trainer.evaluation)
+    return trainer
+
+
+def _make_logger(config: DQNConfig):
+    if config.logger == "none":
+        return None
+    if config.logger == "tensorboard":
+        try:
+            from torchrl.record.loggers.tensorboard import TensorboardLogger
+        except ImportError as err:  # pragma: no cover - depends on the install
+            raise ValueError("logger='tensorboard' needs the tensorboard package") from err
+        return TensorboardLogger(exp_name="dqn", log_dir=str(config.log_dir))
+    from torchrl.record.loggers.csv import CSVLogger
+
+    return CSVLogger(exp_name="dqn", log_dir=str(config.log_dir))
+
+
+@torch.no_grad()
+def greedy_kpis(actor, env, steps: int) -> dict:
+    """Runs ``actor`` greedily for ``steps`` control steps; θ per zone (%), cost ($), energy."""
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        trajectory = env.rollout(steps, actor, break_when_any_done=False)
+    last = trajectory[..., -1].get("next")
+    minutes = last.get(keys.KPI_MINUTES).double()
+    theta = 100.0 * last.get(keys.KPI_VIOLATION_MINUTES).double() / minutes
+    return {
+        "theta": theta.reshape(-1, theta.shape[-1]).mean(0).tolist(),
+        "cost": last.get(keys.KPI_COST).double().mean().item(),
+        "energy_kwh": last.get(keys.KPI_ENERGY).double().mean().item(),
+    }
+
+
+class GreedyEvaluation:
+    """Trainer hook: every ``eval_interval`` frames, runs the greedy actor on the first
+    ``eval_days`` of August (fault-free), logs ``eval/*`` and checkpoints the Q-network."""
+
+    def __init__(self, trainer, actor, config: DQNConfig, logger):
+        self.trainer, self.actor, self.config, self.logger = trainer, actor, config, logger
+        self.env = make_env(
+            config.preset,
+            config.backend,
+            period=Period(start="08-01", days=config.eval_days),
+            seed=config.seed + 10_000,
+            **config.reward_overrides(),
+        )
+        self.steps = config.eval_days * 24 * 60 // self.env.base_env.config.control_step_minutes
+        self.next_at = config.eval_interval
+        self.history: list[dict] = []
+
+    def __call__(self) -> None:
+        frames = self.trainer.collected_frames
+        if frames < self.next_at and frames < self.config.total_frames:
+            return
+        self.next_at = frames + self.config.eval_interval
+        result = {"frames": frames, **greedy_kpis(self.actor, self.env, self.steps)}
+        self.history.append(result)
+        if self.logger is not None:
+            self.logger.log_scalar(
+                "eval/theta_mean", sum(result["theta"]) / len(result["theta"]), step=frames
+            )
+            self.logger.log_scalar("eval/cost", result["cost"], step=frames)
+        save_checkpoint(
+            self.config.log_dir / "qnet.pt",
+            qnet_of(self.actor),
+            {"frames": frames, "eval": result, **checkpoint_meta(self.config, self.env)},
+        )
+
+
+def qnet_of(actor: QValueActor) -> QNet:
+    """The :class:`QNet` inside a ``QValueActor``."""
+    for module in actor.modules():
+        if isinstance(module, QNet):
+            return module
+    raise ValueError(f"{type(actor).__name__} holds no QNet")
+
+
+def checkpoint_meta(config: DQNConfig, env) -> dict:
+    """What a Q-network checkpoint records about its training and its env."""
+    settings = {k: v for k, v in dataclasses.asdict(config).items() if k != "log_dir"}
+    settings["hidden"] = list(config.hidden)
+    return {"preset": config.preset, "n_zones": env.base_env.n_zones, "dqn": settings}
+
+
+@dataclass
+class DQNResult:
+    """What :func:`train_dqn` returns."""
+
+    actor: QValueActor
+    metrics: dict
+
+
+def train_dqn(config: DQNConfig | None = None) -> DQNResult:
+    """Builds the trainer, trains, evaluates greedily and writes ``log_dir/qnet.pt``.
+
+    Returns:
+        The greedy actor and metrics: ``eval`` (the periodic evaluations), ``final``
+        (the evaluation after training), ``wall_time_s``, ``frames``.
+    """
+    config = config if config is not None else DQNConfig()
+    started = time.perf_counter()
+    trainer = make_dqn_trainer(config)
+    actor = trainer.loss_module.value_network
+    trainer.train()
+    evaluation = trainer.evaluation
+    final = greedy_kpis(actor, evaluation.env, evaluation.steps)
+    save_checkpoint(
+        config.log_dir / "qnet.pt",
+        qnet_of(actor),
+        {
+            "frames": trainer.collected_frames,
+            "eval": final,
+            **checkpoint_meta(config, evaluation.env),
+        },
+    )
+    metrics = {
+        "eval": evaluation.history,
+        "final": final,
+        "frames": trainer.collected_frames,
+        "wall_time_s": time.perf_counter() - started,
+    }
+    return DQNResult(actor=actor, metrics=metrics)

@@ -1,0 +1,89 @@
+"""A classical robust filter in the selector's place: the baseline the learned parts must beat.
+
+:class:`HampelEstimate` is the Hampel identifier on the sensor stream: per zone, the median
+``m`` and the scaled median absolute deviation ``s = 1.4826 · MAD`` of the k readings in
+``("history","states")``; a reading further than ``n_sigmas · max(s, floor_k)`` from ``m`` is
+an outlier and is replaced by ``m``. It needs no training and no model, which is why a
+skeptical reader asks for it.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Binary, Composite, Unbounded
+from torchrl.envs import Transform
+
+from torchrl_hvac import keys
+
+#: 1 / Φ⁻¹(3/4): makes the MAD a consistent estimate of a normal standard deviation.
+MAD_SCALE = 1.4826
+
+
+def hampel(
+    history: torch.Tensor, reading: torch.Tensor, n_sigmas: float, floor_k: float
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(outlier [*B, n] bool, estimate [*B, n])`` of readings against history windows.
+
+    A NaN reading counts as an outlier.
+    """
+    n = reading.shape[-1]
+    window = history[..., 1 : 1 + n]
+    median = window.median(-2).values
+    spread = MAD_SCALE * (window - median.unsqueeze(-2)).abs().median(-2).values
+    outlier = ~((reading - median).abs() <= n_sigmas * spread.clamp(min=floor_k))
+    return outlier, torch.where(outlier, median, reading)
+
+
+class HampelEstimate(Transform):
+    """Writes ``("estimate","zone_temperature")``: the reading, or the window median if the
+    Hampel identifier flags it; ``("proposal","use_predicted")`` marks the replaced zones.
+
+    Place it where a :class:`~torchrl_hvac.transforms.ProposalSelector` would go (after the
+    frame skip, reading the history): ``make_env(..., selector=HampelEstimate())``.
+
+    Keyword Args:
+        n_sigmas: the outlier threshold in robust standard deviations. Defaults to ``3.0``.
+        floor_k: the least spread assumed, K, so a flat window does not flag sensor noise.
+            Defaults to ``0.5``.
+
+    Examples:
+        >>> history = torch.full((1, 5, 4), 22.0)
+        >>> history[0, :, 1] = torch.tensor([21.8, 22.0, 22.1, 22.2, 22.4])
+        >>> hampel(history, torch.tensor([[35.0]]), 3.0, 0.5)[1]
+        tensor([[22.1000]])
+    """
+
+    def __init__(self, *, n_sigmas: float = 3.0, floor_k: float = 0.5):
+        if not n_sigmas > 0 or not floor_k >= 0:
+            raise ValueError(
+                f"HampelEstimate needs n_sigmas > 0 and floor_k >= 0, got {n_sigmas}, {floor_k}"
+            )
+        super().__init__(
+            in_keys=[keys.HISTORY_STATES, keys.SENSOR_TEMPERATURE],
+            out_keys=[keys.PROPOSAL_USE_PREDICTED, keys.ESTIMATE_TEMPERATURE],
+        )
+        self.n_sigmas, self.floor_k = float(n_sigmas), float(floor_k)
+
+    def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        outlier, estimate = hampel(
+            tensordict.get(keys.HISTORY_STATES),
+            tensordict.get(keys.SENSOR_TEMPERATURE),
+            self.n_sigmas,
+            self.floor_k,
+        )
+        tensordict.set(keys.PROPOSAL_USE_PREDICTED, outlier)
+        return tensordict.set(keys.ESTIMATE_TEMPERATURE, estimate)
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        return self._call(tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        shape = observation_spec[keys.SENSOR_TEMPERATURE].shape
+        observation_spec[keys.PROPOSAL_USE_PREDICTED] = Binary(
+            n=shape[-1], shape=shape, dtype=torch.bool
+        )
+        observation_spec[keys.ESTIMATE_TEMPERATURE] = Unbounded(shape=shape)
+        return observation_spec
