@@ -271,10 +271,10 @@ class TrainDQNSettings:
 
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
     frames: int = field(default=200_000, metadata={"help": "control steps to train for"})
-    num_envs: int = field(default=16, metadata={"help": "buildings simulated together"})
-    lr: float = field(default=1e-3, metadata={"help": "Adam learning rate"})
+    num_envs: int = field(default=64, metadata={"help": "buildings simulated together"})
+    lr: float = field(default=2.5e-4, metadata={"help": "Adam learning rate"})
     eval_interval: int = field(
-        default=20_000, metadata={"help": "frames between greedy August-week evaluations"}
+        default=10_000, metadata={"help": "frames between greedy validation-week evaluations"}
     )
     logger: str = field(default="csv", metadata={"help": "csv, tensorboard or none"})
     seed: int = field(default=0, metadata={"help": "seed"})
@@ -310,6 +310,99 @@ def train_dqn(settings: TrainDQNSettings) -> int:
         + f", cost ${final['cost']:.2f}, {final['energy_kwh']:.1f} kWh"
     )
     print(f"weights: {settings.out / 'qnet.pt'}, metrics: {settings.out / 'metrics.json'}")
+    return 0
+
+
+@dataclass
+class EvaluateSettings:
+    """Run one controller over August under one fault setting and print θ, cost and energy."""
+
+    controller: str = field(default="ftf", metadata={"help": "onoff, dqn, ftf or filter"})
+    preset: str = field(default="four_zone", metadata={"help": "building preset"})
+    faults: str = field(default="iid", metadata={"help": "iid or continuous"})
+    x: float = field(default=0.2, metadata={"help": "p1 (iid) or duration in minutes (continuous)"})
+    replicas: int = field(default=3, metadata={"help": "buildings run at once"})
+    days: int = field(default=31, metadata={"help": "days from 08-01"})
+    seed: int = field(default=0, metadata={"help": "seed"})
+    models: Path = field(
+        default=Path(__file__).parent / "pretrained",
+        metadata={"help": "folder with <preset>_{qnet,predictor,selector}.pt"},
+    )
+    out: str = field(default="", metadata={"help": "optional JSON file for the result"})
+
+
+def evaluate(settings: EvaluateSettings) -> int:
+    from torchrl_hvac.envs import Period
+    from torchrl_hvac.evaluation.evaluate import LearnedParts
+    from torchrl_hvac.evaluation.evaluate import evaluate as run
+    from torchrl_hvac.evaluation.report import model_paths
+    from torchrl_hvac.evaluation.sweep import fault_models
+
+    result = run(
+        settings.controller,
+        settings.preset,
+        fault_models(settings.faults, settings.x),
+        parts=LearnedParts(**model_paths(settings.models, settings.preset)),
+        replicas=settings.replicas,
+        seed=settings.seed,
+        period=Period("08-01", settings.days),
+    )
+    print(
+        f"{settings.controller} on {settings.preset}, {settings.faults} x={settings.x:g}: "
+        "θ per zone (%) "
+        + ", ".join(
+            f"{t:.2f} ± {s:.2f}" for t, s in zip(result["theta"], result["theta_std"], strict=True)
+        )
+        + f"; cost ${result['cost']:.2f} ± {result['cost_std']:.2f}; "
+        f"{result['energy_kwh']:.1f} kWh"
+    )
+    if settings.out:
+        write_json(
+            settings.out,
+            {"settings": {k: str(v) for k, v in vars(settings).items()}, "result": result},
+        )
+    return 0
+
+
+@dataclass
+class ReproduceSettings:
+    """From nothing to the paper's four fault tables: train what is missing (predictor,
+    selector, DQN), run the fault sweep in parallel, write report.md, results.json, figures."""
+
+    backend: str = field(default="rc", metadata={"help": "simulator backend"})
+    out: Path = field(default=Path("results/rc"), metadata={"help": "results folder"})
+    models: str = field(
+        default="", metadata={"help": "folder of trained parts, reused or filled ('' = OUT/models)"}
+    )
+    quick: bool = field(default=False, metadata={"help": "tiny budgets, for tests"})
+    replicas: int = field(default=3, metadata={"help": "buildings per cell"})
+    seed: int = field(default=0, metadata={"help": "seed"})
+    workers: int = field(default=0, metadata={"help": "sweep processes (0 = every core)"})
+    dqn_frames: int = field(default=200_000, metadata={"help": "DQN budget per preset"})
+
+
+def reproduce(settings: ReproduceSettings) -> int:
+    from torchrl_hvac.evaluation.report import reproduce as run
+
+    argv = " ".join(
+        f"--{f.name.replace('_', '-')} {getattr(settings, f.name)}"
+        for f in dataclasses.fields(settings)
+        if getattr(settings, f.name) != f.default
+    )
+    results = run(
+        settings.out,
+        backend=settings.backend,
+        models=settings.models or None,
+        quick=settings.quick,
+        replicas=settings.replicas,
+        seed=settings.seed,
+        workers=settings.workers or None,
+        dqn_frames=settings.dqn_frames,
+        command=f"torchrl-hvac reproduce {argv}".strip(),
+    )
+    for claim in results["claims"]:
+        print(f"{'holds' if claim['holds'] else 'FAILS'}: {claim['claim']} ({claim['measured']})")
+    print(f"report: {settings.out / 'report.md'} ({results['wall_time_s'] / 60:.1f} min)")
     return 0
 
 
@@ -375,12 +468,19 @@ COMMANDS: dict[str, tuple[type, Callable[[object], int]]] = {
     "train-selector": (TrainSelectorSettings, train_selector),
     "pretrain": (PretrainSettings, pretrain),
     "train-dqn": (TrainDQNSettings, train_dqn),
+    "evaluate": (EvaluateSettings, evaluate),
+    "reproduce": (ReproduceSettings, reproduce),
 }
 
 
 def _add_settings(parser: argparse.ArgumentParser, settings_type: type) -> None:
     hints = typing.get_type_hints(settings_type)
     for f in dataclasses.fields(settings_type):
+        if hints[f.name] is bool:
+            parser.add_argument(
+                "--" + f.name.replace("_", "-"), action="store_true", help=f.metadata.get("help")
+            )
+            continue
         parser.add_argument(
             "--" + f.name.replace("_", "-"),
             type=hints[f.name],

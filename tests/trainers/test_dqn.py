@@ -44,7 +44,8 @@ def test_train_dqn_evaluates_logs_and_checkpoints(tmp_path):
     assert [e["frames"] for e in result.metrics["eval"]] == [128, 256, 320]
     assert len(result.metrics["final"]["theta"]) == 1
     net, meta = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=1)
-    assert isinstance(net, QNet) and meta["frames"] == 320 and meta["preset"] == "single_zone"
+    assert isinstance(net, QNet) and meta["eval"]["frames"] in (128, 256, 320)
+    assert meta["preset"] == "single_zone"
     assert list((tmp_path / "dqn").rglob("*.csv"))  # the TorchRL CSV logger wrote scalars
     with pytest.raises(ValueError, match="made for n_zones=1, expected n_zones=4"):
         load_checkpoint(tmp_path / "qnet.pt", n_zones=4)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from torch import nn
 
-PARTS = ("predictor", "selector")
+PARTS = ("predictor", "selector", "qnet")
 _HERE = Path(__file__).parent
 
 
@@ -40,7 +40,8 @@ def _check(preset: str) -> None:
 
 
 def load(preset: str, part: str) -> nn.Module:
-    """The pretrained ``part`` (``"predictor"`` or ``"selector"``) of ``preset``, in eval mode.
+    """The pretrained ``part`` (``"predictor"``, ``"selector"`` or ``"qnet"``) of ``preset``,
+    in eval mode.
 
     Raises:
         ValueError: for a preset without weights or an unknown part.
@@ -50,7 +51,10 @@ def load(preset: str, part: str) -> nn.Module:
     _check(preset)
     if part not in PARTS:
         raise ValueError(f"part must be one of {PARTS}, got {part!r}")
-    net, _ = load_checkpoint(_HERE / f"{preset}_{part}.pt", kind=part)
+    path = _HERE / f"{preset}_{part}.pt"
+    if not path.is_file():
+        raise ValueError(f"no pretrained {part} for preset {preset!r} ({path.name} is missing)")
+    net, _ = load_checkpoint(path, kind=part)
     return net
 
 

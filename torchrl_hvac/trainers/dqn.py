@@ -25,7 +25,7 @@ from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import EGreedyModule, QValueActor
-from torchrl.objectives import DQNLoss, HardUpdate
+from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from torchrl_hvac import keys
 from torchrl_hvac.envs import Period
@@ -46,24 +46,35 @@ class DQNConfig:
     Keyword Args:
         preset: building preset. Defaults to ``"four_zone"``.
         backend: simulator. Defaults to ``"rc"``.
-        num_envs: buildings simulated together, each on its own random day. Defaults to ``16``.
+        num_envs: buildings simulated together, each on its own random day (collection cost
+            hardly grows with it). Defaults to ``64``.
         total_frames: control steps to train for, over all buildings. Defaults to ``200_000``.
         frames_per_batch: control steps per collection. Defaults to ``384``.
-        optim_steps_per_batch: gradient steps per collection. Defaults to ``96``.
+        optim_steps_per_batch: gradient steps per collection (one per 8 frames: the
+            trainer's gradient step, not the env, bounds the speed). Defaults to ``48``.
         init_random_frames: uniformly random steps before learning. Defaults to ``2_000``.
         buffer_size: replay capacity, transitions. Defaults to ``100_000``.
         batch_size: transitions per gradient step. Defaults to ``32``.
         gamma: discount per control step. Defaults to ``0.99``.
-        lr: Adam learning rate. Defaults to ``1e-3``.
+        lr: Adam learning rate. Defaults to ``2.5e-4``.
         hidden: Q-network hidden widths. Defaults to ``(50, 100, 200, 400)``.
         eps_init: initial exploration rate. Defaults to ``1.0``.
         eps_end: final exploration rate. Defaults to ``0.05``.
         eps_frames: frames over which epsilon anneals. Defaults to ``100_000``.
-        target_update_interval: gradient steps between hard target updates. Defaults to ``500``.
+        target_update: ``"hard"`` (``HardUpdate``) or ``"soft"`` (Polyak, ``SoftUpdate``).
+            Defaults to ``"hard"``.
+        target_tau: soft-update rate per gradient step. Defaults to ``0.005``.
+        target_update_interval: gradient steps between hard target updates. Defaults to
+            ``2000``.
+        double_dqn: double DQN targets (``DQNLoss(double_dqn=True)``). Defaults to ``True``.
         cost_weight: α, or ``None`` for the building's. Defaults to ``None``.
         violation_weight: β, or ``None`` for the building's. Defaults to ``None``.
-        eval_interval: frames between greedy evaluations; ``0`` never. Defaults to ``20_000``.
-        eval_days: days of the evaluation period (from 08-01). Defaults to ``7``.
+        eval_interval: frames between greedy evaluations; ``0`` never. Defaults to ``10_000``.
+        eval_start: first day of the validation period the greedy policy is scored on (a
+            July week: August is the test month). Defaults to ``"07-18"``.
+        eval_days: days of the validation period. Defaults to ``7``.
+        keep_best: keep the Q-network with the best validation return rather than the last
+            one (DQN's greedy policy swings between evaluations). Defaults to ``True``.
         seed: seeds the env, the networks and exploration. Defaults to ``0``.
         log_dir: folder for logs and checkpoints. Defaults to ``Path("runs/dqn")``.
         logger: ``"csv"``, ``"tensorboard"`` or ``"none"``. Defaults to ``"csv"``.
@@ -72,24 +83,29 @@ class DQNConfig:
 
     preset: str = "four_zone"
     backend: str = "rc"
-    num_envs: int = 16
+    num_envs: int = 64
     total_frames: int = 200_000
     frames_per_batch: int = 384
-    optim_steps_per_batch: int = 96
+    optim_steps_per_batch: int = 48
     init_random_frames: int = 2_000
     buffer_size: int = 100_000
     batch_size: int = 32
     gamma: float = 0.99
-    lr: float = 1e-3
+    lr: float = 2.5e-4
     hidden: tuple[int, ...] = (50, 100, 200, 400)
     eps_init: float = 1.0
     eps_end: float = 0.05
     eps_frames: int = 100_000
-    target_update_interval: int = 500
+    target_update: str = "hard"
+    target_tau: float = 0.005
+    target_update_interval: int = 2000
+    double_dqn: bool = True
     cost_weight: float | None = None
     violation_weight: float | None = None
-    eval_interval: int = 20_000
+    eval_interval: int = 10_000
+    eval_start: str = "07-18"
     eval_days: int = 7
+    keep_best: bool = True
     seed: int = 0
     log_dir: Path = field(default_factory=lambda: Path("runs/dqn"))
     logger: str = "csv"
@@ -120,6 +136,11 @@ class DQNConfig:
         if not 0.0 <= self.eps_end <= self.eps_init <= 1.0:
             raise ValueError(
                 f"need 0 <= eps_end <= eps_init <= 1, got {self.eps_end}, {self.eps_init}"
+            )
+        if self.target_update not in ("soft", "hard") or not 0.0 < self.target_tau <= 1.0:
+            raise ValueError(
+                f"target_update must be 'soft' or 'hard' and target_tau in (0, 1], got "
+                f"{self.target_update!r}, {self.target_tau}"
             )
         if self.logger not in LOGGERS:
             raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
@@ -206,7 +227,12 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
         init_random_frames=config.init_random_frames,
         auto_register_policy_transforms=False,
     )
-    loss = DQNLoss(actor, delay_value=True, action_space=env.action_spec_unbatched)
+    loss = DQNLoss(
+        actor,
+        delay_value=True,
+        double_dqn=config.double_dqn,
+        action_space=env.action_spec_unbatched,
+    )
     loss.make_value_estimator(gamma=config.gamma)
     buffer = ReplayBuffer(
         storage=LazyTensorStorage(config.buffer_size), batch_size=config.batch_size
@@ -227,8 +253,10 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
             progress_bar=config.progress,
             seed=config.seed,
             replay_buffer=buffer,
-            target_net_updater=HardUpdate(
-                loss, value_network_update_interval=config.target_update_interval
+            target_net_updater=(
+                SoftUpdate(loss, tau=config.target_tau)
+                if config.target_update == "soft"
+                else HardUpdate(loss, value_network_update_interval=config.target_update_interval)
             ),
             greedy_module=greedy,
             log_interval=config.frames_per_batch,
@@ -263,6 +291,7 @@ def greedy_kpis(actor, env, steps: int) -> dict:
     minutes = last.get(keys.KPI_MINUTES).double()
     theta = 100.0 * last.get(keys.KPI_VIOLATION_MINUTES).double() / minutes
     return {
+        "return": trajectory.get(("next", keys.REWARD)).double().sum(-2).mean().item(),
         "theta": theta.reshape(-1, theta.shape[-1]).mean(0).tolist(),
         "cost": last.get(keys.KPI_COST).double().mean().item(),
         "energy_kwh": last.get(keys.KPI_ENERGY).double().mean().item(),
@@ -270,21 +299,24 @@ def greedy_kpis(actor, env, steps: int) -> dict:
 
 
 class GreedyEvaluation:
-    """Trainer hook: every ``eval_interval`` frames, runs the greedy actor on the first
-    ``eval_days`` of August (fault-free), logs ``eval/*`` and checkpoints the Q-network."""
+    """Trainer hook: every ``eval_interval`` frames, runs the greedy actor on the validation
+    week (fault-free), logs ``eval/*`` and checkpoints the Q-network (the best so far by
+    validation return when ``keep_best``, else the latest) to ``log_dir/qnet.pt``."""
 
     def __init__(self, trainer, actor, config: DQNConfig, logger):
         self.trainer, self.actor, self.config, self.logger = trainer, actor, config, logger
         self.env = make_env(
             config.preset,
             config.backend,
-            period=Period(start="08-01", days=config.eval_days),
+            period=Period(start=config.eval_start, days=config.eval_days),
             seed=config.seed + 10_000,
             **config.reward_overrides(),
         )
         self.steps = config.eval_days * 24 * 60 // self.env.base_env.config.control_step_minutes
         self.next_at = config.eval_interval
         self.history: list[dict] = []
+        self.best: dict | None = None
+        self.best_state: dict | None = None
 
     def __call__(self) -> None:
         frames = self.trainer.collected_frames
@@ -294,14 +326,22 @@ class GreedyEvaluation:
         result = {"frames": frames, **greedy_kpis(self.actor, self.env, self.steps)}
         self.history.append(result)
         if self.logger is not None:
-            self.logger.log_scalar(
-                "eval/theta_mean", sum(result["theta"]) / len(result["theta"]), step=frames
-            )
-            self.logger.log_scalar("eval/cost", result["cost"], step=frames)
+            for name in ("return", "cost"):
+                self.logger.log_scalar(f"eval/{name}", result[name], step=frames)
+            theta = sum(result["theta"]) / len(result["theta"])
+            self.logger.log_scalar("eval/theta_mean", theta, step=frames)
+        improved = self.best is None or result["return"] > self.best["return"]
+        if improved or not self.config.keep_best:
+            self.best = result
+            self.best_state = {k: v.clone() for k, v in qnet_of(self.actor).state_dict().items()}
+            self.save(result)
+
+    def save(self, result: dict) -> None:
+        """Writes the current Q-network with ``result`` (its evaluation) to ``log_dir``."""
         save_checkpoint(
             self.config.log_dir / "qnet.pt",
             qnet_of(self.actor),
-            {"frames": frames, "eval": result, **checkpoint_meta(self.config, self.env)},
+            {"eval": result, **checkpoint_meta(self.config, self.env)},
         )
 
 
@@ -332,8 +372,9 @@ def train_dqn(config: DQNConfig | None = None) -> DQNResult:
     """Builds the trainer, trains, evaluates greedily and writes ``log_dir/qnet.pt``.
 
     Returns:
-        The greedy actor and metrics: ``eval`` (the periodic evaluations), ``final``
-        (the evaluation after training), ``wall_time_s``, ``frames``.
+        The greedy actor (the best by validation return with ``keep_best``) and metrics:
+        ``eval`` (the periodic evaluations), ``final`` (the kept network's), ``wall_time_s``,
+        ``frames``.
     """
     config = config if config is not None else DQNConfig()
     started = time.perf_counter()
@@ -341,16 +382,15 @@ def train_dqn(config: DQNConfig | None = None) -> DQNResult:
     actor = trainer.loss_module.value_network
     trainer.train()
     evaluation = trainer.evaluation
-    final = greedy_kpis(actor, evaluation.env, evaluation.steps)
-    save_checkpoint(
-        config.log_dir / "qnet.pt",
-        qnet_of(actor),
-        {
-            "frames": trainer.collected_frames,
-            "eval": final,
-            **checkpoint_meta(config, evaluation.env),
-        },
-    )
+    if config.keep_best and evaluation.best_state is not None:
+        qnet_of(actor).load_state_dict(evaluation.best_state)
+    final = {
+        "frames": trainer.collected_frames,
+        **greedy_kpis(actor, evaluation.env, evaluation.steps),
+    }
+    if evaluation.best is not None and config.keep_best:
+        final["frames"] = evaluation.best["frames"]
+    evaluation.save(final)
     metrics = {
         "eval": evaluation.history,
         "final": final,

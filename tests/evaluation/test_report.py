@@ -1,0 +1,52 @@
+"""reproduce --quick writes every artifact; the report reads what results.json holds."""
+
+import json
+
+import pytest
+
+from torchrl_hvac.cli import main
+from torchrl_hvac.evaluation.paper import PAPER_TABLES
+from torchrl_hvac.evaluation.report import check_claims, reduction_pct
+
+
+def test_reduction_pct():
+    assert reduction_pct([10.0, 30.0], [1.0, 3.0]) == pytest.approx(90.0)
+    assert reduction_pct([0.0], [1.0]) is None
+
+
+def test_papers_own_tables_pass_the_papers_claims_where_the_paper_says_so():
+    tables = {}
+    for name, paper in PAPER_TABLES.items():
+        controllers = {c: dict(v) for c, v in paper["controllers"].items()}
+        controllers["filter"] = controllers["dqn"]
+        controllers["onoff"] = {"theta": controllers["dqn"]["theta"], "cost": [1e9] * 6}
+        tables[name] = {**paper, "controllers": controllers}
+    claims = {claim: holds for claim, holds, _ in check_claims(tables)}
+    assert claims["four_zone: FTF cuts violations vs DQN by ≥ 80 % at every IID p₁ ≥ 0.1"]
+    # the paper's four-zone FTF costs 25 % more at p1 = 0.6 than without faults
+    assert not claims["four_zone: FTF's cost under faults stays within +15 % of its fault-free cost"]
+    assert not claims["four_zone: the Hampel-filter baseline matches FTF (within 0.2 pp of θ)"]
+
+
+def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
+    out = tmp_path / "rc"
+    assert main(["reproduce", "--quick", "--out", str(out), "--workers", "2"]) == 0
+    for name in ("report.md", "results.json", "traces_four_zone_iid_0.4.png",
+                 "violation_curves.png"):
+        assert (out / name).stat().st_size > 0, name
+    results = json.loads((out / "results.json").read_text())
+    assert {"command", "versions", "seeds", "wall_time_s", "tables"} <= set(results)
+    assert results["command"].startswith("torchrl-hvac reproduce")
+    assert set(results["tables"]) == set(PAPER_TABLES)
+    table = results["tables"]["iid_four_zone"]
+    assert table["x_name"] == "p1" and table["x"] == [0.0, 0.1, 0.2, 0.4, 0.6, 0.8]
+    assert set(table["controllers"]) == {"dqn", "ftf", "onoff", "filter"}
+    assert len(table["controllers"]["ftf"]["theta"]) == 6
+    assert len(table["controllers"]["ftf"]["theta"][0]) == 4
+    report = (out / "report.md").read_text()
+    assert "iid_single_zone" in report and "paper FTF vs DQN" in report
+    assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 4
+    assert {p.name for p in (out / "models").iterdir()} >= {
+        "four_zone_qnet.pt", "four_zone_predictor.pt", "four_zone_selector.pt"
+    }
+    assert "report:" in capsys.readouterr().out

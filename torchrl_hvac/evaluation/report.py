@@ -1,0 +1,381 @@
+"""``torchrl-hvac reproduce``: from nothing to the paper's four fault tables on our buildings.
+
+:func:`reproduce` trains what is missing (predictor and selector through
+:func:`~torchrl_hvac.trainers.pretrain.pretrain`, the DQN through
+:func:`~torchrl_hvac.trainers.dqn.train_dqn`; parts already in the models folder are reused),
+runs the sweep of :mod:`torchrl_hvac.evaluation.sweep`, and writes ``results.json``,
+``report.md`` (ours beside the paper's, in the paper's layout, with the violation reduction of
+FTF and of the Hampel filter vs DQN per column, and each of the issue's claims checked) and two
+figures: the four-zone temperature traces under IID faults p₁ = 0.4 (DQN above, FTF below) and
+violation rate against fault probability / duration.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+from torchrl_hvac._io import atomic_write, versions, write_json
+from torchrl_hvac.envs import Period
+from torchrl_hvac.evaluation.evaluate import CONTROLLERS, LearnedParts, evaluate
+from torchrl_hvac.evaluation.paper import PAPER_TABLES
+from torchrl_hvac.evaluation.plots import plot_zone_temperatures
+from torchrl_hvac.evaluation.sweep import TABLES, Cell, SweepSettings, grid, sweep
+from torchrl_hvac.transforms import IIDFault
+
+PRESETS = ("single_zone", "four_zone")
+TABLE_NAMES = {(table, preset): f"{table}_{preset}" for table in TABLES for preset in PRESETS}
+LABELS = {"dqn": "DQN", "ftf": "FTF", "filter": "DQN + Hampel", "onoff": "ON-OFF"}
+
+
+def model_paths(models: Path, preset: str) -> dict[str, str]:
+    """The checkpoint files of ``preset``'s parts in ``models``."""
+    return {part: str(models / f"{preset}_{part}.pt") for part in ("qnet", "predictor", "selector")}
+
+
+def build_tables(records: dict[str, dict], presets=PRESETS) -> dict:
+    """``results.json``'s ``tables`` from the sweep's cell records (means and spreads)."""
+    tables = {}
+    for table, (x_name, xs) in TABLES.items():
+        for preset in presets:
+            controllers = {}
+            for controller in CONTROLLERS:
+                rows = [records[Cell(preset, table, x, controller).name]["result"] for x in xs]
+                controllers[controller] = {
+                    "theta": [r["theta"] for r in rows],
+                    "theta_std": [r["theta_std"] for r in rows],
+                    "cost": [r["cost"] for r in rows],
+                    "cost_std": [r["cost_std"] for r in rows],
+                    "energy_kwh": [r["energy_kwh"] for r in rows],
+                    "discomfort_kh": [r["discomfort_kh"] for r in rows],
+                }
+            tables[TABLE_NAMES[table, preset]] = {
+                "x_name": x_name,
+                "x": list(xs),
+                "controllers": controllers,
+            }
+    return tables
+
+
+def _mean(values: list[float]) -> float:
+    return sum(values) / len(values)
+
+
+def reduction_pct(baseline: list[float], ours: list[float]) -> float | None:
+    """Violation reduction of ``ours`` vs ``baseline`` (zone means), %; None if baseline is 0."""
+    base = _mean(baseline)
+    return None if base == 0 else 100.0 * (base - _mean(ours)) / base
+
+
+def _fmt(value: float | None, digits: int = 2) -> str:
+    return "–" if value is None else f"{value:.{digits}f}"
+
+
+def _table_markdown(name: str, ours: dict, paper: dict | None) -> list[str]:
+    x_name = {"p1": "p₁", "duration": "ϖ"}[ours["x_name"]]
+    header = f"| | | {x_name} = " + " | ".join(f"{x:g}" for x in ours["x"]) + " |"
+    lines = [f"### {name}", "", header, "|---|---|" + "---|" * len(ours["x"])]
+    n = len(ours["controllers"]["dqn"]["theta"][0])
+    for controller in ("dqn", "ftf", "filter", "onoff"):
+        values = ours["controllers"][controller]
+        for zone in range(n):
+            label = "θ" if n == 1 else f"θ{zone + 1}"
+            cells = " | ".join(
+                f"{t[zone]:.2f} ± {s[zone]:.2f}"
+                for t, s in zip(values["theta"], values["theta_std"], strict=True)
+            )
+            lines.append(f"| {LABELS[controller]} | {label} (%) | {cells} |")
+        cells = " | ".join(f"{c:.1f}" for c in values["cost"])
+        lines.append(f"| {LABELS[controller]} | cost ($) | {cells} |")
+    for controller in ("ftf", "filter"):
+        cells = " | ".join(
+            _fmt(reduction_pct(d, f), 1) + " %"
+            for d, f in zip(
+                ours["controllers"]["dqn"]["theta"],
+                ours["controllers"][controller]["theta"],
+                strict=True,
+            )
+        )
+        lines.append(f"| {LABELS[controller]} vs DQN | fewer violations | {cells} |")
+    if paper is not None:
+        for controller in ("dqn", "ftf"):
+            values = paper["controllers"][controller]
+            cells = " | ".join(f"{_mean(t):.2f}" for t in values["theta"])
+            lines.append(f"| paper {LABELS[controller]} | mean θ (%) | {cells} |")
+            cells = " | ".join(f"{c:.1f}" for c in values["cost"])
+            lines.append(f"| paper {LABELS[controller]} | cost ($) | {cells} |")
+        cells = " | ".join(
+            _fmt(reduction_pct(d, f), 1) + " %"
+            for d, f in zip(
+                paper["controllers"]["dqn"]["theta"],
+                paper["controllers"]["ftf"]["theta"],
+                strict=True,
+            )
+        )
+        lines.append(f"| paper FTF vs DQN | fewer violations | {cells} |")
+    return lines + [""]
+
+
+def check_claims(tables: dict) -> list[tuple[str, bool, str]]:
+    """The issue's claims, each ``(claim, holds, the numbers)``."""
+    claims = []
+    for preset in PRESETS:
+        iid = tables[f"iid_{preset}"]["controllers"]
+        cont = tables[f"continuous_{preset}"]["controllers"]
+        cuts = [
+            reduction_pct(d, f)
+            for d, f in zip(iid["dqn"]["theta"], iid["ftf"]["theta"], strict=True)
+        ][1:]
+        claims.append(
+            (
+                f"{preset}: FTF cuts violations vs DQN by ≥ 80 % at every IID p₁ ≥ 0.1",
+                all(c is not None and c >= 80 for c in cuts),
+                ", ".join(_fmt(c, 1) for c in cuts) + " %",
+            )
+        )
+        cuts = [
+            reduction_pct(d, f)
+            for d, f in zip(cont["dqn"]["theta"], cont["ftf"]["theta"], strict=True)
+        ][2:]
+        claims.append(
+            (
+                f"{preset}: FTF cuts violations vs DQN by ≥ 50 % at every ϖ ≥ 2",
+                all(c is not None and c >= 50 for c in cuts),
+                ", ".join(_fmt(c, 1) for c in cuts) + " %",
+            )
+        )
+        dqn_cost, ftf_cost = iid["dqn"]["cost"][0], iid["ftf"]["cost"][0]
+        dqn_theta, ftf_theta = _mean(iid["dqn"]["theta"][0]), _mean(iid["ftf"]["theta"][0])
+        claims.append(
+            (
+                f"{preset}: without faults FTF costs ≤ 2 % more than DQN and adds ≤ 0.2 pp of θ",
+                ftf_cost <= 1.02 * dqn_cost and ftf_theta - dqn_theta <= 0.2,
+                f"cost {dqn_cost:.1f} → {ftf_cost:.1f} $, θ {dqn_theta:.2f} → {ftf_theta:.2f} %",
+            )
+        )
+        faulty = iid["ftf"]["cost"][1:] + cont["ftf"]["cost"][1:]
+        worst = max(faulty) / ftf_cost - 1.0
+        claims.append(
+            (
+                f"{preset}: FTF's cost under faults stays within +15 % of its fault-free cost",
+                worst <= 0.15,
+                f"worst {100 * worst:+.1f} %",
+            )
+        )
+        onoff_cost, onoff_theta = iid["onoff"]["cost"][0], _mean(iid["onoff"]["theta"][0])
+        claims.append(
+            (
+                f"{preset}: DQN without faults beats ON-OFF on cost at θ < 1 %",
+                dqn_cost < onoff_cost and dqn_theta < 1.0,
+                f"DQN {dqn_cost:.1f} $ at θ {dqn_theta:.2f} %, ON-OFF {onoff_cost:.1f} $ at "
+                f"θ {onoff_theta:.2f} %",
+            )
+        )
+        ftf_mean = [_mean(t) for t in iid["ftf"]["theta"][1:] + cont["ftf"]["theta"][1:]]
+        filt_mean = [_mean(t) for t in iid["filter"]["theta"][1:] + cont["filter"]["theta"][1:]]
+        matches = sum(f <= g + 0.2 for f, g in zip(filt_mean, ftf_mean, strict=True))
+        claims.append(
+            (
+                f"{preset}: the Hampel-filter baseline matches FTF (within 0.2 pp of θ)",
+                matches == len(ftf_mean),
+                f"in {matches} of {len(ftf_mean)} faulty columns",
+            )
+        )
+    return claims
+
+
+def write_report(out: Path, results: dict) -> Path:
+    """``report.md``: ours beside the paper's, the claims, the figures, how it was made."""
+    tables = results["tables"]
+    lines = [
+        "# The paper's fault tables on the RC buildings",
+        "",
+        f"Command: `{results['command']}`  ",
+        f"Seeds: {results['seeds']} × {results['replicas']} replicas (buildings with their own "
+        f"initial temperatures and fault draws); period {results['period']}; wall time "
+        f"{results['wall_time_s'] / 60:.1f} min; versions "
+        + ", ".join(f"{k} {v}" for k, v in results["versions"].items())
+        + ".",
+        "",
+        "θ: share of minutes the *true* zone temperature is outside 19–24 °C (mean ± std over "
+        "replicas); cost: August electricity cost. DQN reads the raw sensor; FTF is the same "
+        "DQN behind the predictor and the selector; DQN + Hampel is the same DQN behind a "
+        "Hampel outlier filter; ON-OFF is the per-minute thermostat on the raw sensor. The "
+        "paper's rows come from its EnergyPlus buildings in Riverside, CA (Tables 3–6); ours "
+        "are RC buildings in Fresno, CA, so compare shapes, not absolute values.",
+        "",
+        "## Claims",
+        "",
+        "| claim | holds | measured |",
+        "|---|---|---|",
+    ]
+    for claim, holds, numbers in check_claims(tables):
+        lines.append(f"| {claim} | {'yes' if holds else '**no**'} | {numbers} |")
+    lines += ["", "## Tables", ""]
+    for name, ours in tables.items():
+        lines += _table_markdown(name, ours, PAPER_TABLES.get(name))
+    lines += [
+        "## Figures",
+        "",
+        "![traces](traces_four_zone_iid_0.4.png)",
+        "",
+        "![violation curves](violation_curves.png)",
+        "",
+    ]
+    text = "\n".join(lines)
+    return atomic_write(out / "report.md", lambda tmp: Path(tmp).write_text(text))
+
+
+def plot_curves(tables: dict, path: Path) -> Path:
+    """Mean θ against p₁ and ϖ, per preset and controller (ours solid, paper dashed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), squeeze=False)
+    for col, table in enumerate(TABLES):
+        for row, preset in enumerate(PRESETS):
+            ax = axes[row, col]
+            name = TABLE_NAMES[table, preset]
+            ours = tables[name]
+            for controller in CONTROLLERS:
+                theta = [_mean(t) for t in ours["controllers"][controller]["theta"]]
+                ax.plot(ours["x"], theta, marker="o", label=LABELS[controller])
+            for controller in ("dqn", "ftf"):
+                paper = PAPER_TABLES[name]["controllers"][controller]["theta"]
+                ax.plot(
+                    ours["x"],
+                    [_mean(t) for t in paper],
+                    ls="--",
+                    alpha=0.6,
+                    label=f"paper {LABELS[controller]}",
+                )
+            ax.set_title(name, fontsize=10)
+            ax.set_xlabel("p₁" if table == "iid" else "ϖ (minutes)")
+            ax.set_ylabel("mean θ (%)")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    try:
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    finally:
+        plt.close(fig)
+    return path
+
+
+def reproduce(
+    out: str | Path,
+    *,
+    backend: str = "rc",
+    models: str | Path | None = None,
+    quick: bool = False,
+    replicas: int = 3,
+    seed: int = 0,
+    workers: int | None = None,
+    dqn_frames: int = 200_000,
+    command: str = "",
+    progress: bool = True,
+) -> dict:
+    """Trains what is missing, runs the sweep and writes the report; returns ``results.json``.
+
+    Args:
+        out: the results folder.
+
+    Keyword Args:
+        backend: the simulator. Defaults to ``"rc"``.
+        models: folder of ``<preset>_{qnet,predictor,selector}.pt``; missing parts are trained
+            into it. Defaults to ``None``: ``out/models``.
+        quick: tiny budgets everywhere (one-day periods, one replica, minutes of training),
+            for tests. Defaults to ``False``.
+        replicas: buildings per cell. Defaults to ``3``.
+        seed: seed of the sweep and the training. Defaults to ``0``.
+        workers: sweep processes; ``None`` uses every core. Defaults to ``None``.
+        dqn_frames: DQN training budget per preset, control steps. Defaults to ``200_000``.
+        command: the command line to record. Defaults to ``""``.
+        progress: show progress bars. Defaults to ``True``.
+    """
+    from torchrl_hvac.trainers.dqn import DQNConfig, train_dqn
+    from torchrl_hvac.trainers.pretrain import pretrain
+
+    out = Path(out)
+    models = Path(models) if models is not None else out / "models"
+    started = time.perf_counter()
+    if quick:
+        replicas = 1
+    for preset in PRESETS:
+        paths = model_paths(models, preset)
+        if not (Path(paths["predictor"]).is_file() and Path(paths["selector"]).is_file()):
+            budget = (
+                dict(days=1, eval_days=1, selector_epochs=1, predictor_epochs=2) if quick else {}
+            )
+            pretrain(preset, models, seed=seed, command=command, progress=progress, **budget)
+        if not Path(paths["qnet"]).is_file():
+            with tempfile.TemporaryDirectory() as scratch:
+                config = DQNConfig(
+                    preset=preset,
+                    backend=backend,
+                    total_frames=2 * 384 if quick else dqn_frames,
+                    init_random_frames=0 if quick else 2_000,
+                    eps_frames=384 if quick else dqn_frames // 2,
+                    eval_interval=384 if quick else 10_000,
+                    eval_days=1 if quick else 7,
+                    seed=seed,
+                    log_dir=Path(scratch),
+                    logger="none",
+                    progress=progress,
+                )
+                train_dqn(config)
+                shutil.copyfile(Path(scratch) / "qnet.pt", paths["qnet"])
+    settings = SweepSettings(
+        replicas=replicas, seed=seed, period_days=1 if quick else 31, backend=backend
+    )
+    records = sweep(
+        grid(PRESETS),
+        lambda preset: model_paths(models, preset),
+        out,
+        settings,
+        workers=workers,
+        progress=progress,
+    )
+    tables = build_tables(records)
+    parts = LearnedParts(**model_paths(models, "four_zone"))
+    trace_period = Period("08-01", 1 if quick else 3)
+    traces = {
+        f"{LABELS[c]}, IID faults p₁ = 0.4": evaluate(
+            c,
+            "four_zone",
+            [IIDFault(0.4)],
+            parts=parts,
+            replicas=1,
+            seed=seed,
+            period=trace_period,
+            backend=backend,
+            trajectory=True,
+        )["trajectory"][0]
+        for c in ("dqn", "ftf")
+    }
+    plot_zone_temperatures(
+        traces,
+        out / "traces_four_zone_iid_0.4.png",
+        title="four_zone, first days of August: DQN (above) and FTF (below)",
+    )
+    plot_curves(tables, out / "violation_curves.png")
+    results = {
+        "command": command,
+        "versions": versions(),
+        "seeds": [seed],
+        "replicas": replicas,
+        "period": f"{settings.period_start} + {settings.period_days} days",
+        "backend": backend,
+        "sweep": asdict(settings),
+        "models": {preset: model_paths(models, preset) for preset in PRESETS},
+        "wall_time_s": time.perf_counter() - started,
+        "tables": tables,
+        "claims": [{"claim": c, "holds": h, "measured": m} for c, h, m in check_claims(tables)],
+    }
+    write_json(out / "results.json", results)
+    write_report(out, results)
+    return results
