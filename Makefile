@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed-dev
 
-.PHONY: demo test bench lint pretrained clean
+.PHONY: demo test bench lint pretrained pretrained-dqn clean
 
 $(STAMP): pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -27,6 +27,13 @@ bench: $(STAMP)
 pretrained: $(STAMP)
 	for preset in single_zone four_zone; do \
 		$(VENV)/bin/torchrl-hvac pretrain --preset $$preset --selector-epochs 15 --out torchrl_hvac/pretrained || exit 1; \
+	done
+
+# The shipped DQN weights (about 5 min per preset on 2 cores), one training after the other.
+pretrained-dqn: $(STAMP)
+	for preset in single_zone four_zone; do \
+		$(VENV)/bin/torchrl-hvac train-dqn --preset $$preset --out runs/dqn-$$preset || exit 1; \
+		cp runs/dqn-$$preset/qnet.pt torchrl_hvac/pretrained/$${preset}_qnet.pt; \
 	done
 
 clean:

@@ -19,8 +19,8 @@ def test_version_and_help(capsys):
 def test_demo_prints_kpis_and_writes_the_figure(tmp_path, capsys):
     assert main(["demo", "--days", "1", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "θ zone 4 %" in out and "onoff, no faults" in out
-    figure = tmp_path / "four_zone_onoff.png"
+    assert "θ zone 4 %" in out and "onoff, no faults" in out and "ftf, IID faults" in out
+    figure = tmp_path / "four_zone_dqn_vs_ftf.png"
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -15,8 +15,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import torch
-
 import torchrl_hvac
 from torchrl_hvac import keys
 from torchrl_hvac._io import versions, write_json
@@ -24,8 +22,9 @@ from torchrl_hvac._io import versions, write_json
 
 @dataclass
 class DemoSettings:
-    """Run the four-zone RC building for one August week under an ON-OFF thermostat, with clean
-    sensors and with IID sensor faults."""
+    """One August week on the four-zone RC building with IID sensor faults: the pretrained DQN
+    on the raw sensor against the same DQN behind the pretrained predictor and selector (FTF),
+    with the ON-OFF thermostat on clean sensors for reference."""
 
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
     start: str = field(default="08-01", metadata={"help": "first day, MM-DD"})
@@ -36,44 +35,53 @@ class DemoSettings:
 
 
 def demo(settings: DemoSettings) -> int:
-    from torchrl.envs import TransformedEnv
-
+    from torchrl_hvac import pretrained
     from torchrl_hvac.envs import Period, make_building
-    from torchrl_hvac.evaluation import KPIs, kpi_table, plot_zone_temperatures
-    from torchrl_hvac.modules import OnOffController
-    from torchrl_hvac.transforms import IIDFault, SensorFault
-    from torchrl_hvac.transforms.pipeline import fault_seed
+    from torchrl_hvac.evaluation import (
+        KPIs,
+        LearnedParts,
+        evaluate,
+        kpi_table,
+        plot_zone_temperatures,
+    )
+    from torchrl_hvac.transforms import IIDFault
 
+    make_building(settings.preset)  # an unknown preset fails here, with the list of presets
     period = Period(start=settings.start, days=settings.days)
+    parts = LearnedParts(
+        **{part: pretrained.load(settings.preset, part) for part in pretrained.PARTS}
+    )
     runs = {
-        "onoff, no faults": make_building(settings.preset, period=period, seed=settings.seed),
-        f"onoff, IID faults p={settings.fault_p:g}": TransformedEnv(
-            make_building(settings.preset, period=period, seed=settings.seed),
-            SensorFault(IIDFault(settings.fault_p), seed=fault_seed(settings.seed)),
-        ),
+        "onoff, no faults": ("onoff", []),
+        f"dqn, IID faults p={settings.fault_p:g}": ("dqn", [IIDFault(settings.fault_p)]),
+        f"ftf, IID faults p={settings.fault_p:g}": ("ftf", [IIDFault(settings.fault_p)]),
     }
     kpis, trajectories = {}, {}
     started = time.perf_counter()
-    for label, env in runs.items():
-        policy = OnOffController(env.full_action_spec[keys.ACTION].shape[-1])
-        with torch.no_grad():
-            trajectory = env.rollout(period.minutes, policy, break_when_any_done=False)
-        trajectories[label] = trajectory
-        kpis[label] = KPIs.from_tensordict(trajectory[-1]["next"])
+    for label, (controller, faults) in runs.items():
+        out = evaluate(
+            controller,
+            settings.preset,
+            faults,
+            parts=parts,
+            replicas=1,
+            seed=settings.seed,
+            period=period,
+            trajectory=True,
+        )
+        trajectories[label] = out["trajectory"][0]
+        kpis[label] = KPIs.from_tensordict(out["trajectory"][0, -1]["next"])
     elapsed = time.perf_counter() - started
-    building = runs["onoff, no faults"]
     print(
-        f"{settings.preset}, {settings.days} days from {settings.start}, weather "
-        f"{building.weather.name}, {len(runs)} x {period.minutes} simulated minutes in "
-        f"{elapsed:.1f} s; θ = share of minutes the TRUE temperature is outside "
-        f"[{building.config.comfort_low_c:g}, {building.config.comfort_high_c:g}] °C"
+        f"{settings.preset}, {settings.days} days from {settings.start}, {len(runs)} runs in "
+        f"{elapsed:.1f} s; θ = share of minutes the TRUE temperature is outside [19, 24] °C; "
+        "dqn reads the raw sensor, ftf the same DQN behind the predictor and selector"
     )
     print(kpi_table(kpis))
     figure = plot_zone_temperatures(
         trajectories,
-        settings.out / f"{settings.preset}_onoff.png",
-        comfort_band_c=(building.config.comfort_low_c, building.config.comfort_high_c),
-        title=f"{settings.preset}: ON-OFF thermostat, {settings.days} days from {settings.start}",
+        settings.out / f"{settings.preset}_dqn_vs_ftf.png",
+        title=f"{settings.preset}: {settings.days} days from {settings.start}",
     )
     print(f"figure: {figure}")
     return 0
@@ -273,6 +281,7 @@ class TrainDQNSettings:
     frames: int = field(default=200_000, metadata={"help": "control steps to train for"})
     num_envs: int = field(default=64, metadata={"help": "buildings simulated together"})
     lr: float = field(default=2.5e-4, metadata={"help": "Adam learning rate"})
+    batch_size: int = field(default=128, metadata={"help": "transitions per gradient step"})
     eval_interval: int = field(
         default=10_000, metadata={"help": "frames between greedy validation-week evaluations"}
     )
@@ -290,6 +299,7 @@ def train_dqn(settings: TrainDQNSettings) -> int:
         total_frames=settings.frames,
         num_envs=settings.num_envs,
         lr=settings.lr,
+        batch_size=settings.batch_size,
         eval_interval=settings.eval_interval,
         eps_frames=max(1, settings.frames // 2),
         logger=settings.logger,
@@ -305,7 +315,7 @@ def train_dqn(settings: TrainDQNSettings) -> int:
     write_json(settings.out / "metrics.json", metrics)
     final = result.metrics["final"]
     print(
-        f"{settings.preset}: greedy August week θ per zone (%) "
+        f"{settings.preset}: kept greedy policy on the validation week, θ per zone (%) "
         + ", ".join(f"{v:.2f}" for v in final["theta"])
         + f", cost ${final['cost']:.2f}, {final['energy_kwh']:.1f} kWh"
     )

@@ -22,6 +22,17 @@ from torch import nn
 REFERENCES = ("median", "fixed")
 
 
+def seeded(make, seed: int):
+    """``make()`` with torch's global RNG seeded by ``seed`` and restored afterwards.
+
+    Layers initialise from the global RNG; forking it makes a network a function of the seed
+    without touching the caller's random state.
+    """
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return make()
+
+
 def _check_reference(reference: str) -> None:
     if reference not in REFERENCES:
         raise ValueError(f"reference must be one of {REFERENCES}, got {reference!r}")

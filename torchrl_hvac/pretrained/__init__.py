@@ -6,6 +6,9 @@ torchrl_hvac/pretrained`` for each preset: 8 days of ON-OFF data from 07-01 (see
 predictor and the selector trained on it, and both measured on the August week from 08-01
 (seed 1), which training never sees. The report
 (``<preset>.json``, read by :func:`report`) holds those numbers, the command and the versions.
+The DQN weights (``<preset>_qnet.pt``) come from ``make pretrained-dqn``, which runs
+``torchrl-hvac train-dqn --preset P`` (defaults) for each preset; the checkpoint's metadata
+holds the training settings and the validation result of the kept policy.
 
 Examples:
     >>> from torchrl_hvac import pretrained

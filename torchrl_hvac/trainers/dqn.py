@@ -30,7 +30,7 @@ from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 from torchrl_hvac import keys
 from torchrl_hvac.envs import Period
 from torchrl_hvac.modules.checkpoint import save_checkpoint
-from torchrl_hvac.modules.networks import QNet, QNetConfig
+from torchrl_hvac.modules.networks import QNet, QNetConfig, seeded
 from torchrl_hvac.transforms.pipeline import make_env
 
 LOGGERS = ("csv", "tensorboard", "none")
@@ -54,7 +54,8 @@ class DQNConfig:
             trainer's gradient step, not the env, bounds the speed). Defaults to ``48``.
         init_random_frames: uniformly random steps before learning. Defaults to ``2_000``.
         buffer_size: replay capacity, transitions. Defaults to ``100_000``.
-        batch_size: transitions per gradient step. Defaults to ``32``.
+        batch_size: transitions per gradient step (the paper: 32; see docs/controllers.md).
+            Defaults to ``128``.
         gamma: discount per control step. Defaults to ``0.99``.
         lr: Adam learning rate. Defaults to ``2.5e-4``.
         hidden: Q-network hidden widths. Defaults to ``(50, 100, 200, 400)``.
@@ -89,7 +90,7 @@ class DQNConfig:
     optim_steps_per_batch: int = 48
     init_random_frames: int = 2_000
     buffer_size: int = 100_000
-    batch_size: int = 32
+    batch_size: int = 128
     gamma: float = 0.99
     lr: float = 2.5e-4
     hidden: tuple[int, ...] = (50, 100, 200, 400)
@@ -210,9 +211,7 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
             seed=config.seed,
             **config.reward_overrides(),
         )
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(config.seed)
-        actor = make_actor(env, config.hidden)
+    actor = seeded(lambda: make_actor(env, config.hidden), config.seed)
     greedy = EGreedyModule(
         env.action_spec_unbatched,
         eps_init=config.eps_init,

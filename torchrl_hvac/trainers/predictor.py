@@ -18,7 +18,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from torchrl_hvac import keys
-from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet
+from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet, seeded
 from torchrl_hvac.transforms.faults import IIDFault
 
 
@@ -164,10 +164,7 @@ def train_predictor(
         samples, network.k, network.n_zones, config.validation_fraction
     )
     generator = torch.Generator().manual_seed(config.seed)
-    # nn.Linear initialises from the global RNG: fork it so training never touches the caller's.
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(config.seed)
-        net = PredictorNet(network)
+    net = seeded(lambda: PredictorNet(network), config.seed)
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
     train_x, train_y = histories[:split], labels[:split]
     val = samples[split:]

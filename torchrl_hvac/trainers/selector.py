@@ -34,7 +34,7 @@ from torch.nn import functional as F
 from tqdm.auto import tqdm
 
 from torchrl_hvac import keys
-from torchrl_hvac.modules.networks import SelectorConfig, SelectorNet
+from torchrl_hvac.modules.networks import SelectorConfig, SelectorNet, seeded
 from torchrl_hvac.trainers.predictor import corrupt_histories, held_out_split, make_logger
 from torchrl_hvac.transforms.selector import select
 
@@ -231,9 +231,7 @@ def train_selector(
         samples, network.k, network.n_zones, config.validation_fraction
     )
     generator = torch.Generator().manual_seed(config.seed)
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(config.seed)
-        net = SelectorNet(network)
+    net = seeded(lambda: SelectorNet(network), config.seed)
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
     val_pairs = make_pairs(
         histories[split:],

@@ -11,10 +11,9 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import Binary, Composite, Unbounded
-from torchrl.envs import Transform
 
 from torchrl_hvac import keys
+from torchrl_hvac.transforms.selector import EstimateTransform
 
 #: 1 / Φ⁻¹(3/4): makes the MAD a consistent estimate of a normal standard deviation.
 MAD_SCALE = 1.4826
@@ -35,7 +34,7 @@ def hampel(
     return outlier, torch.where(outlier, median, reading)
 
 
-class HampelEstimate(Transform):
+class HampelEstimate(EstimateTransform):
     """Writes ``("estimate","zone_temperature")``: the reading, or the window median if the
     Hampel identifier flags it; ``("proposal","use_predicted")`` marks the replaced zones.
 
@@ -65,25 +64,10 @@ class HampelEstimate(Transform):
         )
         self.n_sigmas, self.floor_k = float(n_sigmas), float(floor_k)
 
-    def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
-        outlier, estimate = hampel(
+    def estimate(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        return hampel(
             tensordict.get(keys.HISTORY_STATES),
             tensordict.get(keys.SENSOR_TEMPERATURE),
             self.n_sigmas,
             self.floor_k,
         )
-        tensordict.set(keys.PROPOSAL_USE_PREDICTED, outlier)
-        return tensordict.set(keys.ESTIMATE_TEMPERATURE, estimate)
-
-    def _reset(
-        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
-    ) -> TensorDictBase:
-        return self._call(tensordict_reset)
-
-    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        shape = observation_spec[keys.SENSOR_TEMPERATURE].shape
-        observation_spec[keys.PROPOSAL_USE_PREDICTED] = Binary(
-            n=shape[-1], shape=shape, dtype=torch.bool
-        )
-        observation_spec[keys.ESTIMATE_TEMPERATURE] = Unbounded(shape=shape)
-        return observation_spec

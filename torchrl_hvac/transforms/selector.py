@@ -84,7 +84,37 @@ def select(
     return use_predicted, torch.where(use_predicted, predicted, reading)
 
 
-class ProposalSelector(Transform):
+class EstimateTransform(Transform):
+    """Base of the transforms that choose the controller's estimate per zone.
+
+    Subclasses implement :meth:`estimate` ``(tensordict) -> (use_other [*B, n] bool,
+    estimate [*B, n])``; this class writes ``("proposal","use_predicted")`` and
+    ``("estimate","zone_temperature")`` on every step and reset, and declares their specs.
+    """
+
+    def estimate(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        raise NotImplementedError
+
+    def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        use_other, estimate = self.estimate(tensordict)
+        tensordict.set(keys.PROPOSAL_USE_PREDICTED, use_other)
+        return tensordict.set(keys.ESTIMATE_TEMPERATURE, estimate)
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        return self._call(tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        shape = observation_spec[keys.SENSOR_TEMPERATURE].shape
+        observation_spec[keys.PROPOSAL_USE_PREDICTED] = Binary(
+            n=shape[-1], shape=shape, dtype=torch.bool
+        )
+        observation_spec[keys.ESTIMATE_TEMPERATURE] = Unbounded(shape=shape)
+        return observation_spec
+
+
+class ProposalSelector(EstimateTransform):
     """Chooses, per zone, the raw reading or the prediction as the controller's estimate.
 
     Reads ``("history","states")``, ``("sensor","zone_temperature")`` and
@@ -114,26 +144,11 @@ class ProposalSelector(Transform):
         )
         self.module = module.eval()
 
-    def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
+    def estimate(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         self.module.eval()
-        use_predicted, estimate = select(
+        return select(
             self.module,
             tensordict.get(keys.HISTORY_STATES),
             tensordict.get(keys.SENSOR_TEMPERATURE),
             tensordict.get(keys.PROPOSAL_PREDICTED),
         )
-        tensordict.set(keys.PROPOSAL_USE_PREDICTED, use_predicted)
-        return tensordict.set(keys.ESTIMATE_TEMPERATURE, estimate)
-
-    def _reset(
-        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
-    ) -> TensorDictBase:
-        return self._call(tensordict_reset)
-
-    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        shape = observation_spec[keys.SENSOR_TEMPERATURE].shape
-        observation_spec[keys.PROPOSAL_USE_PREDICTED] = Binary(
-            n=shape[-1], shape=shape, dtype=torch.bool
-        )
-        observation_spec[keys.ESTIMATE_TEMPERATURE] = Unbounded(shape=shape)
-        return observation_spec
