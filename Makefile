@@ -22,6 +22,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/env_throughput.py
+	$(VENV)/bin/python benchmarks/stack_overhead.py
 
 # The shipped predictor/selector weights and their reports (about 15 min on 2 cores; 15 selector epochs, not the paper's 50, see docs/predictor.md).
 pretrained: $(STAMP)

@@ -106,3 +106,34 @@ def test_train_selector_bad_inputs_are_clear_errors(tmp_path, capsys):
     single = str(pretrained.Path(pretrained.__file__).parent / "single_zone_predictor.pt")
     assert main(["train-selector", "--data", str(data), "--predictor", single]) == 2
     assert "made for n_zones=1, expected n_zones=4" in capsys.readouterr().err
+
+
+def test_evaluate_cli_with_the_shipped_weights(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "cell.json"
+    assert (
+        main(
+            [
+                "evaluate",
+                "--controller",
+                "ftf",
+                "--preset",
+                "single_zone",
+                "--x",
+                "0.3",
+                "--days",
+                "1",
+                "--replicas",
+                "2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    assert "ftf on single_zone, iid x=0.3: θ per zone (%)" in capsys.readouterr().out
+    result = json.loads(out.read_text())["result"]
+    assert len(result["per_replica"]["cost"]) == 2
+    assert main(["evaluate", "--controller", "pid", "--days", "1"]) == 2
+    assert "unknown controller 'pid'" in capsys.readouterr().err

@@ -394,10 +394,12 @@ class ReproduceSettings:
 def reproduce(settings: ReproduceSettings) -> int:
     from torchrl_hvac.evaluation.report import reproduce as run
 
+    always = ("backend", "out")
     argv = " ".join(
-        f"--{f.name.replace('_', '-')} {getattr(settings, f.name)}"
+        f"--{f.name.replace('_', '-')}"
+        + ("" if isinstance(getattr(settings, f.name), bool) else f" {getattr(settings, f.name)}")
         for f in dataclasses.fields(settings)
-        if getattr(settings, f.name) != f.default
+        if f.name in always or getattr(settings, f.name) != f.default
     )
     results = run(
         settings.out,
@@ -411,7 +413,8 @@ def reproduce(settings: ReproduceSettings) -> int:
         command=f"torchrl-hvac reproduce {argv}".strip(),
     )
     for claim in results["claims"]:
-        print(f"{'holds' if claim['holds'] else 'FAILS'}: {claim['claim']} ({claim['measured']})")
+        verdict = {None: "info", True: "holds", False: "FAILS"}[claim["holds"]]
+        print(f"{verdict}: {claim['claim']} ({claim['measured']})")
     print(f"report: {settings.out / 'report.md'} ({results['wall_time_s'] / 60:.1f} min)")
     return 0
 

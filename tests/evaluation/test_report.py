@@ -24,15 +24,23 @@ def test_papers_own_tables_pass_the_papers_claims_where_the_paper_says_so():
     claims = {claim: holds for claim, holds, _ in check_claims(tables)}
     assert claims["four_zone: FTF cuts violations vs DQN by ≥ 80 % at every IID p₁ ≥ 0.1"]
     # the paper's four-zone FTF costs 25 % more at p1 = 0.6 than without faults
-    assert not claims["four_zone: FTF's cost under faults stays within +15 % of its fault-free cost"]
-    assert not claims["four_zone: the Hampel-filter baseline matches FTF (within 0.2 pp of θ)"]
+    assert not claims[
+        "four_zone: FTF's cost under faults stays within +15 % of its fault-free cost"
+    ]
+    assert (
+        claims["four_zone: where the Hampel-filter baseline matches FTF (θ within 0.2 pp)"] is None
+    )
 
 
 def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
     out = tmp_path / "rc"
     assert main(["reproduce", "--quick", "--out", str(out), "--workers", "2"]) == 0
-    for name in ("report.md", "results.json", "traces_four_zone_iid_0.4.png",
-                 "violation_curves.png"):
+    for name in (
+        "report.md",
+        "results.json",
+        "traces_four_zone_iid_0.4.png",
+        "violation_curves.png",
+    ):
         assert (out / name).stat().st_size > 0, name
     results = json.loads((out / "results.json").read_text())
     assert {"command", "versions", "seeds", "wall_time_s", "tables"} <= set(results)
@@ -47,6 +55,8 @@ def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
     assert "iid_single_zone" in report and "paper FTF vs DQN" in report
     assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 4
     assert {p.name for p in (out / "models").iterdir()} >= {
-        "four_zone_qnet.pt", "four_zone_predictor.pt", "four_zone_selector.pt"
+        "four_zone_qnet.pt",
+        "four_zone_predictor.pt",
+        "four_zone_selector.pt",
     }
     assert "report:" in capsys.readouterr().out

@@ -25,8 +25,13 @@ def test_outliers_are_replaced_by_the_window_median_and_normal_readings_kept():
 
 
 def test_in_make_env_the_estimate_is_far_closer_to_the_truth_than_the_sensor():
-    env = make_env("four_zone", faults=[IIDFault(0.2)], selector=HampelEstimate(),
-                   period=Period("08-01", 1), seed=0)
+    env = make_env(
+        "four_zone",
+        faults=[IIDFault(0.2)],
+        selector=HampelEstimate(),
+        period=Period("08-01", 1),
+        seed=0,
+    )
     check_env_specs(env, seed=0)
     td = env.rollout(40)["next"]
     truth = td[keys.TRUE_TEMPERATURE]

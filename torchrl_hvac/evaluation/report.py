@@ -12,6 +12,7 @@ violation rate against fault probability / duration.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 import time
@@ -119,8 +120,9 @@ def _table_markdown(name: str, ours: dict, paper: dict | None) -> list[str]:
     return lines + [""]
 
 
-def check_claims(tables: dict) -> list[tuple[str, bool, str]]:
-    """The issue's claims, each ``(claim, holds, the numbers)``."""
+def check_claims(tables: dict) -> list[tuple[str, bool | None, str]]:
+    """The issue's claims, each ``(claim, holds, the numbers)``; ``holds`` is ``None`` for a
+    statement of fact rather than a target (where the robust filter matches FTF)."""
     claims = []
     for preset in PRESETS:
         iid = tables[f"iid_{preset}"]["controllers"]
@@ -174,14 +176,21 @@ def check_claims(tables: dict) -> list[tuple[str, bool, str]]:
                 f"θ {onoff_theta:.2f} %",
             )
         )
+        columns = [(f"p₁={x:g}", "iid") for x in TABLES["iid"][1][1:]]
+        columns += [(f"ϖ={x:g}", "continuous") for x in TABLES["continuous"][1][1:]]
         ftf_mean = [_mean(t) for t in iid["ftf"]["theta"][1:] + cont["ftf"]["theta"][1:]]
         filt_mean = [_mean(t) for t in iid["filter"]["theta"][1:] + cont["filter"]["theta"][1:]]
-        matches = sum(f <= g + 0.2 for f, g in zip(filt_mean, ftf_mean, strict=True))
+        matched = [
+            name
+            for (name, _), f, g in zip(columns, filt_mean, ftf_mean, strict=True)
+            if f <= g + 0.2
+        ]
         claims.append(
             (
-                f"{preset}: the Hampel-filter baseline matches FTF (within 0.2 pp of θ)",
-                matches == len(ftf_mean),
-                f"in {matches} of {len(ftf_mean)} faulty columns",
+                f"{preset}: where the Hampel-filter baseline matches FTF (θ within 0.2 pp)",
+                None,
+                f"{len(matched)} of {len(columns)} faulty columns: "
+                + (", ".join(matched) or "none"),
             )
         )
     return claims
@@ -196,7 +205,9 @@ def write_report(out: Path, results: dict) -> Path:
         f"Command: `{results['command']}`  ",
         f"Seeds: {results['seeds']} × {results['replicas']} replicas (buildings with their own "
         f"initial temperatures and fault draws); period {results['period']}; wall time "
-        f"{results['wall_time_s'] / 60:.1f} min; versions "
+        f"{results['wall_time_s'] / 60:.1f} min ({results['cells']} cells, "
+        f"{results['cell_seconds'] / 60:.1f} CPU-min of evaluation on {results['workers']} "
+        f"workers; cells already in `cells/` are reused, not rerun); versions "
         + ", ".join(f"{k} {v}" for k, v in results["versions"].items())
         + ".",
         "",
@@ -213,7 +224,8 @@ def write_report(out: Path, results: dict) -> Path:
         "|---|---|---|",
     ]
     for claim, holds, numbers in check_claims(tables):
-        lines.append(f"| {claim} | {'yes' if holds else '**no**'} | {numbers} |")
+        verdict = "—" if holds is None else ("yes" if holds else "**no**")
+        lines.append(f"| {claim} | {verdict} | {numbers} |")
     lines += ["", "## Tables", ""]
     for name, ours in tables.items():
         lines += _table_markdown(name, ours, PAPER_TABLES.get(name))
@@ -332,6 +344,7 @@ def reproduce(
     settings = SweepSettings(
         replicas=replicas, seed=seed, period_days=1 if quick else 31, backend=backend
     )
+    sweep_started = time.perf_counter()
     records = sweep(
         grid(PRESETS),
         lambda preset: model_paths(models, preset),
@@ -340,6 +353,7 @@ def reproduce(
         workers=workers,
         progress=progress,
     )
+    sweep_seconds = time.perf_counter() - sweep_started
     tables = build_tables(records)
     parts = LearnedParts(**model_paths(models, "four_zone"))
     trace_period = Period("08-01", 1 if quick else 3)
@@ -373,6 +387,10 @@ def reproduce(
         "sweep": asdict(settings),
         "models": {preset: model_paths(models, preset) for preset in PRESETS},
         "wall_time_s": time.perf_counter() - started,
+        "sweep_wall_time_s": sweep_seconds,
+        "cells": len(records),
+        "cell_seconds": sum(r.get("seconds", 0.0) for r in records.values()),
+        "workers": workers or os.cpu_count(),
         "tables": tables,
         "claims": [{"claim": c, "holds": h, "measured": m} for c, h, m in check_claims(tables)],
     }

@@ -98,9 +98,12 @@ class SweepSettings:
 
 def run_cell(cell: Cell, parts: dict[str, str], settings: SweepSettings) -> dict:
     """Evaluates one cell; ``parts`` maps ``qnet``/``predictor``/``selector`` to checkpoints."""
+    import time
+
     import torch
 
     torch.set_num_threads(1)
+    started = time.perf_counter()
     result = evaluate(
         cell.controller,
         cell.preset,
@@ -111,7 +114,13 @@ def run_cell(cell: Cell, parts: dict[str, str], settings: SweepSettings) -> dict
         period=Period(settings.period_start, settings.period_days),
         backend=settings.backend,
     )
-    return {"cell": asdict(cell), "settings": asdict(settings), "result": result}
+    seconds = time.perf_counter() - started
+    return {
+        "cell": asdict(cell),
+        "settings": asdict(settings),
+        "seconds": seconds,
+        "result": result,
+    }
 
 
 def _cached(path: Path, settings: SweepSettings) -> dict | None:

@@ -1,0 +1,79 @@
+"""Cost of the fault-tolerant stack against the bare building env, in one run.
+
+For each batch size it times, per simulated minute of every building:
+
+* ``bare``: the building env stepped minute by minute with a fixed action;
+* ``dqn``: the full ``make_env`` stack with IID faults and the raw-sensor estimate (faults,
+  history, frame skip, observation, joint action), stepped one control step (15 minutes) at a
+  time with a fixed action;
+* ``ftf``: the same stack with the shipped predictor and selector in it.
+
+It prints simulated building-minutes per second and the ratios to ``bare``.
+
+Run: ``python benchmarks/stack_overhead.py [--preset four_zone] [--batch 1 64]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from torchrl_hvac import keys, pretrained
+from torchrl_hvac.envs import Period, make_building
+from torchrl_hvac.transforms import IIDFault, make_env
+
+
+def minutes_per_second(env, steps: int, minutes_per_step: int) -> float:
+    td = env.reset()
+    td.set(keys.ACTION, env.action_spec.rand())
+    action = td.get(keys.ACTION)
+    for _ in range(3):
+        _, td = env.step_and_maybe_reset(td)
+        td.set(keys.ACTION, action)
+    start = time.perf_counter()
+    for _ in range(steps):
+        _, td = env.step_and_maybe_reset(td)
+        td.set(keys.ACTION, action)
+    batch = max(1, env.batch_size.numel())
+    return steps * minutes_per_step * batch / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="four_zone")
+    parser.add_argument("--batch", type=int, nargs="+", default=[1, 64])
+    parser.add_argument("--control-steps", type=int, default=96)
+    args = parser.parse_args()
+    torch.set_num_threads(2)
+    period = Period("08-01", 7)
+    parts = {p: pretrained.load(args.preset, p) for p in ("predictor", "selector")}
+    print(f"{args.preset}, torch {torch.__version__}, {torch.get_num_threads()} threads")
+    print(
+        f"{'batch':>6} {'bare min/s':>12} {'dqn min/s':>12} {'ftf min/s':>12} "
+        f"{'dqn/bare':>9} {'ftf/bare':>9}"
+    )
+    for batch in args.batch:
+        with torch.no_grad():
+            bare = make_building(args.preset, batch_size=(batch,), period=period, seed=0)
+            speeds = {"bare": minutes_per_second(bare, 15 * args.control_steps, 1)}
+            for name, extra in (("dqn", {}), ("ftf", parts)):
+                env = make_env(
+                    args.preset,
+                    faults=[IIDFault(0.2)],
+                    batch_size=(batch,),
+                    period=period,
+                    seed=0,
+                    **extra,
+                )
+                speeds[name] = minutes_per_second(env, args.control_steps, 15)
+        print(
+            f"{batch:>6} {speeds['bare']:>12,.0f} {speeds['dqn']:>12,.0f} "
+            f"{speeds['ftf']:>12,.0f} {speeds['dqn'] / speeds['bare']:>9.2f} "
+            f"{speeds['ftf'] / speeds['bare']:>9.2f}"
+        )
+
+
+if __name__ == "__main__":
+    main()
