@@ -24,7 +24,7 @@ bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/env_throughput.py
 	$(VENV)/bin/python benchmarks/stack_overhead.py
 
-# The shipped predictor/selector weights and their reports (about 15 min on 2 cores; 15 selector epochs, not the paper's 50, see docs/predictor.md).
+# The shipped predictor/selector weights and their reports (about 11 min on 2 cores; 15 selector epochs, not the paper's 50, see docs/predictor.md).
 pretrained: $(STAMP)
 	for preset in single_zone four_zone; do \
 		$(VENV)/bin/torchrl-hvac pretrain --preset $$preset --selector-epochs 15 --out torchrl_hvac/pretrained || exit 1; \

@@ -16,28 +16,18 @@ Run: ``python benchmarks/stack_overhead.py [--preset four_zone] [--batch 1 64]``
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
+from env_throughput import time_env  # same folder: the one timing loop both benchmarks use
 
-from torchrl_hvac import keys, pretrained
+from torchrl_hvac import pretrained
 from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.transforms import IIDFault, make_env
 
 
 def minutes_per_second(env, steps: int, minutes_per_step: int) -> float:
-    td = env.reset()
-    td.set(keys.ACTION, env.action_spec.rand())
-    action = td.get(keys.ACTION)
-    for _ in range(3):
-        _, td = env.step_and_maybe_reset(td)
-        td.set(keys.ACTION, action)
-    start = time.perf_counter()
-    for _ in range(steps):
-        _, td = env.step_and_maybe_reset(td)
-        td.set(keys.ACTION, action)
     batch = max(1, env.batch_size.numel())
-    return steps * minutes_per_step * batch / (time.perf_counter() - start)
+    return steps * minutes_per_step * batch / time_env(env, steps)
 
 
 def main() -> None:

@@ -30,12 +30,7 @@ def plot_zone_temperatures(
     Returns:
         The path written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    path = Path(path)
+    plt = pyplot()
     fig, axes = plt.subplots(
         len(trajectories), 1, figsize=(11, 3.2 * len(trajectories)), sharex=True, squeeze=False
     )
@@ -59,9 +54,24 @@ def plot_zone_temperatures(
     axes[-1, 0].set_xlabel("days since start")
     if title:
         fig.suptitle(title)
+    return save_figure(fig, path)
+
+
+def pyplot():
+    """matplotlib's pyplot on the non-interactive Agg backend (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path: str | Path) -> Path:
+    """Lays ``fig`` out, writes it as PNG atomically and closes it."""
+    plt = pyplot()
     fig.tight_layout()
     try:
-        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     finally:
         plt.close(fig)
-    return path

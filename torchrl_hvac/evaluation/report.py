@@ -23,7 +23,7 @@ from torchrl_hvac._io import atomic_write, versions, write_json
 from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation.evaluate import CONTROLLERS, LearnedParts, evaluate
 from torchrl_hvac.evaluation.paper import PAPER_TABLES
-from torchrl_hvac.evaluation.plots import plot_zone_temperatures
+from torchrl_hvac.evaluation.plots import plot_zone_temperatures, pyplot, save_figure
 from torchrl_hvac.evaluation.sweep import TABLES, Cell, SweepSettings, grid, sweep
 from torchrl_hvac.transforms import IIDFault
 
@@ -243,12 +243,7 @@ def write_report(out: Path, results: dict) -> Path:
 
 def plot_curves(tables: dict, path: Path) -> Path:
     """Mean θ against p₁ and ϖ, per preset and controller (ours solid, paper dashed)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), squeeze=False)
+    fig, axes = pyplot().subplots(2, 2, figsize=(10, 7), squeeze=False)
     for col, table in enumerate(TABLES):
         for row, preset in enumerate(PRESETS):
             ax = axes[row, col]
@@ -270,12 +265,7 @@ def plot_curves(tables: dict, path: Path) -> Path:
             ax.set_xlabel("p₁" if table == "iid" else "ϖ (minutes)")
             ax.set_ylabel("mean θ (%)")
     axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
-    try:
-        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
-    finally:
-        plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def reproduce(
