@@ -376,9 +376,13 @@ def evaluate(settings: EvaluateSettings) -> int:
 
 @dataclass
 class ReproduceSettings:
-    """From nothing to the paper's four fault tables: train what is missing (predictor,
-    selector, DQN), run the fault sweep in parallel, write report.md, results.json, figures."""
+    """From nothing to the paper's tables: the four fault tables (train what is missing --
+    predictor, selector, DQN -- run the fault sweep in parallel, write report.md, results.json,
+    figures) and the model-assisted learning table (mal.md, mal.json, mal_rmse.png)."""
 
+    table: str = field(
+        default="all", metadata={"help": "which tables: 'faults', 'mal' or 'all'"}
+    )
     backend: str = field(default="rc", metadata={"help": "simulator backend"})
     out: Path = field(default=Path("results/rc"), metadata={"help": "results folder"})
     models: str = field(
@@ -389,33 +393,151 @@ class ReproduceSettings:
     seed: int = field(default=0, metadata={"help": "seed"})
     workers: int = field(default=0, metadata={"help": "sweep processes (0 = every core)"})
     dqn_frames: int = field(default=200_000, metadata={"help": "DQN budget per preset"})
+    mal_seeds: int = field(
+        default=3, metadata={"help": "seeds of the model-assisted table (SEED, SEED + 1, ...)"}
+    )
+
+
+REPRODUCE_TABLES = ("faults", "mal", "all")
 
 
 def reproduce(settings: ReproduceSettings) -> int:
+    from torchrl_hvac.evaluation.mal import reproduce_mal
     from torchrl_hvac.evaluation.report import reproduce as run
 
-    always = ("backend", "out")
+    if settings.table not in REPRODUCE_TABLES:
+        raise ValueError(f"--table must be one of {REPRODUCE_TABLES}, got {settings.table!r}")
+    if settings.mal_seeds < 1:
+        raise ValueError(f"--mal-seeds must be >= 1, got {settings.mal_seeds}")
+    always = ("table", "backend", "out")
     argv = " ".join(
         f"--{f.name.replace('_', '-')}"
         + ("" if isinstance(getattr(settings, f.name), bool) else f" {getattr(settings, f.name)}")
         for f in dataclasses.fields(settings)
         if f.name in always or getattr(settings, f.name) != f.default
     )
-    results = run(
-        settings.out,
-        backend=settings.backend,
-        models=settings.models or None,
-        quick=settings.quick,
-        replicas=settings.replicas,
-        seed=settings.seed,
-        workers=settings.workers or None,
-        dqn_frames=settings.dqn_frames,
-        command=f"torchrl-hvac reproduce {argv}".strip(),
+    command = f"torchrl-hvac reproduce {argv}".strip()
+    reports = []
+    if settings.table in ("faults", "all"):
+        results = run(
+            settings.out,
+            backend=settings.backend,
+            models=settings.models or None,
+            quick=settings.quick,
+            replicas=settings.replicas,
+            seed=settings.seed,
+            workers=settings.workers or None,
+            dqn_frames=settings.dqn_frames,
+            command=command,
+        )
+        reports.append(("report.md", results))
+    if settings.table in ("mal", "all"):
+        results = reproduce_mal(
+            settings.out,
+            backend=settings.backend,
+            seeds=range(settings.seed, settings.seed + settings.mal_seeds),
+            workers=settings.workers or None,
+            quick=settings.quick,
+            command=command,
+        )
+        reports.append(("mal.md", results))
+    for name, results in reports:
+        for claim in results["claims"]:
+            verdict = {None: "info", True: "holds", False: "FAILS"}[claim["holds"]]
+            print(f"{verdict}: {claim['claim']} ({claim['measured']})")
+        print(f"report: {settings.out / name} ({results['wall_time_s'] / 60:.1f} min)")
+    return 0
+
+
+@dataclass
+class TrainMALSettings:
+    """Train the temperature predictor with model-assisted learning on the windows `collect`
+    wrote: fit the ARX model, pre-train (self-supervised tasks and/or redirected updating on
+    its synthetic histories), fine-tune on the labelled windows. Other strategies of the
+    paper's table are baselines."""
+
+    data: Path = field(default=Path("data.pt"), metadata={"help": "file written by collect"})
+    out: Path = field(default=Path("predictor.pt"), metadata={"help": "checkpoint to write"})
+    metrics: Path = field(default=Path("predictor.json"), metadata={"help": "metrics JSON"})
+    eval_data: str = field(
+        default="", metadata={"help": "optional second collect file to report RMSE on"}
     )
-    for claim in results["claims"]:
-        verdict = {None: "info", True: "holds", False: "FAILS"}[claim["holds"]]
-        print(f"{verdict}: {claim['claim']} ({claim['measured']})")
-    print(f"report: {settings.out / 'report.md'} ({results['wall_time_s'] / 60:.1f} min)")
+    strategy: str = field(
+        default="mal",
+        metadata={"help": "mal, ssl, ru, distillation or labelled_only"},
+    )
+    samples: int = field(
+        default=0, metadata={"help": "use only the first N windows (0 = all)"}
+    )
+    fault_p: float = field(default=0.1, metadata={"help": "IID faults in training histories"})
+    iterations: int = field(default=2000, metadata={"help": "redirected-updating iterations"})
+    outer_lr: float = field(default=0.5, metadata={"help": "eta_1, step of Phi toward Theta'"})
+    inner_lr: float = field(default=0.3, metadata={"help": "eta_2, synthetic gradient step"})
+    sign: int = field(default=1, metadata={"help": "+1 corrected, -1 the paper's printed sign"})
+    paper_rates: bool = field(
+        default=False,
+        metadata={"help": "the paper's stage-2 settings (eta_1 1e-4, eta_2 1e-6, l_ft 3 epochs)"},
+    )
+    final_epochs: int = field(default=100, metadata={"help": "most fine-tuning epochs"})
+    seed: int = field(default=0, metadata={"help": "seed"})
+
+
+def train_mal(settings: TrainMALSettings) -> int:
+    from torchrl_hvac.modules import PredictorConfig, save_checkpoint
+    from torchrl_hvac.trainers.data import load_data
+    from torchrl_hvac.trainers.model_assisted import ModelAssistedConfig, ModelAssistedTrainer
+    from torchrl_hvac.trainers.predictor import predictor_rmse
+
+    data, meta = load_data(settings.data)
+    samples = data["windows"]
+    if settings.samples < 0 or settings.samples > len(samples):
+        raise ValueError(
+            f"--samples must be in [0, {len(samples)}] for {settings.data}, got {settings.samples}"
+        )
+    if settings.samples:
+        samples = samples[: settings.samples]
+    n_zones, k = _window_shape(samples)
+    options = dict(
+        network=PredictorConfig(n_zones=n_zones, k=k),
+        fault_p=settings.fault_p,
+        final_epochs=settings.final_epochs,
+        sign=settings.sign,
+        seed=settings.seed,
+    )
+    if settings.paper_rates:
+        config = ModelAssistedConfig.paper(**options)
+    else:
+        config = ModelAssistedConfig(
+            iterations=settings.iterations,
+            outer_lr=settings.outer_lr,
+            inner_lr=settings.inner_lr,
+            **options,
+        )
+    started = time.perf_counter()
+    result = ModelAssistedTrainer(samples, config).train(settings.strategy)
+    metrics = {
+        **{k: v for k, v in result.metrics.items() if not k.endswith("loss")},
+        "strategy": result.strategy,
+        "windows": len(samples),
+        "wall_time_s": time.perf_counter() - started,
+        "settings": {k: str(v) for k, v in dataclasses.asdict(settings).items()},
+        "config": dataclasses.asdict(config),
+    }
+    if settings.eval_data:
+        evaluation, _ = load_data(settings.eval_data)
+        metrics["eval/data"] = settings.eval_data
+        metrics["eval/rmse_clean"] = predictor_rmse(result.net, evaluation["windows"]).tolist()
+        print("eval/rmse_clean per zone (K): " + ", ".join(
+            f"{v:.3f}" for v in metrics["eval/rmse_clean"]
+        ))
+    save_checkpoint(
+        settings.out,
+        result.net,
+        {"preset": meta.get("preset"), "data": meta, "strategy": result.strategy},
+    )
+    write_json(settings.metrics, metrics)
+    print(f"{result.strategy}: checkpoint {settings.out}, metrics {settings.metrics} "
+          f"({metrics['wall_time_s']:.0f} s)")
     return 0
 
 
@@ -480,6 +602,7 @@ COMMANDS: dict[str, tuple[type, Callable[[object], int]]] = {
     "train-predictor": (TrainPredictorSettings, train_predictor),
     "train-selector": (TrainSelectorSettings, train_selector),
     "pretrain": (PretrainSettings, pretrain),
+    "train-mal": (TrainMALSettings, train_mal),
     "train-dqn": (TrainDQNSettings, train_dqn),
     "evaluate": (EvaluateSettings, evaluate),
     "reproduce": (ReproduceSettings, reproduce),

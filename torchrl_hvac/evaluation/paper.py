@@ -93,3 +93,16 @@ PAPER_TABLES = {
         },
     },
 }
+
+#: The paper's data-efficiency table (predictor RMSE, K, four zones) and its ARX model's RMSE.
+PAPER_MAL = {
+    "sizes": [360, 720, 1440, 2880, 5760],
+    "arx_rmse": 0.832,
+    "strategies": {
+        "labelled_only": [0.650, 0.447, 0.265, 0.198, 0.137],
+        "distillation": [0.649, 0.412, 0.258, 0.222, 0.149],
+        "ssl": [0.354, 0.234, 0.178, 0.114, 0.094],
+        "ru": [0.351, 0.270, 0.200, 0.146, 0.081],
+        "mal": [0.261, 0.226, 0.130, 0.052, 0.045],
+    },
+}

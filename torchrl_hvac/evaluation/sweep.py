@@ -123,12 +123,61 @@ def run_cell(cell: Cell, parts: dict[str, str], settings: SweepSettings) -> dict
     }
 
 
-def _cached(path: Path, settings: SweepSettings) -> dict | None:
+def load_cached(path: Path, settings: dict) -> dict | None:
+    """The record saved at ``path`` if it was made under ``settings``, else ``None``."""
     try:
         saved = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    return saved if saved.get("settings") == asdict(settings) else None
+    return saved if saved.get("settings") == json.loads(json.dumps(settings)) else None
+
+
+def run_cached(
+    jobs: dict[str, tuple[Callable[..., dict], tuple]],
+    folder: str | Path,
+    settings: dict,
+    *,
+    workers: int | None = None,
+    progress: bool = True,
+    desc: str = "sweep",
+) -> dict[str, dict]:
+    """Runs ``{name: (function, args)}`` on a spawn process pool, each record saved as it ends.
+
+    A job whose ``folder/<name>.json`` was written under the same ``settings`` is not rerun;
+    every function must return a record carrying ``"settings": settings``. Records are written
+    atomically, so an interrupted run resumes where it stopped.
+
+    Args:
+        jobs: what to run, by record name.
+        folder: where the records live.
+        settings: what a saved record must have been made under to be reused.
+
+    Keyword Args:
+        workers: processes; ``None`` uses every core. Defaults to ``None``.
+        progress: show a progress bar. Defaults to ``True``.
+        desc: the progress bar's label. Defaults to ``"sweep"``.
+    """
+    folder = Path(folder)
+    records, todo = {}, {}
+    for name, job in jobs.items():
+        saved = load_cached(folder / f"{name}.json", settings)
+        if saved is not None:
+            records[name] = saved
+        else:
+            todo[name] = job
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    bar = tqdm(total=len(jobs), initial=len(records), desc=desc, unit="cell", disable=not progress)
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(fn, *args): name for name, (fn, args) in todo.items()}
+        for future in as_completed(futures):
+            name = futures[future]
+            record = future.result()
+            text = json.dumps(record, indent=1)
+            atomic_write(folder / f"{name}.json", lambda tmp, t=text: Path(tmp).write_text(t))
+            records[name] = record
+            bar.update(1)
+    bar.close()
+    return records
 
 
 def sweep(
@@ -153,26 +202,7 @@ def sweep(
         progress: show a progress bar. Defaults to ``True``.
     """
     settings = settings if settings is not None else SweepSettings()
-    folder = Path(out) / "cells"
-    records, todo = {}, []
-    for cell in cells:
-        saved = _cached(folder / f"{cell.name}.json", settings)
-        if saved is not None:
-            records[cell.name] = saved
-        else:
-            todo.append(cell)
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
-    bar = tqdm(
-        total=len(cells), initial=len(records), desc="sweep", unit="cell", disable=not progress
+    jobs = {cell.name: (run_cell, (cell, parts(cell.preset), settings)) for cell in cells}
+    return run_cached(
+        jobs, Path(out) / "cells", asdict(settings), workers=workers, progress=progress
     )
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(run_cell, c, parts(c.preset), settings): c for c in todo}
-        for future in as_completed(futures):
-            cell = futures[future]
-            record = future.result()
-            text = json.dumps(record, indent=1)
-            atomic_write(folder / f"{cell.name}.json", lambda tmp, t=text: Path(tmp).write_text(t))
-            records[cell.name] = record
-            bar.update(1)
-    bar.close()
-    return records

@@ -9,6 +9,7 @@ watches the held-out RMSE under the training faults.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -94,6 +95,27 @@ def predictor_rmse(
     return (predicted - samples.get(keys.TRUE_TEMPERATURE)).pow(2).mean(0).sqrt()
 
 
+def train_epoch(
+    net: nn.Module,
+    optimizer: torch.optim.Optimizer,
+    histories: torch.Tensor,
+    labels: torch.Tensor,
+    batch_size: int,
+    generator: torch.Generator,
+) -> float:
+    """One shuffled pass of MSE steps over ``(histories, labels)``; returns the mean loss."""
+    net.train()
+    order = torch.randperm(len(histories), generator=generator)
+    total = 0.0
+    for batch in order.split(batch_size):
+        loss = (net(histories[batch]) - labels[batch]).pow(2).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        total += loss.item() * len(batch)
+    return total / len(histories)
+
+
 def held_out_split(
     samples: TensorDictBase, k: int, n_zones: int, validation_fraction: float
 ) -> tuple[torch.Tensor, torch.Tensor, int]:
@@ -134,13 +156,21 @@ class PredictorResult:
 
 
 def train_predictor(
-    samples: TensorDictBase, config: PredictorTrainingConfig | None = None
+    samples: TensorDictBase,
+    config: PredictorTrainingConfig | None = None,
+    *,
+    init: PredictorNet | None = None,
 ) -> PredictorResult:
     """Trains a :class:`PredictorNet` on ``(history, label)`` windows.
 
     Args:
         samples: windows from :func:`torchrl_hvac.trainers.data.windows` ``[L]``.
         config: how to train. Defaults to :class:`PredictorTrainingConfig` ``()``.
+
+    Keyword Args:
+        init: start from a copy of these weights (fine-tuning, as the model-assisted trainer
+            does) instead of a fresh seeded network; its config must match
+            ``config.network``. Defaults to ``None``.
 
     Returns:
         The network with the best held-out RMSE, and metrics: ``train/loss`` per epoch,
@@ -164,7 +194,14 @@ def train_predictor(
         samples, network.k, network.n_zones, config.validation_fraction
     )
     generator = torch.Generator().manual_seed(config.seed)
-    net = seeded(lambda: PredictorNet(network), config.seed)
+    if init is None:
+        net = seeded(lambda: PredictorNet(network), config.seed)
+    elif init.config != network:
+        raise ValueError(
+            f"init has config {init.config}, but the training config asks for {network}"
+        )
+    else:
+        net = copy.deepcopy(init)
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
     train_x, train_y = histories[:split], labels[:split]
     val = samples[split:]
@@ -172,17 +209,10 @@ def train_predictor(
     best, best_epoch, best_state, losses = float("inf"), -1, None, []
     bar = tqdm(range(config.epochs), desc="predictor", unit="epoch", disable=not config.progress)
     for epoch in bar:
-        net.train()
         corrupted = corrupt_histories(train_x, config.fault_p, generator)
-        order = torch.randperm(split, generator=generator)
-        total = 0.0
-        for batch in order.split(config.batch_size):
-            loss = (net(corrupted[batch]) - train_y[batch]).pow(2).mean()
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            total += loss.item() * len(batch)
-        losses.append(total / split)
+        losses.append(
+            train_epoch(net, optimizer, corrupted, train_y, config.batch_size, generator)
+        )
         rmse = predictor_rmse(net, val, fault_p=config.fault_p, seed=config.seed).mean().item()
         if logger is not None:
             logger.log_scalar("train/loss", losses[-1], step=epoch)
@@ -193,6 +223,11 @@ def train_predictor(
             best_state = {name: t.clone() for name, t in net.state_dict().items()}
         elif config.patience is not None and epoch - best_epoch >= config.patience:
             break
+    if best_state is None:
+        raise RuntimeError(
+            f"predictor training diverged: held-out RMSE {rmse} after {len(losses)} epochs "
+            f"(lr={config.lr}); lower the learning rate"
+        )
     net.load_state_dict(best_state)
     net.eval()
     metrics = {
