@@ -32,7 +32,7 @@ from torchrl_hvac.envs.weather import Weather
 
 AIR_DENSITY_KG_PER_M3 = 1.2
 PRESETS = ("single_zone", "four_zone")
-BACKENDS = ("rc",)
+BACKENDS = ("rc", "fmu")
 
 
 @dataclass(frozen=True)
@@ -180,6 +180,19 @@ def make_building(
     parameters = replace(
         parameters, **{k: v for k, v in overrides.items() if k in parameter_fields}
     )
+    if backend == "fmu":
+        from torchrl_hvac.envs.fmu import rc_fmu_env
+
+        return rc_fmu_env(
+            parameters,
+            name=f"torchrl_hvac_{preset}",
+            weather=weather,
+            tariff=tariff,
+            period=period,
+            config=config,
+            batch_size=batch_size,
+            seed=seed,
+        )
     return RCBuildingEnv(
         parameters,
         weather=weather,

@@ -179,6 +179,8 @@ class RCNetwork:
 
     Keyword Args:
         step_s: the discretisation step. Defaults to ``60.0``.
+        dtype: precision of the stored transition and of :meth:`step` (the discretisation
+            itself is always computed in float64). Defaults to ``torch.float32``.
 
     Examples:
         >>> from torchrl_hvac.envs.presets import preset_parameters
@@ -190,6 +192,7 @@ class RCNetwork:
     parameters: RCParameters
     airflow_levels_kg_per_s: torch.Tensor
     step_s: float = 60.0
+    dtype: torch.dtype = torch.float32
     transition: torch.Tensor = field(init=False)
     radix: torch.Tensor = field(init=False)
 
@@ -205,12 +208,12 @@ class RCNetwork:
         self.radix = m ** torch.arange(n)
         digits = (torch.arange(combos)[:, None] // self.radix) % m
         airflows = self.airflow_levels_kg_per_s.double()[torch.arange(n), digits]
-        self.transition = torch.stack([self._discretise(a) for a in airflows]).float()
+        self.transition = torch.stack([self._discretise(a) for a in airflows]).to(self.dtype)
         rows = self.transition.shape[1]
         # All joint actions in one GEMM, then each building picks its row block: much faster
         # than gathering per-building matrices for a batched product while combos are few.
         self._all_actions = self.transition.reshape(combos * rows, -1).T.contiguous()
-        self._buffer = torch.empty(0)
+        self._buffer = torch.empty(0, dtype=self.dtype)
 
     @property
     def n_states(self) -> int:
@@ -300,7 +303,7 @@ class RCNetwork:
         if combos <= 64:
             count = z.shape[0]
             if self._buffer.shape != (count, combos * rows):
-                self._buffer = torch.empty(count, combos * rows)
+                self._buffer = torch.empty(count, combos * rows, dtype=self.dtype)
             torch.mm(z, self._all_actions, out=self._buffer)
             picked = torch.arange(count) * combos + combo
             out = self._buffer.view(count * combos, rows).index_select(0, picked)
@@ -308,8 +311,12 @@ class RCNetwork:
             out = torch.bmm(self.transition[combo], z.unsqueeze(-1)).squeeze(-1)
         return out[:, : self.n_states], out[:, self.n_states :]
 
-    def input_table(self, weather: Weather, period: Period, supply_air_c: float) -> torch.Tensor:
-        """Inputs ``w`` for every minute of the year, ``[525600, p]`` (float32)."""
+    def gain_tables(self, weather: Weather, period: Period) -> tuple[np.ndarray, np.ndarray]:
+        """Solar gains through the windows and internal gains of every zone, every minute.
+
+        Returns:
+            ``(solar, internal)``, each ``[525600, n]`` in W (float64).
+        """
         par = self.parameters
         hour, day_of_week = period.calendar()
         start, end = par.occupied_hours
@@ -318,8 +325,7 @@ class RCNetwork:
             occupied, par.internal_gain_occupied_w_per_m2, par.internal_gain_unoccupied_w_per_m2
         )
         facade_cache: dict[float, np.ndarray] = {}
-        columns = [weather.minutely_outdoor_temperature(), np.full_like(hour, supply_air_c)]
-        air, mass = [], []
+        solar_columns, internal_columns = [], []
         for zone in par.zones:
             solar = np.zeros_like(hour)
             for window in zone.windows:
@@ -328,14 +334,21 @@ class RCNetwork:
                         window.azimuth_deg
                     )
                 solar = solar + window.area_m2 * facade_cache[window.azimuth_deg]
-            solar = par.solar_heat_gain_coefficient * solar
-            internal = zone.floor_area_m2 * gain_w_per_m2
-            air.append(par.solar_to_air_fraction * solar + par.internal_to_air_fraction * internal)
-            mass.append(
-                (1 - par.solar_to_air_fraction) * solar
-                + (1 - par.internal_to_air_fraction) * internal
-            )
-        return torch.from_numpy(np.stack(columns + air + mass, axis=-1)).float()
+            solar_columns.append(par.solar_heat_gain_coefficient * solar)
+            internal_columns.append(zone.floor_area_m2 * gain_w_per_m2)
+        return np.stack(solar_columns, -1), np.stack(internal_columns, -1)
+
+    def input_table(self, weather: Weather, period: Period, supply_air_c: float) -> torch.Tensor:
+        """Inputs ``w`` for every minute of the year, ``[525600, p]`` (float32, as stored)."""
+        par = self.parameters
+        solar, internal = self.gain_tables(weather, period)
+        outdoor = weather.minutely_outdoor_temperature()
+        air = par.solar_to_air_fraction * solar + par.internal_to_air_fraction * internal
+        mass = (1 - par.solar_to_air_fraction) * solar + (
+            1 - par.internal_to_air_fraction
+        ) * internal
+        columns = [outdoor[:, None], np.full_like(outdoor, supply_air_c)[:, None], air, mass]
+        return torch.from_numpy(np.concatenate(columns, axis=-1)).float()
 
     def electric_power_kw(
         self, airflow_kg_per_s: torch.Tensor, cooling_w: torch.Tensor
@@ -367,6 +380,10 @@ class RCBuildingEnv(BuildingEnv):
         config: shared settings. Defaults to :class:`BuildingConfig` ``()``.
         batch_size: the batch of buildings. Defaults to ``()``.
         seed: seed of the env's generator. Defaults to ``None``.
+        dtype: precision of the thermal state and the step. ``torch.float32`` (fast) drifts
+            from the exact solution by a few 1e-4 K per simulated day through rounding;
+            ``torch.float64`` is the reference the FMU backend is checked against.
+            Observations are float32 either way. Defaults to ``torch.float32``.
 
     Examples:
         >>> from torchrl_hvac.envs import make_building
@@ -386,6 +403,7 @@ class RCBuildingEnv(BuildingEnv):
         config: BuildingConfig | None = None,
         batch_size: tuple[int, ...] | torch.Size = (),
         seed: int | None = None,
+        dtype: torch.dtype = torch.float32,
     ):
         self.parameters = parameters
         super().__init__(
@@ -398,12 +416,13 @@ class RCBuildingEnv(BuildingEnv):
             batch_size=batch_size,
             seed=seed,
         )
-        self.network = RCNetwork(parameters, self.airflow_levels_kg_per_s)
+        self.network = RCNetwork(parameters, self.airflow_levels_kg_per_s, dtype=dtype)
         self._supply_air_c = self.config.supply_air_temperature_c
         self._inputs = self.network.input_table(self.weather, self.period, self._supply_air_c)
+        self._inputs = self._inputs.to(dtype)
         low, high = self.config.initial_temperature_range_c
-        self._x = torch.full((self._n, self.network.n_states), 0.5 * (low + high))
-        self._cooling_w = torch.zeros(self._n, self.n_zones)
+        self._x = torch.full((self._n, self.network.n_states), 0.5 * (low + high), dtype=dtype)
+        self._cooling_w = torch.zeros(self._n, self.n_zones, dtype=dtype)
 
     @property
     def state_c(self) -> torch.Tensor:
@@ -416,17 +435,17 @@ class RCBuildingEnv(BuildingEnv):
         return self._cooling_w
 
     def _physics_reset(self, index: torch.Tensor, temperature_c: torch.Tensor) -> None:
-        nodes = torch.cat([temperature_c, temperature_c], -1)
+        nodes = torch.cat([temperature_c, temperature_c], -1).to(self._x.dtype)
         self._x = self._x.index_copy(0, index, nodes)
 
     def _physics_step(self, levels, airflow_kg_per_s, minute):
         w = self._inputs.index_select(0, minute)
         self._x, self._cooling_w = self.network.step(self._x, w, levels)
         power = self.network.electric_power_kw(airflow_kg_per_s, self._cooling_w)
-        return self._x[:, : self.n_zones], power
+        return self._x[:, : self.n_zones].float(), power.float()
 
     def _physics_temperature(self) -> torch.Tensor:
-        return self._x[:, : self.n_zones]
+        return self._x[:, : self.n_zones].float()
 
 
 def parameter_names() -> list[str]:

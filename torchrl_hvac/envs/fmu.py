@@ -1,0 +1,445 @@
+"""Any co-simulation FMU as a building env, through fmpy; our RC building ships as one.
+
+:class:`FMUBuildingEnv` runs one FMU instance per building of the batch and trades values with
+it every simulated minute (the communication step): it writes the airflow of each zone (in
+kg/s, or as a normalised fan signal), the supply air temperature, weather signals and any
+per-minute boundary inputs, calls ``doStep``, and reads the zone temperatures and the HVAC
+power. Everything else — clock, weather and tariff lookups, forecasts, reward, KPIs, specs,
+seeding, partial resets — is :class:`~torchrl_hvac.envs.building.BuildingEnv`'s, so transforms,
+trainers and the evaluation run on it unchanged.
+
+The caller maps the env contract onto the FMU's variable names. For our RC building
+(:func:`rc_fmu_env`, or ``make_building(preset, backend="fmu")``) that mapping is built in;
+docs/buildings.md shows the mapping for a BOPTEST test case.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import difflib
+import shutil
+import zipfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from torchrl_hvac.envs.building import BuildingConfig, BuildingEnv
+from torchrl_hvac.envs.period import Period
+from torchrl_hvac.envs.tariff import TimeOfUseTariff
+from torchrl_hvac.envs.weather import MINUTES_PER_YEAR, Weather
+
+#: Signals the env can feed to FMU inputs: name -> what it is.
+WEATHER_SIGNALS = {
+    "outdoor_temperature": "outdoor dry-bulb temperature (°C, or K with temperature_unit='K')",
+    "solar_irradiance": "global horizontal irradiance, W/m²",
+}
+TEMPERATURE_UNITS = {"degC": 0.0, "K": 273.15}
+AIRFLOW_SIGNALS = ("kg_per_s", "fraction")
+STEP_S = 60.0
+
+
+def _unknown(kind: str, names: Sequence[str], available: Sequence[str]) -> ValueError:
+    lines = []
+    for name in names:
+        close = difflib.get_close_matches(name, available, n=5, cutoff=0.5)
+        rest = [a for a in available if a not in close]
+        listing = ", ".join(close + rest[: max(0, 20 - len(close))])
+        more = "" if len(available) <= 20 else f", ... ({len(available)} in all)"
+        lines.append(f"{name!r}: the FMU's {kind} are {listing}{more}")
+    return ValueError("unknown FMU variable(s) — " + "; ".join(lines))
+
+
+class _Instance:
+    """One FMI 2.0 co-simulation instance, with preallocated buffers for the per-minute trade.
+
+    :meth:`exchange` writes the inputs, steps and reads the outputs through fmpy's checked
+    FMI calls on arrays allocated once, which keeps the per-minute cost near the FMU's own.
+    """
+
+    def __init__(self, description, unpacked: str, name: str, inputs, outputs):
+        from fmpy.fmi2 import FMU2Slave
+
+        self.fmu = FMU2Slave(
+            guid=description.guid,
+            unzipDirectory=unpacked,
+            modelIdentifier=description.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
+        self.fmu.instantiate()
+        self.live = True
+        self.inputs = np.zeros(len(inputs))
+        self.outputs = np.zeros(len(outputs))
+        self._input_vr = (ctypes.c_uint * len(inputs))(*inputs)
+        self._output_vr = (ctypes.c_uint * len(outputs))(*outputs)
+        self._input_buffer = (ctypes.c_double * len(inputs)).from_buffer(self.inputs)
+        self._output_buffer = (ctypes.c_double * len(outputs)).from_buffer(self.outputs)
+
+    def start(self, start_time: float, reals: dict[int, float], booleans: dict[int, bool]):
+        fmu = self.fmu
+        fmu.setupExperiment(startTime=start_time)
+        if reals:
+            fmu.setReal(list(reals), list(reals.values()))
+        if booleans:
+            fmu.setBoolean(list(booleans), list(booleans.values()))
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        self.read()
+
+    def restart(self, start_time, reals, booleans):
+        self.fmu.reset()
+        self.start(start_time, reals, booleans)
+
+    def read(self) -> np.ndarray:
+        """The outputs, as of now."""
+        fmu = self.fmu
+        fmu.fmi2GetReal(fmu.component, self._output_vr, len(self.outputs), self._output_buffer)
+        return self.outputs
+
+    def exchange(self, values: np.ndarray, time_s: float, step_s: float) -> np.ndarray:
+        """Writes ``values`` to the inputs, steps ``step_s`` from ``time_s``, reads outputs."""
+        fmu = self.fmu
+        self.inputs[:] = values
+        fmu.fmi2SetReal(fmu.component, self._input_vr, len(self.inputs), self._input_buffer)
+        fmu.fmi2DoStep(fmu.component, time_s, step_s, 1)
+        return self.read()
+
+    def close(self):
+        if self.live:
+            self.live = False
+            try:
+                self.fmu.terminate()
+            finally:
+                self.fmu.freeInstance()
+
+
+class FMUBuildingEnv(BuildingEnv):
+    """A co-simulation FMU as a building: the env contract mapped onto named FMU variables.
+
+    Observations, action, reward, KPIs, start state and episode end are those of
+    :class:`~torchrl_hvac.envs.building.BuildingEnv` (its env card); the zone temperatures and
+    the HVAC power come from the FMU, stepped one minute at a time. Weather observations and
+    forecasts come from the env's weather file: give an FMU that carries its own weather (as
+    BOPTEST FMUs do) the same file.
+
+    Args:
+        fmu: path to the ``.fmu`` (FMI 2.0, co-simulation).
+
+    Keyword Args:
+        zone_temperatures: one output per zone: its air temperature.
+        airflow_inputs: one input per zone: its fan-coil airflow.
+        max_airflow_kg_per_s: the airflow of the highest level, per zone.
+        airflow_signal: ``"kg_per_s"`` writes the airflow itself, ``"fraction"`` a fan signal
+            from 0 to 1. Defaults to ``"kg_per_s"``.
+        supply_temperature_input: the input taking the supply air temperature
+            (``config.supply_air_temperature_c``), or ``None``. Defaults to ``None``.
+        weather_inputs: ``{FMU input: signal}`` with signals from :data:`WEATHER_SIGNALS`.
+            Defaults to ``{}`` (the FMU carries its own weather).
+        boundary_inputs: ``{FMU input: values}``, each ``[525600]`` per minute of the year
+            (gains, schedules). Defaults to ``{}``.
+        power_outputs: outputs summed into the HVAC electric power, W. Defaults to ``()``
+            (power reads zero, so cost and energy KPIs are zero).
+        initial_temperatures: per zone, the parameter name(s) set to the zone's reset
+            temperature before initialisation; ``None`` keeps the FMU's own start. Defaults
+            to ``None``.
+        start_values: ``{name: value}`` set before every initialisation (parameters, and
+            boolean inputs such as BOPTEST's ``..._activate`` switches). Defaults to ``{}``.
+        temperature_unit: ``"degC"`` or ``"K"``, for the zone temperatures, the supply
+            temperature and the outdoor temperature signal. Defaults to ``"degC"``.
+        weather: weather name, EPW path or :class:`Weather`. Defaults to Fresno, CA TMY3.
+        tariff: electricity price. Defaults to :class:`TimeOfUseTariff` ``()``.
+        period: ``"train"``, ``"august"`` or a :class:`Period`. Defaults to ``"train"``.
+        config: shared settings. Defaults to :class:`BuildingConfig` ``()``.
+        batch_size: the batch of buildings (one FMU instance each). Defaults to ``()``.
+        seed: seed of the env's generator. Defaults to ``None``.
+
+    Raises:
+        FileNotFoundError: when ``fmu`` does not exist.
+        ValueError: for an archive that is not an FMU, a model-exchange-only or FMI 1.0/3.0
+            FMU, a variable name the FMU does not have (the message lists the names it has,
+            close matches first) or mismatched lengths.
+
+    Examples:
+        >>> from torchrl_hvac.envs import make_building
+        >>> env = make_building("single_zone", backend="fmu", period="august", seed=0)
+        >>> env.rollout(3)["next", "truth", "zone_temperature"].shape
+        torch.Size([3, 1])
+        >>> env.close()
+    """
+
+    def __init__(
+        self,
+        fmu: str | Path,
+        *,
+        zone_temperatures: Sequence[str],
+        airflow_inputs: Sequence[str],
+        max_airflow_kg_per_s: Sequence[float],
+        airflow_signal: str = "kg_per_s",
+        supply_temperature_input: str | None = None,
+        weather_inputs: Mapping[str, str] | None = None,
+        boundary_inputs: Mapping[str, np.ndarray | torch.Tensor] | None = None,
+        power_outputs: Sequence[str] = (),
+        initial_temperatures: Sequence[str | Sequence[str]] | None = None,
+        start_values: Mapping[str, float | bool] | None = None,
+        temperature_unit: str = "degC",
+        weather: str | Weather | None = None,
+        tariff: TimeOfUseTariff | None = None,
+        period: str | Period = "train",
+        config: BuildingConfig | None = None,
+        batch_size: tuple[int, ...] | torch.Size = (),
+        seed: int | None = None,
+    ):
+        self._instances: list[_Instance] = []
+        self._unpacked: str | None = None
+        description = self._read(Path(fmu))
+        zone_temperatures, airflow_inputs = list(zone_temperatures), list(airflow_inputs)
+        if len(zone_temperatures) < 1 or len(airflow_inputs) != len(zone_temperatures):
+            raise ValueError(
+                f"give one airflow input per zone temperature, got {len(zone_temperatures)} "
+                f"temperatures and {len(airflow_inputs)} airflow inputs"
+            )
+        if airflow_signal not in AIRFLOW_SIGNALS:
+            raise ValueError(
+                f"airflow_signal must be one of {AIRFLOW_SIGNALS}, got {airflow_signal!r}"
+            )
+        if temperature_unit not in TEMPERATURE_UNITS:
+            raise ValueError(
+                f"temperature_unit must be one of {list(TEMPERATURE_UNITS)}, "
+                f"got {temperature_unit!r}"
+            )
+        weather_inputs = dict(weather_inputs or {})
+        bad = {k: v for k, v in weather_inputs.items() if v not in WEATHER_SIGNALS}
+        if bad:
+            raise ValueError(
+                f"unknown weather signal(s) {bad}: expected one of {list(WEATHER_SIGNALS)}"
+            )
+        n = len(zone_temperatures)
+        if initial_temperatures is not None and len(initial_temperatures) != n:
+            raise ValueError(
+                f"initial_temperatures needs one entry per zone ({n}), "
+                f"got {len(initial_temperatures)}"
+            )
+        variables = {v.name: v for v in description.modelVariables}
+        by_causality: dict[str, list[str]] = {}
+        for v in description.modelVariables:
+            by_causality.setdefault(v.causality, []).append(v.name)
+        inputs = by_causality.get("input", [])
+        outputs = by_causality.get("output", [])
+        settable = [name for name, v in variables.items() if v.causality in ("input", "parameter")]
+        self._check(zone_temperatures + list(power_outputs), outputs, "outputs")
+        self._check(
+            airflow_inputs
+            + list(weather_inputs)
+            + list(boundary_inputs or {})
+            + ([supply_temperature_input] if supply_temperature_input else []),
+            inputs,
+            "inputs",
+        )
+        initial = [
+            [names] if isinstance(names, str) else list(names)
+            for names in (initial_temperatures or [])
+        ]
+        self._check(
+            [name for names in initial for name in names] + list(start_values or {}),
+            settable,
+            "inputs and parameters",
+        )
+        super().__init__(
+            n,
+            torch.as_tensor(list(max_airflow_kg_per_s), dtype=torch.float32),
+            weather=weather,
+            tariff=tariff,
+            period=period,
+            config=config,
+            batch_size=batch_size,
+            seed=seed,
+        )
+        vr = {name: v.valueReference for name, v in variables.items()}
+        self._offset = TEMPERATURE_UNITS[temperature_unit]
+        self._temperature_vr = [vr[name] for name in zone_temperatures]
+        self._power_vr = [vr[name] for name in power_outputs]
+        self._airflow_vr = [vr[name] for name in airflow_inputs]
+        self._airflow_scale = (
+            torch.ones(n)
+            if airflow_signal == "kg_per_s"
+            else 1.0 / self.airflow_levels_kg_per_s[:, -1]
+        ).double()
+        self._supply_vr = vr[supply_temperature_input] if supply_temperature_input else None
+        signal_columns = {"outdoor_temperature": 0, "solar_irradiance": 1}
+        self._weather_vr = [vr[name] for name in weather_inputs]
+        self._weather_columns = [signal_columns[s] for s in weather_inputs.values()]
+        self._weather_offsets = torch.tensor(
+            [self._offset if s == "outdoor_temperature" else 0.0 for s in weather_inputs.values()],
+            dtype=torch.float64,
+        )
+        self.boundary_names = list(boundary_inputs or {})
+        self._boundary_vr = [vr[name] for name in self.boundary_names]
+        columns = []
+        for name, values in (boundary_inputs or {}).items():
+            values = torch.as_tensor(np.asarray(values), dtype=torch.float64).reshape(-1)
+            if values.numel() != MINUTES_PER_YEAR:
+                raise ValueError(
+                    f"boundary input {name!r} needs one value per minute of the year "
+                    f"({MINUTES_PER_YEAR}), got {values.numel()}"
+                )
+            columns.append(values)
+        self._boundary = torch.stack(columns, -1) if columns else torch.zeros(MINUTES_PER_YEAR, 0)
+        self._initial_vr = [[vr[name] for name in names] for names in initial]
+        self._start_reals, self._start_booleans = {}, {}
+        for name, value in (start_values or {}).items():
+            if variables[name].type == "Boolean":
+                self._start_booleans[vr[name]] = bool(value)
+            else:
+                self._start_reals[vr[name]] = float(value)
+        self._description = description
+        self._temperature = torch.zeros(self._n, n)
+        self._power_kw = torch.zeros(self._n, 1)
+        inputs = self._airflow_vr + self._weather_vr + self._boundary_vr
+        inputs += [self._supply_vr] if self._supply_vr is not None else []
+        outputs = self._temperature_vr + self._power_vr
+        self._instances = [
+            _Instance(description, self._unpacked, f"building{i}", inputs, outputs)
+            for i in range(self._n)
+        ]
+        self._started = [False] * self._n
+
+    # -- loading and checks --------------------------------------------------------------------
+
+    def _read(self, path: Path):
+        from fmpy import extract, read_model_description
+
+        if not path.is_file():
+            raise FileNotFoundError(f"no FMU at {path}")
+        if not zipfile.is_zipfile(path):
+            raise ValueError(f"{path} is not an FMU: an FMU is a zip archive")
+        try:
+            description = read_model_description(str(path), validate=False)
+        except Exception as err:  # fmpy raises bare Exceptions for broken archives and XML
+            raise ValueError(f"{path} is not a readable FMU: {err}") from err
+        if description.fmiVersion != "2.0":
+            raise ValueError(
+                f"{path} is an FMI {description.fmiVersion} FMU; FMUBuildingEnv runs FMI 2.0 "
+                "co-simulation FMUs"
+            )
+        if description.coSimulation is None:
+            raise ValueError(f"{path} has no co-simulation interface (model exchange only)")
+        try:
+            self._unpacked = extract(str(path))
+        except (zipfile.BadZipFile, OSError) as err:
+            raise ValueError(f"{path} could not be unpacked: {err}") from err
+        return description
+
+    def _check(self, names: Sequence[str], available: Sequence[str], kind: str) -> None:
+        missing = [name for name in names if name not in available]
+        if missing:
+            self._release()
+            raise _unknown(kind, missing, list(available))
+
+    # -- backend hooks ---------------------------------------------------------------------------
+
+    def _physics_reset(self, index: torch.Tensor, temperature_c: torch.Tensor) -> None:
+        minute = self._minute.index_select(0, index)
+        for row, (i, start_minute) in enumerate(zip(index.tolist(), minute.tolist(), strict=True)):
+            reals = dict(self._start_reals)
+            for zone, refs in enumerate(self._initial_vr):
+                for ref in refs:
+                    reals[ref] = float(temperature_c[row, zone]) + self._offset
+            instance = self._instances[i]
+            if self._started[i]:
+                instance.restart(start_minute * STEP_S, reals, self._start_booleans)
+            else:
+                instance.start(start_minute * STEP_S, reals, self._start_booleans)
+                self._started[i] = True
+            self._store(i, instance.outputs)
+
+    def _store(self, i: int, outputs: np.ndarray) -> None:
+        n = self.n_zones
+        self._temperature[i] = torch.from_numpy(outputs[:n] - self._offset).float()
+        self._power_kw[i, 0] = float(outputs[n:].sum()) / 1000.0
+
+    def _physics_step(self, levels, airflow_kg_per_s, minute):
+        parts = [airflow_kg_per_s.double() * self._airflow_scale]
+        if self._weather_columns:
+            weather = self._table.index_select(0, minute).double()[:, self._weather_columns]
+            parts.append(weather + self._weather_offsets)
+        parts.append(self._boundary.index_select(0, minute))
+        if self._supply_vr is not None:
+            supply = self.config.supply_air_temperature_c + self._offset
+            parts.append(torch.full((self._n, 1), supply, dtype=torch.float64))
+        values = torch.cat(parts, -1).numpy()
+        times = (minute.double() * STEP_S).tolist()
+        for i, instance in enumerate(self._instances):
+            self._store(i, instance.exchange(values[i], times[i], STEP_S))
+        return self._temperature.clone(), self._power_kw.clone()
+
+    def _physics_temperature(self) -> torch.Tensor:
+        return self._temperature.clone()
+
+    # -- lifetime --------------------------------------------------------------------------------
+
+    def _release(self) -> None:
+        for instance in self._instances:
+            instance.close()
+        self._instances = []
+        if self._unpacked is not None:
+            shutil.rmtree(self._unpacked, ignore_errors=True)
+            self._unpacked = None
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        """Frees every FMU instance and the unpacked FMU."""
+        self._release()
+        super().close(raise_if_closed=raise_if_closed)
+
+    def __del__(self):
+        try:
+            self._release()
+        except Exception:  # noqa: BLE001 — never raise from a finaliser
+            pass
+
+
+def rc_fmu_env(
+    parameters, *, name: str = "rc_building", fmu: str | Path | None = None, **kwargs
+) -> FMUBuildingEnv:
+    """Our RC building on the FMU backend, with the built-in variable mapping.
+
+    Args:
+        parameters: the :class:`~torchrl_hvac.envs.rc.RCParameters`.
+
+    Keyword Args:
+        name: the model name of the FMU built. Defaults to ``"rc_building"``.
+        fmu: a prebuilt FMU of these parameters; ``None`` builds (and caches) it with
+            :func:`~torchrl_hvac.envs.fmu_export.build_rc_fmu`. Defaults to ``None``.
+        **kwargs: the rest of :class:`FMUBuildingEnv`'s options (weather, period, ...).
+    """
+    from torchrl_hvac.envs.fmu_export import build_rc_fmu
+    from torchrl_hvac.envs.period import Period as PeriodType
+    from torchrl_hvac.envs.rc import RCNetwork
+    from torchrl_hvac.envs.weather import load_weather
+
+    n = parameters.n_zones
+    path = Path(fmu) if fmu is not None else build_rc_fmu(parameters, name)
+    weather = load_weather(kwargs.pop("weather", None))
+    period = PeriodType.parse(kwargs.get("period", "train"))
+    network = RCNetwork(parameters, torch.zeros(n, 1))
+    solar, internal = network.gain_tables(weather, period)
+    boundary = {}
+    for i in range(n):
+        # float32 as the RC env's input table holds them, so both backends see the same inputs
+        boundary[f"zone[{i + 1}].Q_solar"] = solar[:, i].astype(np.float32)
+        boundary[f"zone[{i + 1}].Q_internal"] = internal[:, i].astype(np.float32)
+    return FMUBuildingEnv(
+        path,
+        zone_temperatures=[f"zone[{i + 1}].T_air" for i in range(n)],
+        airflow_inputs=[f"zone[{i + 1}].m_flow" for i in range(n)],
+        max_airflow_kg_per_s=[z.max_airflow_kg_per_s for z in parameters.zones],
+        supply_temperature_input="T_supply",
+        weather_inputs={"T_out": "outdoor_temperature"},
+        boundary_inputs=boundary,
+        power_outputs=["P_electric"],
+        initial_temperatures=[
+            (f"zone[{i + 1}].T_start_air", f"zone[{i + 1}].T_start_mass") for i in range(n)
+        ],
+        weather=weather,
+        **kwargs,
+    )
