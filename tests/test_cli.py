@@ -137,3 +137,41 @@ def test_evaluate_cli_with_the_shipped_weights(tmp_path, capsys):
     assert len(result["per_replica"]["cost"]) == 2
     assert main(["evaluate", "--controller", "pid", "--days", "1"]) == 2
     assert "unknown controller 'pid'" in capsys.readouterr().err
+
+
+def test_train_mal_writes_a_predictor_checkpoint(tmp_path, capsys):
+    import json
+
+    from torchrl_hvac.modules import load_checkpoint
+
+    data = tmp_path / "train.pt"
+    assert main(["collect", "--preset", "single_zone", "--days", "1", "--out", str(data)]) == 0
+    out, metrics = tmp_path / "mal.pt", tmp_path / "mal.json"
+    argv = [
+        "train-mal",
+        "--data",
+        str(data),
+        "--out",
+        str(out),
+        "--metrics",
+        str(metrics),
+        "--strategy",
+        "ru",
+        "--samples",
+        "300",
+        "--iterations",
+        "3",
+        "--final-epochs",
+        "2",
+        "--eval-data",
+        str(data),
+    ]
+    assert main(argv) == 0
+    net, meta = load_checkpoint(out, n_zones=1, kind="predictor")
+    assert meta["strategy"] == "ru"
+    saved = json.loads(metrics.read_text())
+    assert saved["windows"] == 300 and saved["stages"] == ["ru", "finetune"]
+    assert len(saved["eval/rmse_clean"]) == 1
+    assert main(["train-mal", "--data", str(data), "--strategy", "both"]) == 2
+    assert "unknown strategy 'both'" in capsys.readouterr().err
+    assert main(["train-mal", "--data", str(data), "--samples", "99999"]) == 2

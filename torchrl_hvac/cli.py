@@ -380,9 +380,7 @@ class ReproduceSettings:
     predictor, selector, DQN -- run the fault sweep in parallel, write report.md, results.json,
     figures) and the model-assisted learning table (mal.md, mal.json, mal_rmse.png)."""
 
-    table: str = field(
-        default="all", metadata={"help": "which tables: 'faults', 'mal' or 'all'"}
-    )
+    table: str = field(default="all", metadata={"help": "which tables: 'faults', 'mal' or 'all'"})
     backend: str = field(default="rc", metadata={"help": "simulator backend"})
     out: Path = field(default=Path("results/rc"), metadata={"help": "results folder"})
     models: str = field(
@@ -466,9 +464,7 @@ class TrainMALSettings:
         default="mal",
         metadata={"help": "mal, ssl, ru, distillation or labelled_only"},
     )
-    samples: int = field(
-        default=0, metadata={"help": "use only the first N windows (0 = all)"}
-    )
+    samples: int = field(default=0, metadata={"help": "use only the first N windows (0 = all)"})
     fault_p: float = field(default=0.1, metadata={"help": "IID faults in training histories"})
     iterations: int = field(default=2000, metadata={"help": "redirected-updating iterations"})
     outer_lr: float = field(default=0.5, metadata={"help": "eta_1, step of Phi toward Theta'"})
@@ -527,17 +523,20 @@ def train_mal(settings: TrainMALSettings) -> int:
         evaluation, _ = load_data(settings.eval_data)
         metrics["eval/data"] = settings.eval_data
         metrics["eval/rmse_clean"] = predictor_rmse(result.net, evaluation["windows"]).tolist()
-        print("eval/rmse_clean per zone (K): " + ", ".join(
-            f"{v:.3f}" for v in metrics["eval/rmse_clean"]
-        ))
+        print(
+            "eval/rmse_clean per zone (K): "
+            + ", ".join(f"{v:.3f}" for v in metrics["eval/rmse_clean"])
+        )
     save_checkpoint(
         settings.out,
         result.net,
         {"preset": meta.get("preset"), "data": meta, "strategy": result.strategy},
     )
     write_json(settings.metrics, metrics)
-    print(f"{result.strategy}: checkpoint {settings.out}, metrics {settings.metrics} "
-          f"({metrics['wall_time_s']:.0f} s)")
+    print(
+        f"{result.strategy}: checkpoint {settings.out}, metrics {settings.metrics} "
+        f"({metrics['wall_time_s']:.0f} s)"
+    )
     return 0
 
 

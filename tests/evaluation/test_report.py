@@ -40,6 +40,9 @@ def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
         "results.json",
         "traces_four_zone_iid_0.4.png",
         "violation_curves.png",
+        "mal.md",
+        "mal.json",
+        "mal_rmse.png",
     ):
         assert (out / name).stat().st_size > 0, name
     results = json.loads((out / "results.json").read_text())

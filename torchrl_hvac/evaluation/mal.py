@@ -206,8 +206,11 @@ def check_mal_claims(table: dict, sizes) -> list[dict]:
         f"printed sign {listing('mal_printed_sign')}",
     )
     # With the paper's rates stage 2 barely moves: compare with the same run without it.
-    for strategy, without in (("distillation", "labelled_only"), ("ru", "labelled_only"),
-                              ("mal", "ssl")):
+    for strategy, without in (
+        ("distillation", "labelled_only"),
+        ("ru", "labelled_only"),
+        ("mal", "ssl"),
+    ):
         paper = mean[f"paper_rates/{strategy}"]
         change = max(abs(p - b) for p, b in zip(paper, mean[without], strict=True))
         claim(
@@ -226,12 +229,21 @@ def plot_mal(table: dict, sizes, path: Path) -> Path:
         color = f"C{i}"
         row = table[strategy]
         ax.errorbar(
-            sizes, row["rmse_mean"], yerr=row["rmse_std"], marker="o", color=color,
-            capsize=3, label=f"ours: {LABELS[strategy]}",
+            sizes,
+            row["rmse_mean"],
+            yerr=row["rmse_std"],
+            marker="o",
+            color=color,
+            capsize=3,
+            label=f"ours: {LABELS[strategy]}",
         )
         ax.plot(
-            PAPER_MAL["sizes"], PAPER_MAL["strategies"][strategy], ls="--", color=color,
-            alpha=0.5, label=f"paper: {LABELS[strategy]}",
+            PAPER_MAL["sizes"],
+            PAPER_MAL["strategies"][strategy],
+            ls="--",
+            color=color,
+            alpha=0.5,
+            label=f"paper: {LABELS[strategy]}",
         )
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -270,8 +282,9 @@ def write_mal_report(out: Path, results: dict) -> Path:
         "in time order (N = 360 is the first 12 hours of July 1). Every strategy ends with the "
         "same fine-tuning (Adam 1e-3, at most 100 epochs, early stopping on the held-out last "
         "20 % of its windows), so the rows differ only in what happens before it. The ARX "
-        f"model's own RMSE is {results['arx_rmse']:.3f} K over a {results['arx']['horizon_minutes']}"
-        f"-minute open-loop rollout (how it makes synthetic histories; paper "
+        f"model's own RMSE is {results['arx_rmse']:.3f} K over a "
+        f"{results['arx']['horizon_minutes']}-minute open-loop rollout (how it makes "
+        f"synthetic histories; paper "
         f"{PAPER_MAL['arx_rmse']} K); one minute ahead with its correction term it is "
         f"{results['arx']['one_step']:.3f} K, run open loop over the whole week "
         f"{results['arx']['free_run']:.3f} K. The last reading alone predicts the current "
@@ -358,7 +371,11 @@ def reproduce_mal(
             for seed in seeds
         }
         records = run_cached(
-            jobs, out / "mal_cells", record_settings(settings, network), workers=workers, progress=progress,
+            jobs,
+            out / "mal_cells",
+            record_settings(settings, network),
+            workers=workers,
+            progress=progress,
             desc="model-assisted table",
         )
     table = build_table(records, sizes, seeds)

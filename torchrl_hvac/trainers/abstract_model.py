@@ -139,9 +139,7 @@ class ARXModel:
         """
         histories = samples.get(keys.HISTORY_STATES)
         if histories.dim() != 3 or histories.shape[-2] < 2:
-            raise ValueError(
-                f"fit expects windows [L, k >= 2, F], got {tuple(histories.shape)}"
-            )
+            raise ValueError(f"fit expects windows [L, k >= 2, F], got {tuple(histories.shape)}")
         temperature, outdoor, airflow = self._split(histories.double())
         now, nxt = temperature[:, :-1], temperature[:, 1:]
         keep = ((nxt - now).abs() <= self.max_step_k).all(-1)
@@ -160,7 +158,9 @@ class ARXModel:
             gamma.append(solution[2, 0])
         self.alpha, self.beta, self.gamma = (torch.stack(c).float() for c in (alpha, beta, gamma))
         # The correction term a synthetic history carries: running mean residuals seen in fit.
-        residual = nxt.float() - self.step(now.float(), airflow[:, 1:].float(), outdoor[:, 1:].float())
+        residual = nxt.float() - self.step(
+            now.float(), airflow[:, 1:].float(), outdoor[:, 1:].float()
+        )
         residual = residual.masked_fill(~keep.unsqueeze(-1), 0.0)
         window = min(self.error_window, residual.shape[1])
         self.error_samples = residual[:, -window:].mean(1)[keep.all(-1)]
@@ -243,9 +243,7 @@ class ARXModel:
         hour = torch.remainder(
             _uniform((batch, 1), 0.0, 24.0, generator) + torch.arange(k) / 60.0, 24.0
         ).unsqueeze(-1)
-        histories = torch.cat(
-            [hour, temperature[:, :k], outdoor[:, :k], airflow[:, :k]], -1
-        )
+        histories = torch.cat([hour, temperature[:, :k], outdoor[:, :k], airflow[:, :k]], -1)
         return TensorDict(
             {keys.HISTORY_STATES: histories, keys.TRUE_TEMPERATURE: temperature[:, k]},
             batch_size=[batch],

@@ -231,9 +231,7 @@ class MaskedTemperatureTasks(nn.Module):
         super().__init__()
         c = net.config
         if not 1 <= shared_layers <= len(c.hidden):
-            raise ValueError(
-                f"shared_layers must be in [1, {len(c.hidden)}], got {shared_layers}"
-            )
+            raise ValueError(f"shared_layers must be in [1, {len(c.hidden)}], got {shared_layers}")
         self.net, self.mask_value_c = net, float(mask_value_c)
         self.trunk = net.mlp[: 2 * shared_layers]  # Linear, ReLU pairs: a view, not a copy
         width = c.hidden[shared_layers - 1]
@@ -405,9 +403,10 @@ class ModelAssistedTrainer:
                     generator,
                 )
             with torch.no_grad():
-                distance = sum((q - p).pow(2).sum() for p, q in zip(
-                    net.parameters(), theta.parameters(), strict=True
-                )).sqrt()
+                distance = sum(
+                    (q - p).pow(2).sum()
+                    for p, q in zip(net.parameters(), theta.parameters(), strict=True)
+                ).sqrt()
             redirected_step(net, theta, c.outer_lr, c.sign)
             synthetic_losses.append(loss.item())
             distances.append(distance.item())
@@ -519,4 +518,3 @@ def train_model_assisted(
 ) -> ModelAssistedResult:
     """One strategy from labelled windows: ``ModelAssistedTrainer(samples, config).train()``."""
     return ModelAssistedTrainer(samples, config).train(strategy)
-

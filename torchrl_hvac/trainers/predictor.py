@@ -210,9 +210,7 @@ def train_predictor(
     bar = tqdm(range(config.epochs), desc="predictor", unit="epoch", disable=not config.progress)
     for epoch in bar:
         corrupted = corrupt_histories(train_x, config.fault_p, generator)
-        losses.append(
-            train_epoch(net, optimizer, corrupted, train_y, config.batch_size, generator)
-        )
+        losses.append(train_epoch(net, optimizer, corrupted, train_y, config.batch_size, generator))
         rmse = predictor_rmse(net, val, fault_p=config.fault_p, seed=config.seed).mean().item()
         if logger is not None:
             logger.log_scalar("train/loss", losses[-1], step=epoch)
