@@ -22,6 +22,19 @@ pytestmark = pytest.mark.fmu
 DAY = Period("08-01", 1)
 
 
+@pytest.fixture(scope="module", autouse=True)
+def fresh_fmu_cache(tmp_path_factory):
+    """Build the FMUs from source in this run (ParallelEnv workers inherit the variable)."""
+    cache = tmp_path_factory.mktemp("cache")
+    previous = os.environ.get("TORCHRL_HVAC_CACHE")
+    os.environ["TORCHRL_HVAC_CACHE"] = str(cache)
+    yield cache
+    if previous is None:
+        del os.environ["TORCHRL_HVAC_CACHE"]
+    else:
+        os.environ["TORCHRL_HVAC_CACHE"] = previous
+
+
 @pytest.fixture(scope="module")
 def four_zone_fmu():
     return build_rc_fmu(preset_parameters("four_zone"), "torchrl_hvac_four_zone")
@@ -34,7 +47,8 @@ def test_committed_source_fmu_is_what_the_python_parameters_write(preset):
         assert (ASSETS / preset / relative).read_text() == files[relative], relative
 
 
-def test_built_fmu_passes_fmpy_validation_and_is_cached(four_zone_fmu):
+def test_built_fmu_passes_fmpy_validation_and_is_cached(four_zone_fmu, fresh_fmu_cache):
+    assert four_zone_fmu.parent == fresh_fmu_cache / "fmu"
     assert validate_fmu(str(four_zone_fmu)) == []
     with zipfile.ZipFile(four_zone_fmu) as archive:
         names = archive.namelist()
