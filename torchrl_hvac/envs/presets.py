@@ -32,7 +32,7 @@ from torchrl_hvac.envs.weather import Weather
 
 AIR_DENSITY_KG_PER_M3 = 1.2
 PRESETS = ("single_zone", "four_zone")
-BACKENDS = ("rc", "fmu")
+BACKENDS = ("rc", "fmu", "energyplus")
 
 
 @dataclass(frozen=True)
@@ -180,6 +180,10 @@ def make_building(
     parameters = replace(
         parameters, **{k: v for k, v in overrides.items() if k in parameter_fields}
     )
+    if backend == "energyplus":
+        return _energyplus_building(
+            preset, parameters, overrides, weather, tariff, period, config, batch_size, seed
+        )
     if backend == "fmu":
         from torchrl_hvac.envs.fmu import rc_fmu_env
 
@@ -195,6 +199,38 @@ def make_building(
         )
     return RCBuildingEnv(
         parameters,
+        weather=weather,
+        tariff=tariff,
+        period=period,
+        config=config,
+        batch_size=batch_size,
+        seed=seed,
+    )
+
+
+#: RCParameters fields the EnergyPlus backend takes (its physics is EnergyPlus's own).
+ENERGYPLUS_PARAMETERS = ("cooling_cop", "fan_power_w_per_kg_per_s")
+
+
+def _energyplus_building(
+    preset, parameters, overrides, weather, tariff, period, config, batch_size, seed
+):
+    from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv
+    from torchrl_hvac.envs.energyplus_model import ASSETS, zone_names
+
+    physics = {f.name for f in fields(RCParameters)} - {"zones"} - set(ENERGYPLUS_PARAMETERS)
+    unsupported = sorted(set(overrides) & physics)
+    if unsupported:
+        raise ValueError(
+            f"{unsupported} are RC-model parameters; the energyplus backend takes only "
+            f"{list(ENERGYPLUS_PARAMETERS)} (edit the epJSON model for the rest)"
+        )
+    return EnergyPlusBuildingEnv(
+        ASSETS / f"{preset}.epJSON",
+        zones=zone_names(preset),
+        max_airflow_kg_per_s=[z.max_airflow_kg_per_s for z in parameters.zones],
+        cooling_cop=parameters.cooling_cop,
+        fan_power_w_per_kg_per_s=parameters.fan_power_w_per_kg_per_s,
         weather=weather,
         tariff=tariff,
         period=period,

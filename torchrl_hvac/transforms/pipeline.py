@@ -132,6 +132,10 @@ def make_env(
         seed=seed,
         **overrides,
     )
+    if getattr(base, "handover", None) == "minute":
+        # The frame skip below holds each action for a whole control step: let an EnergyPlus
+        # building simulate the step in one exchange instead of one per minute.
+        base.handover = "control_step"
     config = base.config
     transforms: list[Transform] = []
     if faults:

@@ -1,0 +1,125 @@
+"""Cost of the EnergyPlus env against a plain EnergyPlus run of the same model, in one run.
+
+For the shipped four-zone model over the same week (warm-up included in every timing):
+
+* ``plain``: ``run_energyplus`` of the model with no callbacks;
+* ``worker``: the env's worker process driven directly, one exchange per 15-minute control
+  step (``handover="control_step"``): EnergyPlus plus the callbacks, the actuators and the pipe;
+* ``env, control_step``: ``make_building(preset, backend="energyplus")`` stepped minute by
+  minute with a fixed action, ``handover="control_step"`` (what ``make_env`` uses);
+* ``env, minute``: the same with one exchange per minute (what per-minute policies need).
+
+It prints simulated minutes per second and the ratio to ``plain``.
+
+Run: ``python benchmarks/energyplus_overhead.py [--preset four_zone] [--days 7]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from torchrl_hvac.envs import Period, make_building
+from torchrl_hvac.envs.energyplus import _Worker, epw_path, prepare_model
+from torchrl_hvac.envs.energyplus_model import ASSETS
+from torchrl_hvac.envs.period import MINUTES_PER_DAY
+
+
+def plain_run(model: dict, weather: Path, folder: Path) -> float:
+    from pyenergyplus.api import EnergyPlusAPI
+
+    path = folder / "plain.epJSON"
+    path.write_text(json.dumps(model))
+    api = EnergyPlusAPI()
+    state = api.state_manager.new_state()
+    api.runtime.set_console_output_status(state, False)
+    started = time.perf_counter()
+    code = api.runtime.run_energyplus(
+        state, ["-d", str(folder / "plain"), "-w", str(weather), str(path)]
+    )
+    elapsed = time.perf_counter() - started
+    api.state_manager.delete_state(state)
+    if code != 0:
+        raise RuntimeError(f"plain EnergyPlus run failed with code {code}")
+    return elapsed
+
+
+def worker_run(env, model: dict, weather: Path, folder: Path, minutes: int) -> float:
+    path = folder / "worker.epJSON"
+    path.write_text(json.dumps(model))
+    spec = {
+        "model_path": str(path),
+        "weather_path": str(weather),
+        "output_dir": str(folder / "worker"),
+        "actuators": env._actuators,
+        "readings": env._readings,
+        "start_temperatures": [(zone, 23.0) for zone in env.zones],
+    }
+    values = [v for _ in env.zones for v in (0.1, env.config.supply_air_temperature_c)]
+    worker = _Worker()
+    try:
+        started = time.perf_counter()
+        worker.start(spec)
+        done = 0
+        while done < minutes:
+            block = min(env.config.control_step_minutes, minutes - done)
+            worker.request(values, block)
+            worker.collect()
+            done += block
+        elapsed = time.perf_counter() - started
+    finally:
+        worker.close()
+    return elapsed
+
+
+def env_run(preset: str, period: Period, handover: str) -> float:
+    env = make_building(preset, backend="energyplus", period=period, seed=0)
+    env.handover = handover
+    try:
+        started = time.perf_counter()
+        td = env.reset()
+        action = torch.ones(env.action_spec.shape, dtype=torch.int64)
+        for _ in range(period.minutes):
+            td = env.step(td.set("action", action))["next"]
+        return time.perf_counter() - started
+    finally:
+        env.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="four_zone")
+    parser.add_argument("--days", type=int, default=7)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    period = Period("08-01", args.days)
+    minutes = period.minutes
+    base = json.loads((ASSETS / f"{args.preset}.epJSON").read_text())
+    model = prepare_model(base, period, period.start_days()[0], args.days)
+    weather = epw_path(None)
+    probe = make_building(args.preset, backend="energyplus", period=period, seed=0)
+    with tempfile.TemporaryDirectory() as scratch:
+        folder = Path(scratch)
+        timings = {
+            "plain": plain_run(model, weather, folder),
+            "worker": worker_run(probe, model, weather, folder, minutes),
+        }
+    probe.close()
+    timings["env, control_step"] = env_run(args.preset, period, "control_step")
+    timings["env, minute"] = env_run(args.preset, period, "minute")
+    print(
+        f"preset {args.preset}, {args.days} days ({minutes} minutes) from {period.start}, "
+        f"warm-up included, {MINUTES_PER_DAY} timesteps per day"
+    )
+    print(f"{'run':>18} {'minutes/s':>10} {'/ plain':>8}")
+    for name, seconds in timings.items():
+        print(f"{name:>18} {minutes / seconds:>10,.0f} {timings['plain'] / seconds:>8.2f}")
+
+
+if __name__ == "__main__":
+    main()

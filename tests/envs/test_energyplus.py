@@ -1,0 +1,244 @@
+"""The EnergyPlus backend: our epJSON buildings and a reference building behind the env contract."""
+
+import json
+import time
+
+import pytest
+import torch
+from pyenergyplus.dataset import ref_models
+from torchrl.envs import ParallelEnv
+from torchrl.envs.utils import check_env_specs
+
+from torchrl_hvac import keys
+from torchrl_hvac.envs import Period, make_building
+from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv, EnergyPlusError
+from torchrl_hvac.envs.energyplus_model import ASSETS, building_epjson, zone_names
+from torchrl_hvac.envs.presets import PRESETS
+from torchrl_hvac.modules import OnOffController
+from torchrl_hvac.transforms import IIDFault, make_env
+
+pytestmark = pytest.mark.energyplus
+DAY = Period("08-01", 1)
+
+
+def _levels(env, level):
+    return torch.full(env.action_spec.shape, level, dtype=torch.int64)
+
+
+def _run(env, level, minutes):
+    td = env.reset()
+    rows = []
+    for _ in range(minutes):
+        td = env.step(td.set("action", _levels(env, level)))["next"]
+        rows.append(td.exclude("action"))
+    return torch.stack(rows)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_committed_models_are_what_the_generator_writes(preset):
+    committed = json.loads((ASSETS / f"{preset}.epJSON").read_text())
+    assert committed == json.loads(json.dumps(building_epjson(preset)))
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_check_env_specs(preset):
+    env = make_building(preset, backend="energyplus", period=DAY, seed=0)
+    try:
+        check_env_specs(env, seed=0)
+    finally:
+        env.close()
+
+
+def test_no_airflow_warms_the_zones_and_full_airflow_cools_them():
+    env = make_building(
+        "four_zone",
+        backend="energyplus",
+        period=Period("08-01", 1),
+        seed=0,
+        initial_temperature_range_c=(23.0, 23.0),
+    )
+    try:
+        start = env.reset()[keys.TRUE_TEMPERATURE]
+        assert torch.allclose(start, torch.full((4,), 23.0), atol=0.5)
+        warm = _run(env, 0, 600)[keys.TRUE_TEMPERATURE]  # midnight to 10:00
+        cool = _run(env, 1, 600)[keys.TRUE_TEMPERATURE]
+    finally:
+        env.close()
+    assert (warm[-1] > 24.0).all() and (cool[-1] < 19.0).all()
+    assert (warm[-1] - cool[-1] > 8.0).all()
+
+
+def test_kpis_match_a_recomputation_from_the_minutes():
+    env = make_building("single_zone", backend="energyplus", period=DAY, seed=1)
+    policy = OnOffController(1)
+    try:
+        td = env.reset()
+        rows = []
+        for _ in range(240):
+            td = env.step(policy(td))["next"]
+            rows.append(td.exclude("action"))
+    finally:
+        env.close()
+    rows = torch.stack(rows)
+    power = rows[keys.POWER].double().squeeze(-1)
+    price = rows[keys.PRICE].double().squeeze(-1)
+    energy = (power / 60.0).sum()
+    cost = (power / 60.0 * price).sum()
+    temperature = rows[keys.TRUE_TEMPERATURE].double()
+    violation = ((temperature < 19.0) | (temperature > 24.0)).double().sum()
+    assert rows[keys.KPI_ENERGY][-1].item() == pytest.approx(energy.item(), rel=1e-5)
+    assert rows[keys.KPI_COST][-1].item() == pytest.approx(cost.item(), rel=1e-5)
+    assert rows[keys.KPI_VIOLATION_MINUTES][-1].item() == violation.item()
+    assert energy > 0 and (power > 0).any() and (power == 0).any()
+
+
+def test_same_seed_and_actions_give_identical_temperatures():
+    runs = []
+    for _ in range(2):
+        env = make_building("single_zone", backend="energyplus", period=DAY, seed=5)
+        try:
+            runs.append(_run(env, 1, 120)[keys.TRUE_TEMPERATURE])
+        finally:
+            env.close()
+    assert torch.equal(runs[0], runs[1])
+
+
+def test_twenty_resets_back_to_back_do_not_deadlock():
+    env = make_building("single_zone", backend="energyplus", period=DAY, seed=0)
+    started = time.perf_counter()
+    try:
+        for episode in range(20):
+            td = env.reset()
+            for _ in range(3):
+                td = env.step(td.set("action", _levels(env, episode % 2)))["next"]
+            assert td[keys.KPI_MINUTES].item() == 3
+    finally:
+        env.close()
+    assert time.perf_counter() - started < 120
+
+
+def test_control_step_handover_serves_a_whole_step_and_refuses_a_changed_action():
+    env = make_building("single_zone", backend="energyplus", period=DAY, seed=0)
+    env.handover = "control_step"
+    try:
+        td = env.reset()
+        for _ in range(15):
+            td = env.step(td.set("action", _levels(env, 1)))["next"]
+        td = env.step(td.set("action", _levels(env, 0)))["next"]  # a new control step
+        with pytest.raises(RuntimeError, match="changed its action inside a control step"):
+            env.step(td.set("action", _levels(env, 1)))
+    finally:
+        env.close()
+
+
+def test_minute_and_control_step_handovers_simulate_the_same_building():
+    results = []
+    for handover in ("minute", "control_step"):
+        env = make_building("single_zone", backend="energyplus", period=DAY, seed=2)
+        env.handover = handover
+        try:
+            results.append(_run(env, 1, 45)[keys.TRUE_TEMPERATURE])
+        finally:
+            env.close()
+    assert torch.equal(results[0], results[1])
+
+
+def test_the_fault_tolerant_stack_runs_on_energyplus():
+    env = make_env("four_zone", "energyplus", faults=[IIDFault(0.3)], period=DAY, seed=0)
+    try:
+        assert env.base_env.handover == "control_step"
+        td = env.rollout(4)
+    finally:
+        env.close()
+    assert td["next", "reward"].shape == (4, 1)
+
+
+def _make_parallel():
+    return make_building("single_zone", backend="energyplus", period=DAY, seed=0)
+
+
+def test_parallel_env_of_energyplus_buildings():
+    env = ParallelEnv(2, _make_parallel, mp_start_method="spawn")
+    try:
+        td = env.rollout(5)
+    finally:
+        env.close()
+    assert td[keys.TRUE_TEMPERATURE].shape == (2, 5, 1)
+
+
+def test_batch_of_buildings_runs_one_worker_each():
+    env = make_building("single_zone", backend="energyplus", batch_size=(2,), period=DAY, seed=0)
+    try:
+        td = env.rollout(3)
+        processes = [w.process for w in env._workers]
+        assert len(processes) == 2 and all(p.poll() is None for p in processes)
+    finally:
+        env.close()
+    assert td[keys.TRUE_TEMPERATURE].shape == (2, 3, 1)
+    assert all(p.poll() is not None for p in processes)  # no worker outlives close()
+
+
+def test_a_reference_building_with_setpoint_actuation_steps_through_a_day():
+    env = EnergyPlusBuildingEnv(
+        ref_models["small_office"],
+        zones=["Core_ZN", "Perimeter_ZN_1"],
+        actuation="setpoint",
+        setpoints_c=[26.0, 22.0],
+        period=DAY,
+        seed=0,
+    )
+    try:
+        td = env.reset()
+        cooler = []
+        for minute in range(1440):
+            level = 1 if 9 * 60 <= minute < 17 * 60 else 0
+            td = env.step(td.set("action", _levels(env, level)))["next"]
+            if minute == 16 * 60:
+                cooler = td[keys.TRUE_TEMPERATURE]
+    finally:
+        env.close()
+    assert td[keys.KPI_MINUTES].item() == 1440 and td["done"].item()
+    assert (cooler < 23.0).all()  # the 22 °C setpoint held during the afternoon
+    assert td[keys.KPI_ENERGY].item() > 0
+
+
+def test_bad_zone_names_and_actuators_list_what_the_model_has():
+    with pytest.raises(
+        ValueError, match=r"no zone\(s\) \['office_1'\].*its zones are \['office'\]"
+    ):
+        EnergyPlusBuildingEnv(
+            ASSETS / "single_zone.epJSON",
+            zones=["office_1"],
+            max_airflow_kg_per_s=[0.5],
+            period=DAY,
+        )
+    env = EnergyPlusBuildingEnv(
+        ASSETS / "single_zone.epJSON",
+        zones=["office"],
+        ideal_loads=["office fancoil"],
+        max_airflow_kg_per_s=[0.5],
+        period=DAY,
+    )
+    try:
+        message = (
+            "Air Mass Flow Rate for 'office fancoil': it has that actuator for .'OFFICE FAN COIL'"
+        )
+        with pytest.raises(ValueError, match=message):
+            env.reset()
+    finally:
+        env.close()
+
+
+def test_a_broken_model_raises_with_the_err_file(tmp_path):
+    model = building_epjson("single_zone")
+    model["Window"]["office south window"]["building_surface_name"] = "no such wall"
+    with pytest.raises(EnergyPlusError, match="Severe"):
+        env = EnergyPlusBuildingEnv(
+            model, zones=zone_names("single_zone"), max_airflow_kg_per_s=[0.5], period=DAY
+        )
+        try:
+            env.reset()
+        finally:
+            env.close()
+    with pytest.raises(FileNotFoundError, match="no EnergyPlus model"):
+        EnergyPlusBuildingEnv(tmp_path / "missing.idf", zones=["a"], max_airflow_kg_per_s=[1.0])

@@ -1,0 +1,194 @@
+"""The EnergyPlus worker process: one EnergyPlus state at a time, in this process's main thread.
+
+Started by :class:`~torchrl_hvac.envs.energyplus.EnergyPlusBuildingEnv` as
+``python _energyplus_worker.py FD`` with one end of a socket pair, it imports nothing but the
+standard library and ``pyenergyplus`` (no torch, so it starts in a fraction of a second and
+needs no ``if __name__ == "__main__"`` guard in the user's script). Messages are tuples:
+
+* env → worker: ``("run", spec)`` with ``spec`` a dict (``model_path``, ``weather_path``,
+  ``output_dir``, ``actuators`` as ``(component, control, key)``, ``readings`` as
+  ``(variable, key)``, ``start_temperatures`` as ``(zone, °C)``: during the warm-up days the
+  zone thermostats hold these, so the run period starts from them); ``("act", values,
+  minutes)``; ``("stop",)``; ``("close",)``.
+* worker → env: ``("ready", readings)`` at the first timestep of the run period,
+  ``("missing", lines)`` when handles do not resolve, ``("rows", [readings per minute])``
+  after each ``act``, and ``("ended", code)`` / ``("failed", code)`` when a run returns
+  (``failed``: it never reached the run period).
+"""
+
+import sys
+from multiprocessing.connection import Connection
+
+KIND_RUN_PERIOD_WEATHER = 3  # EnergyPlus KindOfSim::RunPeriodWeather
+
+
+def resolve_handles(api, state, spec: dict, handles: dict) -> list[str]:
+    """Fills ``handles``; returns one line per missing handle, saying what the model has."""
+    handles["actuators"] = [
+        api.exchange.get_actuator_handle(state, component, control, key)
+        for component, control, key in spec["actuators"]
+    ]
+    handles["readings"] = [
+        api.exchange.get_variable_handle(state, name, key) for name, key in spec["readings"]
+    ]
+    if min(handles["actuators"] + handles["readings"], default=0) >= 0:
+        return []
+    available = api.exchange.get_api_data(state)
+    actuators, variables = {}, {}
+    for point in available:
+        if point.what == "Actuator":
+            actuators.setdefault((point.name, point.type), []).append(point.key)
+        elif point.what == "OutputVariable":
+            variables.setdefault(point.name, []).append(point.key)
+    lines = []
+    for (component, control, key), handle in zip(
+        spec["actuators"], handles["actuators"], strict=True
+    ):
+        if handle >= 0:
+            continue
+        keys = sorted(actuators.get((component, control), []))
+        has = (
+            f"it has that actuator for {keys}"
+            if keys
+            else f"it has no {component} / {control} actuator; its actuator types are "
+            f"{sorted({name for name, _ in actuators})}"
+        )
+        lines.append(f"actuator {component} / {control} for {key!r}: {has}")
+    for (name, key), handle in zip(spec["readings"], handles["readings"], strict=True):
+        if handle >= 0:
+            continue
+        keys = sorted(variables.get(name, []))
+        has = f"it reports it for {keys}" if keys else "the model does not report it"
+        lines.append(f"variable {name} for {key!r}: {has}")
+    return lines
+
+
+class Episode:
+    """One EnergyPlus run: its state, callbacks and the exchange with the env."""
+
+    def __init__(self, api, conn, spec: dict):
+        self.api, self.conn, self.spec = api, conn, spec
+        self.started = self.finished = False
+        self.values = None
+        self.left = 0
+        self.rows: list[list[float]] = []
+        self.handles: dict = {}
+        self.pending = None  # a command that arrived mid-run and belongs to the serve loop
+
+    def read(self, state) -> list[float]:
+        value = self.api.exchange.get_variable_value
+        return [value(state, h) for h in self.handles["readings"]]
+
+    def wait_command(self, state) -> None:
+        command = self.conn.recv()
+        if command[0] != "act":  # "stop" ends this run; anything else is kept for later
+            self.pending = None if command[0] == "stop" else command
+            self.finished = True
+            self.api.runtime.stop_simulation(state)
+            return
+        self.values, self.left, self.rows = command[1], command[2], []
+        # EMS actuator values persist until reset: set them once per command, here, and they
+        # drive every timestep of the block that follows.
+        for handle, value in zip(self.handles["actuators"], self.values, strict=True):
+            self.api.exchange.set_actuator_value(state, handle, value)
+
+    def in_run_period(self, state) -> bool:
+        exchange = self.api.exchange
+        return (
+            not exchange.warmup_flag(state)
+            and exchange.kind_of_sim(state) == KIND_RUN_PERIOD_WEATHER
+            and exchange.api_data_fully_ready(state)
+        )
+
+    def hold_start_temperatures(self, state) -> None:
+        """During warm-up, the thermostats hold the env's start temperatures (set once)."""
+        exchange = self.api.exchange
+        if "start" in self.handles or not self.spec.get("start_temperatures"):
+            return
+        if not exchange.api_data_fully_ready(state):
+            return
+        self.handles["start"] = []
+        for zone, value in self.spec["start_temperatures"]:
+            for control, offset in (("Cooling Setpoint", 0.25), ("Heating Setpoint", -0.25)):
+                handle = exchange.get_actuator_handle(
+                    state, "Zone Temperature Control", control, zone
+                )
+                if handle >= 0:
+                    exchange.set_actuator_value(state, handle, value + offset)
+                    self.handles["start"].append(handle)
+
+    def begin(self, state) -> None:
+        if self.started or self.finished:
+            return
+        exchange = self.api.exchange
+        if exchange.kind_of_sim(state) != KIND_RUN_PERIOD_WEATHER:
+            return
+        if exchange.warmup_flag(state):
+            self.hold_start_temperatures(state)
+            return
+        if not exchange.api_data_fully_ready(state):
+            return
+        self.started = True
+        for handle in self.handles.get("start", []):
+            exchange.reset_actuator(state, handle)
+        missing = resolve_handles(self.api, state, self.spec, self.handles)
+        if missing:
+            self.finished = True
+            self.conn.send(("missing", missing))
+            self.api.runtime.stop_simulation(state)
+            return
+        self.conn.send(("ready", self.read(state)))
+        self.wait_command(state)
+
+    def end(self, state) -> None:
+        # Once the run period has begun nothing else runs (one run period, no warm-up).
+        if not self.started or self.finished or self.values is None:
+            return
+        self.rows.append(self.read(state))
+        self.left -= 1
+        if self.left <= 0:
+            self.conn.send(("rows", self.rows))
+            self.wait_command(state)
+
+    def run(self) -> int:
+        api, spec = self.api, self.spec
+        state = api.state_manager.new_state()
+        api.runtime.set_console_output_status(state, False)
+        for name, key in spec["readings"]:
+            api.exchange.request_variable(state, name, key)
+        api.runtime.callback_begin_system_timestep_before_predictor(state, self.begin)
+        api.runtime.callback_end_zone_timestep_after_zone_reporting(state, self.end)
+        code = api.runtime.run_energyplus(
+            state, ["-d", spec["output_dir"], "-w", spec["weather_path"], spec["model_path"]]
+        )
+        api.state_manager.delete_state(state)
+        return code
+
+
+def serve(conn) -> None:
+    """Answers ``run`` requests until ``close``."""
+    from pyenergyplus.api import EnergyPlusAPI
+
+    api = EnergyPlusAPI()
+    pending = None
+    while True:
+        message = pending if pending is not None else conn.recv()
+        pending = None
+        if message[0] == "close":
+            return
+        if message[0] != "run":
+            continue
+        episode = Episode(api, conn, message[1])
+        code = episode.run()
+        pending = episode.pending
+        conn.send(("ended" if episode.started else "failed", code))
+
+
+if __name__ == "__main__":
+    connection = Connection(int(sys.argv[1]))
+    try:
+        serve(connection)
+    except (EOFError, OSError, KeyboardInterrupt):
+        pass
+    finally:
+        connection.close()

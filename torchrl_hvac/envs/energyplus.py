@@ -1,0 +1,502 @@
+"""Real EnergyPlus buildings behind the env contract, through EnergyPlus's Python API.
+
+Every building of the batch runs in its own worker *process*, which owns one EnergyPlus
+state at a time and runs each episode in its main thread. Running EnergyPlus again from a new
+thread of the same process can deadlock (NREL/EnergyPlus issue 9453), and the GIL makes a
+thread handshake cost more than EnergyPlus's own minute; a process per building avoids both and
+lets a batch of buildings simulate in parallel. The env and a worker trade small messages over a
+pipe:
+
+* ``run``: start an episode (a fresh EnergyPlus state, the model with the episode's RunPeriod);
+  warm-up and sizing timesteps are skipped, and the worker answers with the zone temperatures
+  at the first timestep of the run period;
+* ``act``: hold these actuator values for the next ``k`` minutes; the worker answers with the
+  ``k`` per-minute readings (zone temperatures, cooling or HVAC power);
+* ``stop`` / ``close``: end the episode early / end the worker.
+
+With ``handover="minute"`` every minute is one ``act`` (any policy, ON-OFF included). With
+``handover="control_step"`` one ``act`` covers the rest of the current control step and the
+env serves the per-minute readings from a buffer, checking that the caller keeps sending the
+held action: this is what the fault-tolerant stack (frame skip = one control step) uses, and
+what makes the env about as fast as a plain EnergyPlus run.
+"""
+
+from __future__ import annotations
+
+import datetime
+import difflib
+import json
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+from collections.abc import Sequence
+from multiprocessing.connection import Connection
+from pathlib import Path
+
+import torch
+
+from torchrl_hvac.envs.building import BuildingConfig, BuildingEnv
+from torchrl_hvac.envs.period import MINUTES_PER_DAY, Period
+from torchrl_hvac.envs.tariff import TimeOfUseTariff
+from torchrl_hvac.envs.weather import Weather, load_weather
+
+ACTUATIONS = ("airflow", "setpoint")
+HANDOVERS = ("minute", "control_step")
+WORKER_SCRIPT = Path(__file__).with_name("_energyplus_worker.py")
+ZONE_TEMPERATURE = "Zone Mean Air Temperature"
+IDEAL_LOADS_COOLING = "Zone Ideal Loads Supply Air Sensible Cooling Rate"
+FACILITY_HVAC_POWER = ("Facility Total HVAC Electricity Demand Rate", "Whole Building")
+START_TIMEOUT_S = 600.0
+STEP_TIMEOUT_S = 300.0
+_WEEKDAYS = ("Monday", "Tuesday", "Wednesday", "Thursday", "Friday", "Saturday", "Sunday")
+
+
+class EnergyPlusError(RuntimeError):
+    """EnergyPlus failed; the message carries the tail of its ``.err`` file."""
+
+
+def epw_path(weather: str | Path | Weather | None) -> Path:
+    """The EPW file of a weather name (``pyenergyplus.dataset``) or path."""
+    if isinstance(weather, Weather):
+        raise ValueError(
+            "the EnergyPlus backend needs an EPW file: pass the weather as a name from "
+            "pyenergyplus.dataset.weather_files or a path, not a Weather object"
+        )
+    from pyenergyplus.dataset import weather_files
+
+    text = "usa_ca_fresno" if weather is None else str(weather)
+    if text in weather_files:
+        return Path(weather_files[text])
+    path = Path(text)
+    if path.is_file():
+        return path
+    raise ValueError(
+        f"unknown weather {text!r}: expected an EPW path or one of {sorted(weather_files)}"
+    )
+
+
+def _err_tail(folder: Path, lines: int = 25) -> str:
+    err = folder / "eplusout.err"
+    if not err.is_file():
+        return "(no eplusout.err was written)"
+    text = err.read_text(errors="replace").splitlines()
+    severe = [line for line in text if "** Severe" in line or "**  Fatal" in line]
+    return "\n".join((severe[:10] + ["..."] if severe else []) + text[-lines:])
+
+
+def load_model(model: str | Path | dict, scratch: Path) -> dict:
+    """An EnergyPlus model as an epJSON dict: a dict, an ``.epJSON`` file, or an ``.idf`` file
+    (converted by EnergyPlus itself, ``--convert-only``)."""
+    if isinstance(model, dict):
+        return json.loads(json.dumps(model))
+    path = Path(model)
+    if not path.is_file():
+        raise FileNotFoundError(f"no EnergyPlus model at {path}")
+    if path.suffix.lower() == ".epjson":
+        try:
+            return json.loads(path.read_text())
+        except ValueError as err:
+            raise ValueError(f"{path} is not valid epJSON: {err}") from err
+    if path.suffix.lower() != ".idf":
+        raise ValueError(f"{path}: expected an .idf or .epJSON EnergyPlus model")
+    from pyenergyplus.api import EnergyPlusAPI
+
+    api = EnergyPlusAPI()
+    state = api.state_manager.new_state()
+    api.runtime.set_console_output_status(state, False)
+    out = scratch / "convert"
+    out.mkdir(parents=True, exist_ok=True)
+    code = api.runtime.run_energyplus(state, ["--convert-only", "-d", str(out), str(path)])
+    api.state_manager.delete_state(state)
+    converted = out / f"{path.stem}.epJSON"
+    if code != 0 or not converted.is_file():
+        raise EnergyPlusError(f"EnergyPlus could not read {path}:\n{_err_tail(out)}")
+    return json.loads(converted.read_text())
+
+
+def prepare_model(model: dict, period: Period, start_day: int, days: int) -> dict:
+    """A copy of ``model`` running ``days`` days from 0-based day ``start_day`` of the year,
+    one-minute timesteps, weather-file run period only (sizing still as the model asks)."""
+    out = json.loads(json.dumps(model))
+    first = datetime.date(2021, 1, 1) + datetime.timedelta(days=int(start_day))
+    last = first + datetime.timedelta(days=int(days) - 1)
+    if last.year != first.year:
+        raise ValueError(f"an EnergyPlus episode cannot cross the year end ({first} + {days} days)")
+    weekday = datetime.date(period.year, first.month, first.day).weekday()
+    out["RunPeriod"] = {
+        "episode": {
+            "begin_month": first.month,
+            "begin_day_of_month": first.day,
+            "end_month": last.month,
+            "end_day_of_month": last.day,
+            "day_of_week_for_start_day": _WEEKDAYS[weekday],
+            "use_weather_file_holidays_and_special_days": "No",
+            "use_weather_file_daylight_saving_period": "No",
+            "apply_weekend_holiday_rule": "No",
+            "use_weather_file_rain_indicators": "Yes",
+            "use_weather_file_snow_indicators": "Yes",
+        }
+    }
+    out["Timestep"] = {"Timestep 1": {"number_of_timesteps_per_hour": 60}}
+    controls = out.setdefault("SimulationControl", {"SimulationControl 1": {}})
+    for control in controls.values():
+        control["run_simulation_for_sizing_periods"] = "No"
+        control["run_simulation_for_weather_file_run_periods"] = "Yes"
+    for name in ("Output:Table:SummaryReports", "OutputControl:Table:Style", "Output:SQLite"):
+        out.pop(name, None)
+    return out
+
+
+class _Worker:
+    """The env's side of one worker process (``_energyplus_worker.py``)."""
+
+    def __init__(self):
+        ours, theirs = socket.socketpair()
+        self.process = subprocess.Popen(
+            [sys.executable, str(WORKER_SCRIPT), str(theirs.fileno())],
+            pass_fds=(theirs.fileno(),),
+            stdin=subprocess.DEVNULL,
+        )
+        theirs.close()
+        self.conn = Connection(ours.detach())
+        self.running = False
+        self.buffer: list[list[float]] = []
+        self.held: list[float] | None = None
+        self.output_dir: Path | None = None
+
+    def _receive(self, timeout: float):
+        if not self.conn.poll(timeout):
+            raise EnergyPlusError(
+                f"EnergyPlus did not answer within {timeout:.0f} s:\n{_err_tail(self.output_dir)}"
+            )
+        try:
+            return self.conn.recv()
+        except EOFError as err:
+            raise EnergyPlusError(
+                f"the EnergyPlus worker died:\n{_err_tail(self.output_dir)}"
+            ) from err
+
+    def start(self, spec: dict) -> list[float]:
+        self.stop()
+        self.output_dir = Path(spec["output_dir"])
+        self.conn.send(("run", spec))
+        kind, payload = self._receive(START_TIMEOUT_S)
+        if kind == "missing":
+            self._receive(START_TIMEOUT_S)  # the stopped run reports that it ended
+            raise ValueError("the EnergyPlus model lacks what the env needs: " + "; ".join(payload))
+        if kind != "ready":
+            raise EnergyPlusError(
+                f"EnergyPlus stopped before the run period began (exit code {payload}):\n"
+                f"{_err_tail(self.output_dir)}"
+            )
+        self.running, self.buffer, self.held = True, [], None
+        return payload
+
+    def request(self, values: list[float], minutes: int) -> None:
+        self.conn.send(("act", values, int(minutes)))
+        self.held = values
+
+    def collect(self) -> None:
+        kind, payload = self._receive(STEP_TIMEOUT_S)
+        if kind != "rows":
+            self.running = False
+            raise EnergyPlusError(
+                f"EnergyPlus ended the run early (exit code {payload}):\n"
+                f"{_err_tail(self.output_dir)}"
+            )
+        self.buffer = list(payload)
+
+    def stop(self) -> None:
+        if self.running:
+            self.conn.send(("stop",))
+            self.running = False
+            kind, _ = self._receive(START_TIMEOUT_S)
+            if kind not in ("ended", "failed"):
+                raise EnergyPlusError(f"unexpected message {kind!r} while stopping a run")
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            try:
+                if self.running:
+                    self.conn.send(("stop",))
+                    if self.conn.poll(30.0):
+                        self.conn.recv()
+                self.conn.send(("close",))
+            except (OSError, EOFError):
+                pass
+            try:
+                self.process.wait(timeout=30.0)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout=5.0)
+        self.conn.close()
+        self.running = False
+
+
+class EnergyPlusBuildingEnv(BuildingEnv):
+    """An EnergyPlus model as a building: the env contract on a real EnergyPlus simulation.
+
+    Observations, action, reward, KPIs, start state and episode end are those of
+    :class:`~torchrl_hvac.envs.building.BuildingEnv` (its env card). Each building of the batch
+    is an EnergyPlus run in its own worker process, stepped one minute (one EnergyPlus
+    timestep) at a time; an episode is one EnergyPlus run period. During EnergyPlus's warm-up
+    days each zone's thermostat holds the env's drawn reset temperature (±0.25 K, through the
+    ``Zone Temperature Control`` actuators, released when the run period begins), so an
+    episode starts near the drawn temperatures with the structure in equilibrium with them.
+
+    Actuation:
+
+    * ``"airflow"``: each zone's ``ZoneHVAC:IdealLoadsAirSystem`` named ``ideal_loads[i]``
+      gets its supply air mass flow rate (the chosen level, kg/s) and temperature
+      (``config.supply_air_temperature_c``) every timestep through the EMS actuators
+      ``Ideal Loads Air System`` / ``Air Mass Flow Rate`` and ``Air Temperature``. Electric
+      power is the ideal loads' sensible cooling ``/ cooling_cop`` plus
+      ``fan_power_w_per_kg_per_s × ṁ``, the RC env's convention.
+    * ``"setpoint"``: for models with real HVAC, each zone's ``Zone Temperature Control`` /
+      ``Cooling Setpoint`` actuator gets ``setpoints_c[level]``; power is EnergyPlus's
+      ``Facility Total HVAC Electricity Demand Rate``. ``("hvac","airflow")`` then reports the
+      level as a fraction of the highest.
+
+    Args:
+        model: an ``.idf`` or ``.epJSON`` path, or an epJSON dict.
+
+    Keyword Args:
+        zones: the EnergyPlus zone names to read and control, in the env's zone order.
+        actuation: ``"airflow"`` or ``"setpoint"``. Defaults to ``"airflow"``.
+        ideal_loads: ``"airflow"`` only: the ideal-loads object of each zone. Defaults to
+            ``None``: ``"<zone> fan coil"`` (our models' names).
+        max_airflow_kg_per_s: ``"airflow"`` only: the airflow of the top level, per zone.
+        setpoints_c: ``"setpoint"`` only: the cooling setpoint of each level, from level 0 up
+            (so a higher level cools more). Defaults to ``None``.
+        cooling_cop: chiller COP of the ``"airflow"`` power. Defaults to ``3.0``.
+        fan_power_w_per_kg_per_s: fan power of the ``"airflow"`` power. Defaults to ``500.0``.
+        handover: ``"minute"`` (one exchange per minute; any policy) or ``"control_step"``
+            (one exchange per control step; the action must stay the same inside it).
+            Defaults to ``"minute"``.
+        keep_output: keep EnergyPlus's output folder (printed in errors) instead of deleting
+            it on close. Defaults to ``False``.
+        weather: a name from ``pyenergyplus.dataset.weather_files`` or an EPW path.
+            Defaults to Fresno, CA TMY3.
+        tariff: electricity price. Defaults to :class:`TimeOfUseTariff` ``()``.
+        period: ``"train"``, ``"august"`` or a :class:`Period`. Defaults to ``"train"``.
+        config: shared settings. Defaults to :class:`BuildingConfig` ``()``.
+        batch_size: the batch of buildings (one worker process each). Defaults to ``()``.
+        seed: seed of the env's generator. Defaults to ``None``.
+
+    Raises:
+        FileNotFoundError: for a missing model or weather file.
+        ValueError: for bad arguments, and at the first reset for zones, actuators or
+            variables the model does not have (the message lists what it has).
+        EnergyPlusError: when EnergyPlus fails; the message carries its ``.err`` file's tail.
+
+    Examples:
+        >>> from torchrl_hvac.envs import Period, make_building
+        >>> env = make_building("single_zone", backend="energyplus", period=Period("08-01", 1))
+        >>> env.rollout(3)["next", "truth", "zone_temperature"].shape
+        torch.Size([3, 1])
+        >>> env.close()
+    """
+
+    def __init__(
+        self,
+        model: str | Path | dict,
+        *,
+        zones: Sequence[str],
+        actuation: str = "airflow",
+        ideal_loads: Sequence[str] | None = None,
+        max_airflow_kg_per_s: Sequence[float] | None = None,
+        setpoints_c: Sequence[float] | None = None,
+        cooling_cop: float = 3.0,
+        fan_power_w_per_kg_per_s: float = 500.0,
+        handover: str = "minute",
+        keep_output: bool = False,
+        weather: str | Path | None = None,
+        tariff: TimeOfUseTariff | None = None,
+        period: str | Period = "train",
+        config: BuildingConfig | None = None,
+        batch_size: tuple[int, ...] | torch.Size = (),
+        seed: int | None = None,
+    ):
+        self._workers: list[_Worker] = []
+        self._scratch: Path | None = None
+        zones = list(zones)
+        if not zones:
+            raise ValueError("give at least one zone name")
+        if actuation not in ACTUATIONS:
+            raise ValueError(f"actuation must be one of {ACTUATIONS}, got {actuation!r}")
+        if handover not in HANDOVERS:
+            raise ValueError(f"handover must be one of {HANDOVERS}, got {handover!r}")
+        config = config if config is not None else BuildingConfig()
+        n = len(zones)
+        if actuation == "airflow":
+            if max_airflow_kg_per_s is None or len(max_airflow_kg_per_s) != n:
+                raise ValueError(f"airflow actuation needs max_airflow_kg_per_s for {n} zone(s)")
+            top = list(max_airflow_kg_per_s)
+        else:
+            if setpoints_c is None or len(setpoints_c) != config.airflow_levels:
+                raise ValueError(
+                    f"setpoint actuation needs setpoints_c, one per level "
+                    f"({config.airflow_levels}), got {setpoints_c}"
+                )
+            top = [1.0] * n
+        if not cooling_cop > 0:
+            raise ValueError(f"cooling_cop must be > 0, got {cooling_cop}")
+        weather_file = epw_path(weather)
+        self._scratch = Path(tempfile.mkdtemp(prefix="torchrl_hvac_energyplus_"))
+        try:
+            base = load_model(model, self._scratch)
+        except BaseException:
+            shutil.rmtree(self._scratch, ignore_errors=True)
+            raise
+        self._check_zones(base, zones)
+        super().__init__(
+            n,
+            torch.tensor(top, dtype=torch.float32),
+            weather=load_weather(str(weather_file)),
+            tariff=tariff,
+            period=period,
+            config=config,
+            batch_size=batch_size,
+            seed=seed,
+        )
+        self.zones, self.actuation, self.handover = zones, actuation, handover
+        self.keep_output = keep_output
+        self._base_model = base
+        self._weather_file = weather_file
+        self._cop, self._fan = float(cooling_cop), float(fan_power_w_per_kg_per_s)
+        self._setpoints = list(setpoints_c) if setpoints_c is not None else None
+        names = list(ideal_loads) if ideal_loads is not None else [f"{z} fan coil" for z in zones]
+        if actuation == "airflow":
+            if len(names) != n:
+                raise ValueError(f"give one ideal-loads name per zone ({n}), got {names}")
+            self._actuators = tuple(
+                (component, control, name)
+                for name in names
+                for component, control in (
+                    ("Ideal Loads Air System", "Air Mass Flow Rate"),
+                    ("Ideal Loads Air System", "Air Temperature"),
+                )
+            )
+            extra = tuple((IDEAL_LOADS_COOLING, name) for name in names)
+        else:
+            self._actuators = tuple(
+                ("Zone Temperature Control", "Cooling Setpoint", zone) for zone in zones
+            )
+            extra = (FACILITY_HVAC_POWER,)
+        self._readings = tuple((ZONE_TEMPERATURE, zone) for zone in zones) + extra
+        self._temperature = torch.zeros(self._n, n)
+        self._runs = 0
+        self._workers = [_Worker() for _ in range(self._n)]
+
+    @staticmethod
+    def _check_zones(model: dict, zones: Sequence[str]) -> None:
+        have = list(model.get("Zone", {}))
+        lower = {z.lower(): z for z in have}
+        missing = [z for z in zones if z.lower() not in lower]
+        if missing:
+            hints = {z: difflib.get_close_matches(z, have, n=3, cutoff=0.4) for z in missing}
+            raise ValueError(
+                f"the EnergyPlus model has no zone(s) {missing} (close: {hints}); its zones "
+                f"are {have}"
+            )
+
+    # -- backend hooks ---------------------------------------------------------------------------
+
+    def _spec(self, i: int, start_day: int, temperature_c: list[float]) -> dict:
+        self._runs += 1
+        folder = self._scratch / f"building{i}" / f"run{self._runs}"
+        folder.mkdir(parents=True, exist_ok=True)
+        model = prepare_model(self._base_model, self.period, start_day, self.period.days)
+        path = folder / "model.epJSON"
+        path.write_text(json.dumps(model))
+        return {
+            "model_path": str(path),
+            "weather_path": str(self._weather_file),
+            "output_dir": str(folder),
+            "actuators": self._actuators,
+            "readings": self._readings,
+            "start_temperatures": list(zip(self.zones, temperature_c, strict=True)),
+        }
+
+    def _physics_reset(self, index: torch.Tensor, temperature_c: torch.Tensor) -> None:
+        days = (self._minute.index_select(0, index) // MINUTES_PER_DAY).tolist()
+        temperatures = temperature_c.tolist()
+        for row, (i, day) in enumerate(zip(index.tolist(), days, strict=True)):
+            previous = self._workers[i].output_dir
+            readings = self._workers[i].start(self._spec(i, day, temperatures[row]))
+            if previous is not None and not self.keep_output:
+                shutil.rmtree(previous, ignore_errors=True)
+            self._temperature[i] = torch.tensor(readings[: self.n_zones])
+
+    def _values(self, levels: torch.Tensor, airflow_kg_per_s: torch.Tensor) -> list[list[float]]:
+        if self.actuation == "airflow":
+            supply = self.config.supply_air_temperature_c
+            return [[v for m in row for v in (m, supply)] for row in airflow_kg_per_s.tolist()]
+        return [[self._setpoints[level] for level in row] for row in levels.tolist()]
+
+    def _physics_step(self, levels, airflow_kg_per_s, minute):
+        values = self._values(levels, airflow_kg_per_s)
+        step = self.config.control_step_minutes
+        left = (self.period.minutes - self._elapsed).tolist()
+        elapsed = self._elapsed.tolist()
+        waiting = []
+        for i, worker in enumerate(self._workers):
+            if not worker.running:
+                raise RuntimeError("the EnergyPlus run has ended: reset the env")
+            if worker.buffer:
+                if values[i] != worker.held:
+                    raise RuntimeError(
+                        f"building {i} changed its action inside a control step (minute "
+                        f"{elapsed[i] % step} of {step}) with handover='control_step': keep the "
+                        "action for the whole control step (a frame skip of "
+                        "control_step_minutes) or use handover='minute'"
+                    )
+                continue
+            block = 1 if self.handover == "minute" else step - elapsed[i] % step
+            worker.request(values[i], min(block, left[i]))
+            waiting.append(worker)
+        for worker in waiting:  # every building simulates its block in parallel
+            worker.collect()
+        n = self.n_zones
+        power = torch.zeros(self._n, 1)
+        for i, worker in enumerate(self._workers):
+            row = worker.buffer.pop(0)
+            self._temperature[i] = torch.tensor(row[:n])
+            if self.actuation == "airflow":
+                cooling = torch.tensor(row[n:]).clamp_min(0.0)
+                electric = cooling / self._cop + self._fan * airflow_kg_per_s[i].double()
+                power[i, 0] = float(electric.sum()) / 1000.0
+            else:
+                power[i, 0] = row[n] / 1000.0
+        return self._temperature.clone(), power
+
+    def _physics_temperature(self) -> torch.Tensor:
+        return self._temperature.clone()
+
+    # -- lifetime --------------------------------------------------------------------------------
+
+    def _release(self) -> None:
+        for worker in self._workers:
+            worker.close()
+        self._workers = []
+        if self._scratch is not None and not getattr(self, "keep_output", False):
+            shutil.rmtree(self._scratch, ignore_errors=True)
+            self._scratch = None
+
+    @property
+    def output_dir(self) -> Path | None:
+        """The folder EnergyPlus writes into (removed on close unless ``keep_output``)."""
+        return self._scratch
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        """Ends every EnergyPlus run and worker process; removes the output unless kept."""
+        self._release()
+        super().close(raise_if_closed=raise_if_closed)
+
+    def __del__(self):
+        try:
+            self._release()
+        except Exception:  # noqa: BLE001 — never raise from a finaliser
+            pass
