@@ -161,6 +161,14 @@ def build_table(records: dict[str, dict], sizes, seeds) -> dict:
     return table
 
 
+#: An RMSE above this (K) is reported as a diverged run, not a number to compare.
+DIVERGED_K = 100.0
+
+
+def _rmse(value: float) -> str:
+    return f"diverged ({value:.0e} K)" if value > DIVERGED_K else f"{value:.3f}"
+
+
 def check_mal_claims(table: dict, sizes) -> list[dict]:
     """The paper's claims about its table, checked on ours."""
     mean = {variant: row["rmse_mean"] for variant, row in table.items()}
@@ -169,7 +177,7 @@ def check_mal_claims(table: dict, sizes) -> list[dict]:
     full = mean["labelled_only"][-1]
 
     def listing(variant):
-        return ", ".join(f"{s}: {v:.3f}" for s, v in zip(sizes, mean[variant], strict=True))
+        return ", ".join(f"{s}: {_rmse(v)}" for s, v in zip(sizes, mean[variant], strict=True))
 
     claims = []
 
@@ -247,6 +255,7 @@ def plot_mal(table: dict, sizes, path: Path) -> Path:
         )
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.xaxis.set_minor_locator(pyplot().NullLocator())
     ax.set_xticks(list(sizes), [str(s) for s in sizes])
     ax.set_xlabel("labelled samples")
     ax.set_ylabel("predictor RMSE on the August week (K)")
@@ -256,7 +265,7 @@ def plot_mal(table: dict, sizes, path: Path) -> Path:
 
 def _row(label: str, values, spreads=None) -> str:
     cells = [
-        f"{v:.3f}" if spreads is None else f"{v:.3f} ± {s:.3f}"
+        _rmse(v) if spreads is None or v > DIVERGED_K else f"{v:.3f} ± {s:.3f}"
         for v, s in zip(values, spreads or values, strict=True)
     ]
     return f"| {label} | " + " | ".join(cells) + " |"
@@ -273,8 +282,10 @@ def write_mal_report(out: Path, results: dict) -> Path:
         f"Command: `{results['command']}`  ",
         f"Seeds: {results['seeds']} (network initialisation, synthetic batches, shuffling; the "
         f"data are fixed: training July 1 + 8 days seed 0, test August 1 + 7 days seed 1); "
-        f"fault-free training and test as in the paper; wall time "
-        f"{results['wall_time_s'] / 60:.1f} min on {results['workers']} workers; versions "
+        f"fault-free training and test as in the paper; the cells took "
+        f"{results['cell_seconds'] / 60:.0f} CPU-min on {results['workers']} workers (cells "
+        f"already in `mal_cells/` are reused, not rerun; this invocation took "
+        f"{results['wall_time_s'] / 60:.1f} min); versions "
         + ", ".join(f"{k} {v}" for k, v in results["versions"].items())
         + ".",
         "",
