@@ -3,7 +3,9 @@ PYTHON ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed-dev
 
-.PHONY: demo test bench lint pretrained pretrained-dqn clean
+DOCS_STAMP := $(VENV)/.installed-docs
+
+.PHONY: demo test docs bench lint pretrained pretrained-dqn clean
 
 $(STAMP): pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -11,11 +13,19 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
+$(DOCS_STAMP): $(STAMP)
+	$(VENV)/bin/pip install --quiet -e ".[dev,docs]"
+	touch $(DOCS_STAMP)
+
 demo: $(STAMP)
 	$(VENV)/bin/torchrl-hvac demo
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q
+
+# The sphinx site with every tutorial executed; any warning or tutorial error fails the build.
+docs: $(DOCS_STAMP)
+	$(VENV)/bin/sphinx-build -W --keep-going -q -b html docs docs/_build/html
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check torchrl_hvac tests benchmarks

@@ -552,6 +552,7 @@ class PretrainSettings:
     both, measure them on an unseen August week, write weights and a report."""
 
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
+    backend: str = field(default="rc", metadata={"help": "simulator the ON-OFF data come from"})
     out: Path = field(
         default=Path("torchrl_hvac/pretrained"), metadata={"help": "folder for weights + report"}
     )
@@ -577,6 +578,7 @@ def pretrain(settings: PretrainSettings) -> int:
         eval_days=settings.eval_days,
         selector_epochs=settings.selector_epochs,
         seed=settings.seed,
+        backend=settings.backend,
         command=command,
     )
     print(

@@ -95,6 +95,11 @@ class GymBuildingEnv(gymnasium.Env):
         return self._flatten(self._td), self._info(self._td)
 
     def step(self, action):
+        """One simulated minute under ``action`` (an airflow level per zone).
+
+        Returns:
+            ``(observation, reward, terminated, truncated, info)``, gymnasium's five-tuple.
+        """
         if self._td is None:
             raise RuntimeError("call reset() before step()")
         action = torch.as_tensor(np.asarray(action), dtype=torch.int64).reshape(-1)

@@ -171,8 +171,11 @@ def evaluate(
         period=period,
         backend=backend,
     )
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
-        rollout = env.rollout(steps, policy, break_when_any_done=False)
+    try:
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            rollout = env.rollout(steps, policy, break_when_any_done=False)
+    finally:
+        env.close()  # EnergyPlus and FMU buildings hold processes and libraries
     out = summarize(rollout[:, -1].get("next"))
     if trajectory:
         out["trajectory"] = rollout

@@ -196,11 +196,16 @@ def check_claims(tables: dict) -> list[tuple[str, bool | None, str]]:
     return claims
 
 
+#: How reports name each backend's buildings.
+BACKEND_NAMES = {"rc": "RC", "energyplus": "EnergyPlus", "fmu": "FMU (RC model)"}
+
+
 def write_report(out: Path, results: dict) -> Path:
     """``report.md``: ours beside the paper's, the claims, the figures, how it was made."""
     tables = results["tables"]
+    backend = BACKEND_NAMES.get(results["backend"], results["backend"])
     lines = [
-        "# The paper's fault tables on the RC buildings",
+        f"# The paper's fault tables on the {backend} buildings",
         "",
         f"Command: `{results['command']}`  ",
         f"Seeds: {results['seeds']} × {results['replicas']} replicas (buildings with their own "
@@ -216,7 +221,7 @@ def write_report(out: Path, results: dict) -> Path:
         "DQN behind the predictor and the selector; DQN + Hampel is the same DQN behind a "
         "Hampel outlier filter; ON-OFF is the per-minute thermostat on the raw sensor. The "
         "paper's rows come from its EnergyPlus buildings in Riverside, CA (Tables 3–6); ours "
-        "are RC buildings in Fresno, CA, so compare shapes, not absolute values.",
+        f"are our {backend} buildings in Fresno, CA, so compare shapes, not absolute values.",
         "",
         "## Claims",
         "",
@@ -313,12 +318,22 @@ def reproduce(
             budget = (
                 dict(days=1, eval_days=1, selector_epochs=1, predictor_epochs=2) if quick else {}
             )
-            pretrain(preset, models, seed=seed, command=command, progress=progress, **budget)
+            pretrain(
+                preset,
+                models,
+                seed=seed,
+                backend=backend,
+                command=command,
+                progress=progress,
+                **budget,
+            )
         if not Path(paths["qnet"]).is_file():
             with tempfile.TemporaryDirectory() as scratch:
+                # The DQN trains on the RC building of the preset on every backend: training on
+                # EnergyPlus directly needs millions of simulated minutes (docs/controllers.md).
                 config = DQNConfig(
                     preset=preset,
-                    backend=backend,
+                    backend="rc",
                     total_frames=2 * 384 if quick else dqn_frames,
                     init_random_frames=0 if quick else 2_000,
                     eps_frames=384 if quick else dqn_frames // 2,

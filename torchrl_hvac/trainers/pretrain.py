@@ -47,6 +47,7 @@ def pretrain(
     selector_epochs: int = 50,
     predictor_epochs: int = 100,
     seed: int = 0,
+    backend: str = "rc",
     command: str = "",
     progress: bool = True,
 ) -> dict:
@@ -66,6 +67,7 @@ def pretrain(
         selector_epochs: selector epochs. Defaults to ``50``.
         predictor_epochs: most predictor epochs. Defaults to ``100``.
         seed: training seed; the evaluation week uses ``seed + 1``. Defaults to ``0``.
+        backend: the simulator the ON-OFF data come from. Defaults to ``"rc"``.
         command: the command line to record. Defaults to ``""``.
         progress: show progress bars. Defaults to ``True``.
     """
@@ -76,8 +78,13 @@ def pretrain(
         ("train", Period(start=start, days=days), seed),
         ("eval", Period(start=EVAL_START, days=eval_days), seed + 1),
     ):
-        env = make_building(preset, period=period, seed=run_seed)
-        runs[name] = collect(env, OnOffController(env.n_zones), period.minutes, progress=progress)
+        env = make_building(preset, backend, period=period, seed=run_seed)
+        try:
+            runs[name] = collect(
+                env, OnOffController(env.n_zones), period.minutes, progress=progress
+            )
+        finally:
+            env.close()
     train = windows(runs["train"])
     k, features = train.get(keys.HISTORY_STATES).shape[-2:]
     n_zones = (features - 2) // 2
@@ -100,7 +107,7 @@ def pretrain(
         ),
         predictor=predictor.net,
     )
-    meta = {"preset": preset, "command": command, "versions": versions()}
+    meta = {"preset": preset, "backend": backend, "command": command, "versions": versions()}
     paths = {
         part: save_checkpoint(out / f"{preset}_{part}.pt", result.net, meta, half=True)
         for part, result in (("predictor", predictor), ("selector", selector))
