@@ -133,7 +133,7 @@ def load_cached(path: Path, settings: dict) -> dict | None:
 
 
 def run_cached(
-    jobs: dict[str, tuple[Callable[..., dict], tuple]],
+    jobs: dict[str, tuple[Callable[..., dict], tuple | Callable[[], tuple]]],
     folder: str | Path,
     settings: dict,
     *,
@@ -148,7 +148,8 @@ def run_cached(
     atomically, so an interrupted run resumes where it stopped.
 
     Args:
-        jobs: what to run, by record name.
+        jobs: what to run, by record name: ``(function, args)``, ``args`` a tuple or a
+            function returning it (called only for the jobs that run).
         folder: where the records live.
         settings: what a saved record must have been made under to be reused.
 
@@ -168,7 +169,10 @@ def run_cached(
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
     bar = tqdm(total=len(jobs), initial=len(records), desc=desc, unit="cell", disable=not progress)
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(fn, *args): name for name, (fn, args) in todo.items()}
+        futures = {
+            pool.submit(fn, *(args() if callable(args) else args)): name
+            for name, (fn, args) in todo.items()
+        }
         for future in as_completed(futures):
             name = futures[future]
             record = future.result()
@@ -202,7 +206,9 @@ def sweep(
         progress: show a progress bar. Defaults to ``True``.
     """
     settings = settings if settings is not None else SweepSettings()
-    jobs = {cell.name: (run_cell, (cell, parts(cell.preset), settings)) for cell in cells}
+    jobs = {
+        cell.name: (run_cell, lambda c=cell: (c, parts(c.preset), settings)) for cell in cells
+    }
     return run_cached(
         jobs, Path(out) / "cells", asdict(settings), workers=workers, progress=progress
     )
