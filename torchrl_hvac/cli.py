@@ -274,10 +274,14 @@ def train_selector(settings: TrainSelectorSettings) -> int:
 
 @dataclass
 class TrainDQNSettings:
-    """Train the DQN controller with TorchRL's stock DQNTrainer on fault-free RC buildings
-    (one random June-September day per episode); writes OUT/qnet.pt and OUT/metrics.json."""
+    """Train the DQN controller with TorchRL's stock DQNTrainer on fault-free buildings (one
+    random June-September day per episode); writes OUT/qnet.pt and OUT/metrics.json."""
 
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
+    backend: str = field(default="rc", metadata={"help": "simulator: rc, energyplus or fmu"})
+    init_qnet: str = field(
+        default="", metadata={"help": "start from this Q-network checkpoint (fine-tuning)"}
+    )
     frames: int = field(default=200_000, metadata={"help": "control steps to train for"})
     num_envs: int = field(default=64, metadata={"help": "buildings simulated together"})
     lr: float = field(default=2.5e-4, metadata={"help": "Adam learning rate"})
@@ -296,6 +300,8 @@ def train_dqn(settings: TrainDQNSettings) -> int:
 
     config = DQNConfig(
         preset=settings.preset,
+        backend=settings.backend,
+        init_qnet=Path(settings.init_qnet) if settings.init_qnet else None,
         total_frames=settings.frames,
         num_envs=settings.num_envs,
         lr=settings.lr,

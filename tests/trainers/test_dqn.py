@@ -58,3 +58,21 @@ def test_bad_settings_are_clear_errors(tmp_path):
         DQNConfig(logger="wandb")
     with pytest.raises(ValueError, match=r"must be >= 1: \{'batch_size': 0\}"):
         DQNConfig(batch_size=0)
+
+
+def test_training_can_start_from_a_saved_q_network(tmp_path):
+    import tempfile
+
+    from torchrl_hvac.modules import QNet, QNetConfig, save_checkpoint
+    from torchrl_hvac.trainers.dqn import DQNConfig, make_dqn_trainer, qnet_of
+
+    start = QNet(QNetConfig(n_observations=13, n_actions=16, hidden=(8, 8)))
+    path = save_checkpoint(tmp_path / "start.pt", start, {"n_zones": 4})
+    config = DQNConfig(num_envs=2, total_frames=64, frames_per_batch=32, init_random_frames=0,
+                       eval_interval=0, progress=False, logger="none",
+                       log_dir=tempfile.mkdtemp(), init_qnet=path)
+    trainer = make_dqn_trainer(config)
+    loaded = qnet_of(trainer.loss_module.value_network)
+    assert loaded.config.hidden == (8, 8)
+    for a, b in zip(loaded.parameters(), start.parameters(), strict=True):
+        assert torch.equal(a, b)

@@ -29,7 +29,7 @@ from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from torchrl_hvac import keys
 from torchrl_hvac.envs import Period
-from torchrl_hvac.modules.checkpoint import save_checkpoint
+from torchrl_hvac.modules.checkpoint import load_checkpoint, save_checkpoint
 from torchrl_hvac.modules.networks import QNet, QNetConfig, seeded
 from torchrl_hvac.transforms.pipeline import make_env
 
@@ -77,6 +77,9 @@ class DQNConfig:
         keep_best: keep the Q-network with the best validation return rather than the last
             one (DQN's greedy policy swings between evaluations). Defaults to ``True``.
         seed: seeds the env, the networks and exploration. Defaults to ``0``.
+        init_qnet: start from the Q-network in this checkpoint (e.g. one trained on the RC
+            building, to fine-tune on EnergyPlus) instead of a fresh one; ``hidden`` is then
+            the checkpoint's. Defaults to ``None``.
         log_dir: folder for logs and checkpoints. Defaults to ``Path("runs/dqn")``.
         logger: ``"csv"``, ``"tensorboard"`` or ``"none"``. Defaults to ``"csv"``.
         progress: show a progress bar. Defaults to ``True``.
@@ -108,6 +111,7 @@ class DQNConfig:
     eval_days: int = 7
     keep_best: bool = True
     seed: int = 0
+    init_qnet: Path | None = None
     log_dir: Path = field(default_factory=lambda: Path("runs/dqn"))
     logger: str = "csv"
     progress: bool = True
@@ -211,7 +215,11 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
             seed=config.seed,
             **config.reward_overrides(),
         )
-    actor = seeded(lambda: make_actor(env, config.hidden), config.seed)
+    if config.init_qnet is not None:
+        start, _ = load_checkpoint(config.init_qnet, kind="qnet")
+        actor = actor_from_qnet(start.train(), env)
+    else:
+        actor = seeded(lambda: make_actor(env, config.hidden), config.seed)
     greedy = EGreedyModule(
         env.action_spec_unbatched,
         eps_init=config.eps_init,
