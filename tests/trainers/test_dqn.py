@@ -76,3 +76,12 @@ def test_training_can_start_from_a_saved_q_network(tmp_path):
     assert loaded.config.hidden == (8, 8)
     for a, b in zip(loaded.parameters(), start.parameters(), strict=True):
         assert torch.equal(a, b)
+    # what such a run records about itself still loads with weights_only=True
+    from torchrl_hvac.modules import load_checkpoint
+    from torchrl_hvac.trainers.dqn import checkpoint_meta
+
+    from torchrl_hvac.transforms import make_env
+
+    meta = checkpoint_meta(config, make_env("four_zone", seed=0))
+    saved = save_checkpoint(tmp_path / "out.pt", loaded, meta)
+    assert load_checkpoint(saved, kind="qnet")[1]["dqn"]["init_qnet"] == str(path)

@@ -362,7 +362,11 @@ def qnet_of(actor: QValueActor) -> QNet:
 
 def checkpoint_meta(config: DQNConfig, env) -> dict:
     """What a Q-network checkpoint records about its training and its env."""
-    settings = {k: v for k, v in dataclasses.asdict(config).items() if k != "log_dir"}
+    settings = {
+        k: str(v) if isinstance(v, Path) else v
+        for k, v in dataclasses.asdict(config).items()
+        if k != "log_dir"
+    }
     settings["hidden"] = list(config.hidden)
     return {"preset": config.preset, "n_zones": env.base_env.n_zones, "dqn": settings}
 
