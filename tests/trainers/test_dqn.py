@@ -63,25 +63,29 @@ def test_bad_settings_are_clear_errors(tmp_path):
 def test_training_can_start_from_a_saved_q_network(tmp_path):
     import tempfile
 
-    from torchrl_hvac.modules import QNet, QNetConfig, save_checkpoint
-    from torchrl_hvac.trainers.dqn import DQNConfig, make_dqn_trainer, qnet_of
+    from torchrl_hvac.modules import QNet, QNetConfig, load_checkpoint, save_checkpoint
+    from torchrl_hvac.trainers.dqn import DQNConfig, checkpoint_meta, make_dqn_trainer, qnet_of
+    from torchrl_hvac.transforms import make_env
 
     start = QNet(QNetConfig(n_observations=13, n_actions=16, hidden=(8, 8)))
     path = save_checkpoint(tmp_path / "start.pt", start, {"n_zones": 4})
-    config = DQNConfig(num_envs=2, total_frames=64, frames_per_batch=32, init_random_frames=0,
-                       eval_interval=0, progress=False, logger="none",
-                       log_dir=tempfile.mkdtemp(), init_qnet=path)
+    config = DQNConfig(
+        num_envs=2,
+        total_frames=64,
+        frames_per_batch=32,
+        init_random_frames=0,
+        eval_interval=0,
+        progress=False,
+        logger="none",
+        log_dir=tempfile.mkdtemp(),
+        init_qnet=path,
+    )
     trainer = make_dqn_trainer(config)
     loaded = qnet_of(trainer.loss_module.value_network)
     assert loaded.config.hidden == (8, 8)
     for a, b in zip(loaded.parameters(), start.parameters(), strict=True):
         assert torch.equal(a, b)
     # what such a run records about itself still loads with weights_only=True
-    from torchrl_hvac.modules import load_checkpoint
-    from torchrl_hvac.trainers.dqn import checkpoint_meta
-
-    from torchrl_hvac.transforms import make_env
-
     meta = checkpoint_meta(config, make_env("four_zone", seed=0))
     saved = save_checkpoint(tmp_path / "out.pt", loaded, meta)
     assert load_checkpoint(saved, kind="qnet")[1]["dqn"]["init_qnet"] == str(path)

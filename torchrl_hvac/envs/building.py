@@ -259,6 +259,25 @@ class BuildingEnv(EnvBase):
     def _physics_temperature(self) -> torch.Tensor:
         raise NotImplementedError
 
+    def _release(self) -> None:
+        """Frees what the backend holds outside Python (processes, libraries, files); a no-op
+        by default. :meth:`close` and garbage collection call it; it must be idempotent and
+        work on a half-constructed env."""
+
+    # -- lifetime ----------------------------------------------------------------------------
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        """Frees the backend's resources (:meth:`_release`), then closes the env."""
+        self._release()
+        super().close(raise_if_closed=raise_if_closed)
+
+    def __del__(self):
+        try:
+            self._release()
+        except Exception:  # noqa: BLE001 — never raise from a finaliser
+            pass
+        super().__del__()
+
     # -- EnvBase -----------------------------------------------------------------------------
 
     def _set_seed(self, seed: int | None) -> None:

@@ -489,14 +489,3 @@ class EnergyPlusBuildingEnv(BuildingEnv):
     def output_dir(self) -> Path | None:
         """The folder EnergyPlus writes into (removed on close unless ``keep_output``)."""
         return self._scratch
-
-    def close(self, *, raise_if_closed: bool = True) -> None:
-        """Ends every EnergyPlus run and worker process; removes the output unless kept."""
-        self._release()
-        super().close(raise_if_closed=raise_if_closed)
-
-    def __del__(self):
-        try:
-            self._release()
-        except Exception:  # noqa: BLE001 — never raise from a finaliser
-            pass

@@ -386,17 +386,6 @@ class FMUBuildingEnv(BuildingEnv):
             shutil.rmtree(self._unpacked, ignore_errors=True)
             self._unpacked = None
 
-    def close(self, *, raise_if_closed: bool = True) -> None:
-        """Frees every FMU instance and the unpacked FMU."""
-        self._release()
-        super().close(raise_if_closed=raise_if_closed)
-
-    def __del__(self):
-        try:
-            self._release()
-        except Exception:  # noqa: BLE001 — never raise from a finaliser
-            pass
-
 
 def rc_fmu_env(
     parameters, *, name: str = "rc_building", fmu: str | Path | None = None, **kwargs

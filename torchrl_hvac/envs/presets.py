@@ -180,25 +180,7 @@ def make_building(
     parameters = replace(
         parameters, **{k: v for k, v in overrides.items() if k in parameter_fields}
     )
-    if backend == "energyplus":
-        return _energyplus_building(
-            preset, parameters, overrides, weather, tariff, period, config, batch_size, seed
-        )
-    if backend == "fmu":
-        from torchrl_hvac.envs.fmu import rc_fmu_env
-
-        return rc_fmu_env(
-            parameters,
-            name=f"torchrl_hvac_{preset}",
-            weather=weather,
-            tariff=tariff,
-            period=period,
-            config=config,
-            batch_size=batch_size,
-            seed=seed,
-        )
-    return RCBuildingEnv(
-        parameters,
+    common = dict(
         weather=weather,
         tariff=tariff,
         period=period,
@@ -206,15 +188,20 @@ def make_building(
         batch_size=batch_size,
         seed=seed,
     )
+    if backend == "energyplus":
+        return _energyplus_building(preset, parameters, overrides, common)
+    if backend == "fmu":
+        from torchrl_hvac.envs.fmu import rc_fmu_env
+
+        return rc_fmu_env(parameters, name=f"torchrl_hvac_{preset}", **common)
+    return RCBuildingEnv(parameters, **common)
 
 
 #: RCParameters fields the EnergyPlus backend takes (its physics is EnergyPlus's own).
 ENERGYPLUS_PARAMETERS = ("cooling_cop", "fan_power_w_per_kg_per_s")
 
 
-def _energyplus_building(
-    preset, parameters, overrides, weather, tariff, period, config, batch_size, seed
-):
+def _energyplus_building(preset, parameters, overrides, common):
     from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv
     from torchrl_hvac.envs.energyplus_model import ASSETS, zone_names
 
@@ -231,10 +218,5 @@ def _energyplus_building(
         max_airflow_kg_per_s=[z.max_airflow_kg_per_s for z in parameters.zones],
         cooling_cop=parameters.cooling_cop,
         fan_power_w_per_kg_per_s=parameters.fan_power_w_per_kg_per_s,
-        weather=weather,
-        tariff=tariff,
-        period=period,
-        config=config,
-        batch_size=batch_size,
-        seed=seed,
+        **common,
     )
