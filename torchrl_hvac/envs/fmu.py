@@ -403,15 +403,14 @@ def rc_fmu_env(
     """
     from torchrl_hvac.envs.fmu_export import build_rc_fmu
     from torchrl_hvac.envs.period import Period as PeriodType
-    from torchrl_hvac.envs.rc import RCNetwork
+    from torchrl_hvac.envs.rc import gain_tables
     from torchrl_hvac.envs.weather import load_weather
 
     n = parameters.n_zones
     path = Path(fmu) if fmu is not None else build_rc_fmu(parameters, name)
     weather = load_weather(kwargs.pop("weather", None))
     period = PeriodType.parse(kwargs.get("period", "train"))
-    network = RCNetwork(parameters, torch.zeros(n, 1))
-    solar, internal = network.gain_tables(weather, period)
+    solar, internal = gain_tables(parameters, weather, period)
     boundary = {}
     for i in range(n):
         # float32 as the RC env's input table holds them, so both backends see the same inputs

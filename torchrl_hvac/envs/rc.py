@@ -166,6 +166,37 @@ class RCParameters:
         return len(self.zones)
 
 
+def gain_tables(
+    parameters: RCParameters, weather: Weather, period: Period
+) -> tuple[np.ndarray, np.ndarray]:
+    """Solar gains through the windows and internal gains of each zone of ``parameters``, every
+    minute of the year.
+
+    Returns:
+        ``(solar, internal)``, each ``[525600, n]`` in W (float64).
+    """
+    par = parameters
+    hour, day_of_week = period.calendar()
+    start, end = par.occupied_hours
+    occupied = (day_of_week < 5) & (hour >= start) & (hour < end)
+    gain_w_per_m2 = np.where(
+        occupied, par.internal_gain_occupied_w_per_m2, par.internal_gain_unoccupied_w_per_m2
+    )
+    facade_cache: dict[float, np.ndarray] = {}
+    solar_columns, internal_columns = [], []
+    for zone in par.zones:
+        solar = np.zeros_like(hour)
+        for window in zone.windows:
+            if window.azimuth_deg not in facade_cache:
+                facade_cache[window.azimuth_deg] = weather.minutely_facade_irradiance(
+                    window.azimuth_deg
+                )
+            solar = solar + window.area_m2 * facade_cache[window.azimuth_deg]
+        solar_columns.append(par.solar_heat_gain_coefficient * solar)
+        internal_columns.append(zone.floor_area_m2 * gain_w_per_m2)
+    return np.stack(solar_columns, -1), np.stack(internal_columns, -1)
+
+
 @dataclass
 class RCNetwork:
     """The continuous and exactly discretised linear system of an :class:`RCParameters`.
@@ -311,37 +342,10 @@ class RCNetwork:
             out = torch.bmm(self.transition[combo], z.unsqueeze(-1)).squeeze(-1)
         return out[:, : self.n_states], out[:, self.n_states :]
 
-    def gain_tables(self, weather: Weather, period: Period) -> tuple[np.ndarray, np.ndarray]:
-        """Solar gains through the windows and internal gains of every zone, every minute.
-
-        Returns:
-            ``(solar, internal)``, each ``[525600, n]`` in W (float64).
-        """
-        par = self.parameters
-        hour, day_of_week = period.calendar()
-        start, end = par.occupied_hours
-        occupied = (day_of_week < 5) & (hour >= start) & (hour < end)
-        gain_w_per_m2 = np.where(
-            occupied, par.internal_gain_occupied_w_per_m2, par.internal_gain_unoccupied_w_per_m2
-        )
-        facade_cache: dict[float, np.ndarray] = {}
-        solar_columns, internal_columns = [], []
-        for zone in par.zones:
-            solar = np.zeros_like(hour)
-            for window in zone.windows:
-                if window.azimuth_deg not in facade_cache:
-                    facade_cache[window.azimuth_deg] = weather.minutely_facade_irradiance(
-                        window.azimuth_deg
-                    )
-                solar = solar + window.area_m2 * facade_cache[window.azimuth_deg]
-            solar_columns.append(par.solar_heat_gain_coefficient * solar)
-            internal_columns.append(zone.floor_area_m2 * gain_w_per_m2)
-        return np.stack(solar_columns, -1), np.stack(internal_columns, -1)
-
     def input_table(self, weather: Weather, period: Period, supply_air_c: float) -> torch.Tensor:
         """Inputs ``w`` for every minute of the year, ``[525600, p]`` (float32, as stored)."""
         par = self.parameters
-        solar, internal = self.gain_tables(weather, period)
+        solar, internal = gain_tables(par, weather, period)
         outdoor = weather.minutely_outdoor_temperature()
         air = par.solar_to_air_fraction * solar + par.internal_to_air_fraction * internal
         mass = (1 - par.solar_to_air_fraction) * solar + (
