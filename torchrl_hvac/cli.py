@@ -280,8 +280,11 @@ class TrainDQNSettings:
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
     backend: str = field(default="rc", metadata={"help": "simulator: rc, energyplus or fmu"})
     init_qnet: str = field(
-        default="", metadata={"help": "start from this Q-network checkpoint (fine-tuning)"}
+        default="",
+        metadata={"help": "start from this Q-network checkpoint (fine-tuning; no random frames)"},
     )
+    eps_init: float = field(default=1.0, metadata={"help": "initial exploration rate"})
+    eval_days: int = field(default=7, metadata={"help": "days of the July validation period"})
     frames: int = field(default=200_000, metadata={"help": "control steps to train for"})
     num_envs: int = field(default=64, metadata={"help": "buildings simulated together"})
     lr: float = field(default=2.5e-4, metadata={"help": "Adam learning rate"})
@@ -302,6 +305,9 @@ def train_dqn(settings: TrainDQNSettings) -> int:
         preset=settings.preset,
         backend=settings.backend,
         init_qnet=Path(settings.init_qnet) if settings.init_qnet else None,
+        eps_init=settings.eps_init,
+        eval_days=settings.eval_days,
+        init_random_frames=0 if settings.init_qnet else DQNConfig.init_random_frames,
         total_frames=settings.frames,
         num_envs=settings.num_envs,
         lr=settings.lr,
@@ -335,6 +341,7 @@ class EvaluateSettings:
 
     controller: str = field(default="ftf", metadata={"help": "onoff, dqn, ftf or filter"})
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
+    backend: str = field(default="rc", metadata={"help": "simulator: rc, energyplus or fmu"})
     faults: str = field(default="iid", metadata={"help": "iid or continuous"})
     x: float = field(default=0.2, metadata={"help": "p1 (iid) or duration in minutes (continuous)"})
     replicas: int = field(default=3, metadata={"help": "buildings run at once"})
@@ -362,6 +369,7 @@ def evaluate(settings: EvaluateSettings) -> int:
         replicas=settings.replicas,
         seed=settings.seed,
         period=Period("08-01", settings.days),
+        backend=settings.backend,
     )
     print(
         f"{settings.controller} on {settings.preset}, {settings.faults} x={settings.x:g}: "
