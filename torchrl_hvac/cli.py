@@ -287,6 +287,19 @@ class TrainDQNSettings:
     eval_days: int = field(default=7, metadata={"help": "days of the July validation period"})
     frames: int = field(default=200_000, metadata={"help": "control steps to train for"})
     num_envs: int = field(default=64, metadata={"help": "buildings simulated together"})
+    collector: str = field(
+        default="single",
+        metadata={
+            "help": "single (this process), multi (MultiSyncCollector, local processes) or ray "
+            "(RayCollector)"
+        },
+    )
+    num_collectors: int = field(
+        default=2, metadata={"help": "workers of the multi and ray collectors"}
+    )
+    address: str = field(
+        default="", metadata={"help": "Ray cluster address ('' = start a local Ray instance)"}
+    )
     lr: float = field(default=2.5e-4, metadata={"help": "Adam learning rate"})
     batch_size: int = field(default=128, metadata={"help": "transitions per gradient step"})
     eval_interval: int = field(
@@ -310,6 +323,9 @@ def train_dqn(settings: TrainDQNSettings) -> int:
         init_random_frames=0 if settings.init_qnet else DQNConfig.init_random_frames,
         total_frames=settings.frames,
         num_envs=settings.num_envs,
+        collector=settings.collector,
+        num_collectors=settings.num_collectors if settings.collector != "single" else 1,
+        ray_address=settings.address or None,
         lr=settings.lr,
         batch_size=settings.batch_size,
         eval_interval=settings.eval_interval,
@@ -337,13 +353,20 @@ def train_dqn(settings: TrainDQNSettings) -> int:
 
 @dataclass
 class EvaluateSettings:
-    """Run one controller over August under one fault setting and print θ, cost and energy."""
+    """Run controllers over August under fault settings and print θ, cost and energy. Lists
+    (--controller dqn,ftf --x 0,0.2,0.4) make a grid whose cells run in parallel, locally or
+    on Ray (--engine ray)."""
 
-    controller: str = field(default="ftf", metadata={"help": "onoff, dqn, ftf or filter"})
+    controller: str = field(
+        default="ftf", metadata={"help": "onoff, dqn, ftf or filter; a comma list for several"}
+    )
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
     backend: str = field(default="rc", metadata={"help": "simulator: rc, energyplus or fmu"})
     faults: str = field(default="iid", metadata={"help": "iid or continuous"})
-    x: float = field(default=0.2, metadata={"help": "p1 (iid) or duration in minutes (continuous)"})
+    x: str = field(
+        default="0.2",
+        metadata={"help": "p1 (iid) or duration in minutes (continuous); a comma list for several"},
+    )
     replicas: int = field(default=3, metadata={"help": "buildings run at once"})
     days: int = field(default=31, metadata={"help": "days from 08-01"})
     seed: int = field(default=0, metadata={"help": "seed"})
@@ -351,40 +374,93 @@ class EvaluateSettings:
         default=Path(__file__).parent / "pretrained",
         metadata={"help": "folder with <preset>_{qnet,predictor,selector}.pt"},
     )
-    out: str = field(default="", metadata={"help": "optional JSON file for the result"})
+    engine: str = field(
+        default="",
+        metadata={"help": "where cells run: local (process pool) or ray; '' = in this process"},
+    )
+    address: str = field(
+        default="", metadata={"help": "Ray cluster address ('' = start a local Ray instance)"}
+    )
+    workers: int = field(default=0, metadata={"help": "processes / local Ray CPUs (0 = all)"})
+    cells: str = field(
+        default="",
+        metadata={"help": "folder for per-cell records; a rerun skips cells saved there"},
+    )
+    out: str = field(default="", metadata={"help": "optional JSON file for the results"})
+
+
+def _parse_list(text: str, name: str, parse: Callable[[str], typing.Any]) -> list:
+    items = [item.strip() for item in str(text).split(",") if item.strip()]
+    if not items:
+        raise ValueError(f"--{name} needs at least one value, got {text!r}")
+    try:
+        return [parse(item) for item in items]
+    except ValueError as err:
+        raise ValueError(f"--{name}: cannot read {text!r} ({err})") from err
 
 
 def evaluate(settings: EvaluateSettings) -> int:
-    from torchrl_hvac.envs import Period
-    from torchrl_hvac.evaluation.evaluate import LearnedParts
-    from torchrl_hvac.evaluation.evaluate import evaluate as run
-    from torchrl_hvac.evaluation.report import model_paths
-    from torchrl_hvac.evaluation.sweep import fault_models
+    import tempfile
 
-    result = run(
-        settings.controller,
-        settings.preset,
-        fault_models(settings.faults, settings.x),
-        parts=LearnedParts(**model_paths(settings.models, settings.preset)),
+    from torchrl_hvac.distributed import ENGINES
+    from torchrl_hvac.evaluation.evaluate import CONTROLLERS
+    from torchrl_hvac.evaluation.report import model_paths
+    from torchrl_hvac.evaluation.sweep import (
+        TABLES,
+        Cell,
+        SweepSettings,
+        cell_jobs,
+        run_cached,
+        run_cell,
+    )
+
+    if settings.faults not in TABLES:
+        raise ValueError(f"--faults must be one of {list(TABLES)}, got {settings.faults!r}")
+    if settings.engine not in ("", *ENGINES):
+        raise ValueError(f"--engine must be one of {ENGINES} (or ''), got {settings.engine!r}")
+    controllers = _parse_list(settings.controller, "controller", str)
+    for controller in controllers:
+        if controller not in CONTROLLERS:
+            raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
+    xs = _parse_list(settings.x, "x", float)
+    cells = [Cell(settings.preset, settings.faults, x, c) for x in xs for c in controllers]
+    sweep_settings = SweepSettings(
         replicas=settings.replicas,
         seed=settings.seed,
-        period=Period("08-01", settings.days),
+        period_days=settings.days,
         backend=settings.backend,
     )
-    print(
-        f"{settings.controller} on {settings.preset}, {settings.faults} x={settings.x:g}: "
-        "θ per zone (%) "
-        + ", ".join(
-            f"{t:.2f} ± {s:.2f}" for t, s in zip(result["theta"], result["theta_std"], strict=True)
+    models = model_paths(settings.models, settings.preset)
+    if len(cells) == 1 and not settings.engine and not settings.cells:
+        records = {cells[0].name: run_cell(cells[0], models, sweep_settings)}
+    else:
+        with tempfile.TemporaryDirectory() as scratch:
+            records = run_cached(
+                cell_jobs(cells, lambda preset: models, sweep_settings),
+                settings.cells or scratch,
+                dataclasses.asdict(sweep_settings),
+                workers=settings.workers or None,
+                engine=settings.engine or "local",
+                address=settings.address or None,
+                desc="evaluate",
+            )
+    results = {cell.name: records[cell.name]["result"] for cell in cells}
+    for cell in cells:
+        result = results[cell.name]
+        print(
+            f"{cell.controller} on {cell.preset}, {cell.table} x={cell.x:g}: θ per zone (%) "
+            + ", ".join(
+                f"{t:.2f} ± {s:.2f}"
+                for t, s in zip(result["theta"], result["theta_std"], strict=True)
+            )
+            + f"; cost ${result['cost']:.2f} ± {result['cost_std']:.2f}; "
+            f"{result['energy_kwh']:.1f} kWh"
         )
-        + f"; cost ${result['cost']:.2f} ± {result['cost_std']:.2f}; "
-        f"{result['energy_kwh']:.1f} kWh"
-    )
     if settings.out:
-        write_json(
-            settings.out,
-            {"settings": {k: str(v) for k, v in vars(settings).items()}, "result": result},
-        )
+        payload = {"settings": {k: str(v) for k, v in vars(settings).items()}, "cells": results}
+        if len(cells) == 1:
+            payload["result"] = results[cells[0].name]
+        write_json(settings.out, payload)
     return 0
 
 
@@ -403,7 +479,15 @@ class ReproduceSettings:
     quick: bool = field(default=False, metadata={"help": "tiny budgets, for tests"})
     replicas: int = field(default=3, metadata={"help": "buildings per cell"})
     seed: int = field(default=0, metadata={"help": "seed"})
-    workers: int = field(default=0, metadata={"help": "sweep processes (0 = every core)"})
+    workers: int = field(
+        default=0, metadata={"help": "sweep processes / local Ray CPUs (0 = every core)"}
+    )
+    engine: str = field(
+        default="local", metadata={"help": "where sweep cells run: local (process pool) or ray"}
+    )
+    address: str = field(
+        default="", metadata={"help": "Ray cluster address ('' = start a local Ray instance)"}
+    )
     dqn_frames: int = field(default=200_000, metadata={"help": "DQN budget per preset"})
     mal_seeds: int = field(
         default=3, metadata={"help": "seeds of the model-assisted table (SEED, SEED + 1, ...)"}
@@ -414,11 +498,14 @@ REPRODUCE_TABLES = ("faults", "mal", "all")
 
 
 def reproduce(settings: ReproduceSettings) -> int:
+    from torchrl_hvac.distributed import ENGINES
     from torchrl_hvac.evaluation.mal import reproduce_mal
     from torchrl_hvac.evaluation.report import reproduce as run
 
     if settings.table not in REPRODUCE_TABLES:
         raise ValueError(f"--table must be one of {REPRODUCE_TABLES}, got {settings.table!r}")
+    if settings.engine not in ENGINES:
+        raise ValueError(f"--engine must be one of {ENGINES}, got {settings.engine!r}")
     if settings.mal_seeds < 1:
         raise ValueError(f"--mal-seeds must be >= 1, got {settings.mal_seeds}")
     always = ("table", "backend", "out")
@@ -439,6 +526,8 @@ def reproduce(settings: ReproduceSettings) -> int:
             replicas=settings.replicas,
             seed=settings.seed,
             workers=settings.workers or None,
+            engine=settings.engine,
+            address=settings.address or None,
             dqn_frames=settings.dqn_frames,
             command=command,
         )
@@ -449,6 +538,8 @@ def reproduce(settings: ReproduceSettings) -> int:
             backend=settings.backend,
             seeds=range(settings.seed, settings.seed + settings.mal_seeds),
             workers=settings.workers or None,
+            engine=settings.engine,
+            address=settings.address or None,
             quick=settings.quick,
             command=command,
         )
@@ -665,9 +756,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     settings_type, run = COMMANDS[args.command]
     values = {f.name: getattr(args, f.name) for f in dataclasses.fields(settings_type)}
+    from torchrl_hvac.distributed import ClusterError, MissingExtraError
+    from torchrl_hvac.evaluation.sweep import SweepError
+
     try:
         return run(settings_type(**values))
-    except ValueError as err:
+    except (ValueError, MissingExtraError, ClusterError, SweepError) as err:
         print(f"torchrl-hvac {args.command}: error: {err}", file=sys.stderr)
         return 2
 

@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from torchrl_hvac._io import atomic_write, versions, write_json
+from torchrl_hvac.distributed import FileArg
 from torchrl_hvac.evaluation.paper import PAPER_MAL
 from torchrl_hvac.evaluation.plots import pyplot, save_figure
 from torchrl_hvac.evaluation.sweep import run_cached
@@ -283,7 +284,8 @@ def write_mal_report(out: Path, results: dict) -> Path:
         f"Seeds: {results['seeds']} (network initialisation, synthetic batches, shuffling; the "
         f"data are fixed: training July 1 + 8 days seed 0, test August 1 + 7 days seed 1); "
         f"fault-free training and test as in the paper; the cells took "
-        f"{results['cell_seconds'] / 60:.0f} CPU-min on {results['workers']} workers (cells "
+        f"{results['cell_seconds'] / 60:.0f} CPU-min on {results['workers']} workers, "
+        f"{results.get('engine', 'local')} engine (cells "
         f"already in `mal_cells/` are reused, not rerun; this invocation took "
         f"{results['wall_time_s'] / 60:.1f} min); versions "
         + ", ".join(f"{k} {v}" for k, v in results["versions"].items())
@@ -332,6 +334,8 @@ def reproduce_mal(
     backend: str = "rc",
     seeds=(0, 1, 2),
     workers: int | None = None,
+    engine: str = "local",
+    address: str | None = None,
     quick: bool = False,
     command: str = "",
     progress: bool = True,
@@ -344,7 +348,10 @@ def reproduce_mal(
     Keyword Args:
         backend: the simulator the data come from. Defaults to ``"rc"``.
         seeds: training seeds. Defaults to ``(0, 1, 2)``.
-        workers: processes; ``None`` uses every core. Defaults to ``None``.
+        workers: processes (or local Ray CPUs); ``None`` uses every core. Defaults to ``None``.
+        engine: where the cells run, ``"local"`` or ``"ray"``
+            (:func:`~torchrl_hvac.evaluation.sweep.run_cached`). Defaults to ``"local"``.
+        address: the Ray cluster; ``None`` starts a local instance. Defaults to ``None``.
         quick: one day of data, two small sizes, tiny budgets (for tests). Defaults to
             ``False``.
         command: the command line to record. Defaults to ``""``.
@@ -377,7 +384,7 @@ def reproduce_mal(
     with tempfile.TemporaryDirectory() as scratch:
         data = str(save_data(Path(scratch) / "runs.pt", runs, {"settings": asdict(settings)}))
         jobs = {
-            f"{size}-{seed}": (run_mal_cell, (size, seed, data, settings))
+            f"{size}-{seed}": (run_mal_cell, (size, seed, FileArg(data), settings))
             for size in sizes
             for seed in seeds
         }
@@ -386,6 +393,8 @@ def reproduce_mal(
             out / "mal_cells",
             record_settings(settings, network),
             workers=workers,
+            engine=engine,
+            address=address,
             progress=progress,
             desc="model-assisted table",
         )
@@ -416,6 +425,7 @@ def reproduce_mal(
         "settings": asdict(settings),
         "cell_seconds": sum(r["seconds"] for r in records.values()),
         "workers": workers or os.cpu_count(),
+        "engine": engine,
         "wall_time_s": time.perf_counter() - started,
     }
     plot_mal(table, sizes, out / "mal_rmse.png")

@@ -212,7 +212,8 @@ def write_report(out: Path, results: dict) -> Path:
         f"initial temperatures and fault draws); period {results['period']}; wall time "
         f"{results['wall_time_s'] / 60:.1f} min ({results['cells']} cells, "
         f"{results['cell_seconds'] / 60:.1f} CPU-min of evaluation on {results['workers']} "
-        f"workers; cells already in `cells/` are reused, not rerun); versions "
+        f"workers, {results.get('engine', 'local')} engine; cells already in `cells/` are "
+        "reused, not rerun); versions "
         + ", ".join(f"{k} {v}" for k, v in results["versions"].items())
         + ".",
         "",
@@ -282,6 +283,8 @@ def reproduce(
     replicas: int = 3,
     seed: int = 0,
     workers: int | None = None,
+    engine: str = "local",
+    address: str | None = None,
     dqn_frames: int = 200_000,
     command: str = "",
     progress: bool = True,
@@ -299,7 +302,11 @@ def reproduce(
             for tests. Defaults to ``False``.
         replicas: buildings per cell. Defaults to ``3``.
         seed: seed of the sweep and the training. Defaults to ``0``.
-        workers: sweep processes; ``None`` uses every core. Defaults to ``None``.
+        workers: sweep processes (or local Ray CPUs); ``None`` uses every core. Defaults to
+            ``None``.
+        engine: where the sweep's cells run, ``"local"`` or ``"ray"``
+            (:func:`~torchrl_hvac.evaluation.sweep.run_cached`). Defaults to ``"local"``.
+        address: the Ray cluster; ``None`` starts a local instance. Defaults to ``None``.
         dqn_frames: DQN training budget per preset, control steps. Defaults to ``200_000``.
         command: the command line to record. Defaults to ``""``.
         progress: show progress bars. Defaults to ``True``.
@@ -356,6 +363,8 @@ def reproduce(
         out,
         settings,
         workers=workers,
+        engine=engine,
+        address=address,
         progress=progress,
     )
     sweep_seconds = time.perf_counter() - sweep_started
@@ -396,6 +405,7 @@ def reproduce(
         "cells": len(records),
         "cell_seconds": sum(r.get("seconds", 0.0) for r in records.values()),
         "workers": workers or os.cpu_count(),
+        "engine": engine,
         "tables": tables,
         "claims": [{"claim": c, "holds": h, "measured": m} for c, h, m in check_claims(tables)],
     }

@@ -11,17 +11,17 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
-from multiprocessing import get_context
 from pathlib import Path
 
 from tqdm.auto import tqdm
 
 from torchrl_hvac._io import atomic_write
+from torchrl_hvac.distributed import FileArg, make_engine, short_error
 from torchrl_hvac.envs import Period
-from torchrl_hvac.evaluation.evaluate import CONTROLLERS, LearnedParts, evaluate
+from torchrl_hvac.evaluation.evaluate import CONTROLLERS, NEEDS, LearnedParts, evaluate
 from torchrl_hvac.transforms import ContinuousFault, FaultModel, IIDFault
 
 #: The paper's continuous-fault start probability p₂.
@@ -132,32 +132,51 @@ def load_cached(path: Path, settings: dict) -> dict | None:
     return saved if saved.get("settings") == json.loads(json.dumps(settings)) else None
 
 
+class SweepError(RuntimeError):
+    """Some jobs of a sweep failed after every retry; the others' records are saved."""
+
+
 def run_cached(
     jobs: dict[str, tuple[Callable[..., dict], tuple | Callable[[], tuple]]],
     folder: str | Path,
     settings: dict,
     *,
     workers: int | None = None,
+    engine: str = "local",
+    address: str | None = None,
+    retries: int = 2,
     progress: bool = True,
     desc: str = "sweep",
 ) -> dict[str, dict]:
-    """Runs ``{name: (function, args)}`` on a spawn process pool, each record saved as it ends.
+    """Runs ``{name: (function, args)}`` on an engine, each record saved as it comes back.
 
     A job whose ``folder/<name>.json`` was written under the same ``settings`` is not rerun;
     every function must return a record carrying ``"settings": settings``. Records are written
-    atomically, so an interrupted run resumes where it stopped.
+    atomically by this process (``"attempts"`` added), so an interrupted run resumes where it
+    stopped. A job that raises, or whose worker dies, is resubmitted up to ``retries`` times,
+    each retry reported on stderr; jobs still failing after that raise a :class:`SweepError`
+    once every other job has ended and been saved.
 
     Args:
         jobs: what to run, by record name: ``(function, args)``, ``args`` a tuple or a
-            function returning it (called only for the jobs that run).
+            function returning it (called only for the jobs that run). Files the function reads
+            should be given as :class:`~torchrl_hvac.distributed.FileArg`.
         folder: where the records live.
         settings: what a saved record must have been made under to be reused.
 
     Keyword Args:
-        workers: processes; ``None`` uses every core. Defaults to ``None``.
+        workers: local processes, or the CPUs of a fresh local Ray instance; ``None`` uses
+            every core. Defaults to ``None``.
+        engine: ``"local"`` (process pool) or ``"ray"`` (:mod:`torchrl_hvac.distributed`).
+            Defaults to ``"local"``.
+        address: the Ray cluster for ``engine="ray"``; ``None`` starts a local instance.
+            Defaults to ``None``.
+        retries: resubmissions of a failed job. Defaults to ``2``.
         progress: show a progress bar. Defaults to ``True``.
         desc: the progress bar's label. Defaults to ``"sweep"``.
     """
+    if int(retries) != retries or retries < 0:
+        raise ValueError(f"retries must be a non-negative integer, got {retries}")
     folder = Path(folder)
     records, todo = {}, {}
     for name, job in jobs.items():
@@ -166,22 +185,63 @@ def run_cached(
             records[name] = saved
         else:
             todo[name] = job
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    if not todo:
+        return records
+    runner = make_engine(
+        engine, workers=max(1, min(workers or os.cpu_count() or 1, len(todo))), address=address
+    )
     bar = tqdm(total=len(jobs), initial=len(records), desc=desc, unit="cell", disable=not progress)
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = {
-            pool.submit(fn, *(args() if callable(args) else args)): name
-            for name, (fn, args) in todo.items()
-        }
-        for future in as_completed(futures):
-            name = futures[future]
-            record = future.result()
-            text = json.dumps(record, indent=1)
-            atomic_write(folder / f"{name}.json", lambda tmp, t=text: Path(tmp).write_text(t))
-            records[name] = record
-            bar.update(1)
-    bar.close()
+    calls = {name: (fn, args() if callable(args) else args) for name, (fn, args) in todo.items()}
+    attempts = dict.fromkeys(calls, 0)
+    failed: dict[str, str] = {}
+    try:
+        running = {runner.submit(*call): name for name, call in calls.items()}
+        while running:
+            for handle, record, error in runner.wait(list(running)):
+                name = running.pop(handle)
+                attempts[name] += 1
+                if error is None:
+                    record = {**record, "attempts": attempts[name]}
+                    text = json.dumps(record, indent=1)
+                    atomic_write(
+                        folder / f"{name}.json", lambda tmp, t=text: Path(tmp).write_text(t)
+                    )
+                    records[name] = record
+                    bar.update(1)
+                elif attempts[name] <= retries:
+                    tqdm.write(
+                        f"{desc}: {name} failed ({short_error(error)}); "
+                        f"retry {attempts[name]} of {retries}",
+                        file=sys.stderr,
+                    )
+                    running[runner.submit(*calls[name])] = name
+                else:
+                    failed[name] = short_error(error)
+    finally:
+        bar.close()
+        runner.close()
+    if failed:
+        lines = "\n".join(f"  {name}: {error}" for name, error in sorted(failed.items()))
+        raise SweepError(
+            f"{len(failed)} of {len(jobs)} jobs failed after {retries} retries:\n{lines}\n"
+            f"the {len(records)} finished ones are saved in {str(folder)!r}; "
+            "rerun the same command to run only the missing ones"
+        )
     return records
+
+
+def cell_jobs(
+    cells: Sequence[Cell], parts: Callable[[str], dict[str, str]], settings: SweepSettings
+) -> dict[str, tuple]:
+    """:func:`run_cached` jobs for ``cells``: each gets the checkpoints its controller needs,
+    as :class:`~torchrl_hvac.distributed.FileArg`."""
+
+    def args(cell: Cell) -> tuple:
+        paths = parts(cell.preset)
+        files = {name: FileArg(str(paths[name])) for name in NEEDS[cell.controller]}
+        return cell, files, settings
+
+    return {cell.name: (run_cell, lambda c=cell: args(c)) for cell in cells}
 
 
 def sweep(
@@ -191,6 +251,9 @@ def sweep(
     settings: SweepSettings | None = None,
     *,
     workers: int | None = None,
+    engine: str = "local",
+    address: str | None = None,
+    retries: int = 2,
     progress: bool = True,
 ) -> dict[str, dict]:
     """Runs every cell not already saved under ``out/cells``; returns ``{cell name: record}``.
@@ -202,13 +265,20 @@ def sweep(
         settings: how each cell runs. Defaults to :class:`SweepSettings` ``()``.
 
     Keyword Args:
-        workers: processes; ``None`` uses every core. Defaults to ``None``.
+        workers: processes (or local Ray CPUs); ``None`` uses every core. Defaults to ``None``.
+        engine: ``"local"`` or ``"ray"``, see :func:`run_cached`. Defaults to ``"local"``.
+        address: the Ray cluster; ``None`` starts a local instance. Defaults to ``None``.
+        retries: resubmissions of a failed cell. Defaults to ``2``.
         progress: show a progress bar. Defaults to ``True``.
     """
     settings = settings if settings is not None else SweepSettings()
-    jobs = {
-        cell.name: (run_cell, lambda c=cell: (c, parts(c.preset), settings)) for cell in cells
-    }
     return run_cached(
-        jobs, Path(out) / "cells", asdict(settings), workers=workers, progress=progress
+        cell_jobs(cells, parts, settings),
+        Path(out) / "cells",
+        asdict(settings),
+        workers=workers,
+        engine=engine,
+        address=address,
+        retries=retries,
+        progress=progress,
     )

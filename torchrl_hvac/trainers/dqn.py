@@ -17,9 +17,11 @@ import dataclasses
 import time
 import warnings
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import torch
+from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, ReplayBuffer
@@ -34,6 +36,9 @@ from torchrl_hvac.modules.networks import QNet, QNetConfig, seeded
 from torchrl_hvac.transforms.pipeline import make_env
 
 LOGGERS = ("csv", "tensorboard", "none")
+#: How frames are collected: one ``Collector`` on a batched env in this process, a
+#: ``MultiSyncCollector`` of local worker processes, or TorchRL's ``RayCollector``.
+COLLECTORS = ("single", "multi", "ray")
 
 
 @dataclass
@@ -80,6 +85,14 @@ class DQNConfig:
         init_qnet: start from the Q-network in this checkpoint (e.g. one trained on the RC
             building, to fine-tune on EnergyPlus) instead of a fresh one; ``hidden`` is then
             the checkpoint's. Defaults to ``None``.
+        collector: ``"single"`` (one ``Collector`` stepping all ``num_envs`` buildings in this
+            process), ``"multi"`` (``MultiSyncCollector``: ``num_collectors`` local processes)
+            or ``"ray"`` (``RayCollector``: ``num_collectors`` Ray actors, local or on the
+            cluster at ``ray_address``); each worker simulates ``num_envs / num_collectors``
+            buildings, seeded ``seed + i``. Defaults to ``"single"``.
+        num_collectors: workers of the ``"multi"`` and ``"ray"`` collectors. Defaults to ``1``.
+        ray_address: the Ray cluster of ``collector="ray"``; ``None`` starts a local Ray
+            instance (loopback, one CPU per collector). Defaults to ``None``.
         log_dir: folder for logs and checkpoints. Defaults to ``Path("runs/dqn")``.
         logger: ``"csv"``, ``"tensorboard"`` or ``"none"``. Defaults to ``"csv"``.
         progress: show a progress bar. Defaults to ``True``.
@@ -112,6 +125,9 @@ class DQNConfig:
     keep_best: bool = True
     seed: int = 0
     init_qnet: Path | None = None
+    collector: str = "single"
+    num_collectors: int = 1
+    ray_address: str | None = None
     log_dir: Path = field(default_factory=lambda: Path("runs/dqn"))
     logger: str = "csv"
     progress: bool = True
@@ -127,6 +143,7 @@ class DQNConfig:
             "eps_frames": self.eps_frames,
             "target_update_interval": self.target_update_interval,
             "eval_days": self.eval_days,
+            "num_collectors": self.num_collectors,
         }
         bad = {name: value for name, value in positive.items() if int(value) < 1}
         if bad:
@@ -146,6 +163,15 @@ class DQNConfig:
             raise ValueError(
                 f"target_update must be 'soft' or 'hard' and target_tau in (0, 1], got "
                 f"{self.target_update!r}, {self.target_tau}"
+            )
+        if self.collector not in COLLECTORS:
+            raise ValueError(f"collector must be one of {COLLECTORS}, got {self.collector!r}")
+        if self.collector != "single" and (
+            self.num_envs % self.num_collectors or self.frames_per_batch % self.num_collectors
+        ):
+            raise ValueError(
+                f"num_envs ({self.num_envs}) and frames_per_batch ({self.frames_per_batch}) must "
+                f"be multiples of num_collectors ({self.num_collectors})"
             )
         if self.logger not in LOGGERS:
             raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
@@ -206,15 +232,15 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
         >>> trainer.train()
     """
     config = config if config is not None else DQNConfig()
-    if env is None:
-        env = make_env(
-            config.preset,
-            config.backend,
-            batch_size=(config.num_envs,),
-            period="train",
-            seed=config.seed,
-            **config.reward_overrides(),
+    if env is not None and config.collector != "single":
+        raise ValueError(
+            f"env= is for collector='single'; the {config.collector!r} collector builds its "
+            "envs in its workers"
         )
+    if env is None:
+        # with worker collectors, this env only gives the specs
+        shard = config.num_envs if config.collector == "single" else 1
+        env = training_env(config, 0, shard)
     if config.init_qnet is not None:
         start, _ = load_checkpoint(config.init_qnet, kind="qnet")
         actor = actor_from_qnet(start.train(), env)
@@ -226,14 +252,7 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
         eps_end=config.eps_end,
         annealing_num_steps=config.eps_frames,
     )
-    collector = Collector(
-        env,
-        TensorDictSequential(actor, greedy),
-        frames_per_batch=config.frames_per_batch,
-        total_frames=config.total_frames,
-        init_random_frames=config.init_random_frames,
-        auto_register_policy_transforms=False,
-    )
+    collector = make_collector(config, env, TensorDictSequential(actor, greedy))
     loss = DQNLoss(
         actor,
         delay_value=True,
@@ -273,6 +292,62 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
     if config.eval_interval:
         trainer.register_op("post_steps", trainer.evaluation)
     return trainer
+
+
+def training_env(config: DQNConfig, shard: int, num_envs: int):
+    """The training env of collector worker ``shard``: ``num_envs`` fault-free buildings on
+    random training days, seeded ``config.seed + shard``."""
+    return make_env(
+        config.preset,
+        config.backend,
+        batch_size=(num_envs,),
+        period="train",
+        seed=config.seed + shard,
+        **config.reward_overrides(),
+    )
+
+
+def make_collector(config: DQNConfig, env, policy):
+    """The collector ``config.collector`` names, stepping ``policy``.
+
+    ``"single"`` steps ``env`` here; ``"multi"`` and ``"ray"`` build
+    ``config.num_collectors`` envs of :func:`training_env` in their workers (``env`` then only
+    gave the specs and is closed). The stock trainer sends the learner's weights, and the
+    annealed epsilon, to the workers after every batch.
+    """
+    common = {
+        "frames_per_batch": config.frames_per_batch,
+        "total_frames": config.total_frames,
+        "init_random_frames": config.init_random_frames,
+    }
+    if config.collector == "single":
+        return Collector(env, policy, auto_register_policy_transforms=False, **common)
+    env.close()
+    shard = config.num_envs // config.num_collectors
+    makers = [partial(training_env, config, i, shard) for i in range(config.num_collectors)]
+    if config.collector == "multi":
+        from torchrl.collectors import MultiSyncCollector
+
+        return MultiSyncCollector(
+            makers, policy, cat_results="stack", auto_register_policy_transforms=False, **common
+        )
+    from torchrl_hvac.distributed import ray_init_options, require_ray
+
+    require_ray()
+    from torchrl.collectors.distributed import RayCollector
+
+    collector = RayCollector(
+        makers,
+        policy,
+        sync=True,
+        num_collectors=config.num_collectors,
+        ray_init_config=ray_init_options(config.ray_address, config.num_collectors),
+        remote_configs={"num_cpus": 1, "num_gpus": 0},
+        collector_kwargs={"auto_register_policy_transforms": False},
+        **common,
+    )
+    collector.update_policy_weights_(TensorDict.from_module(policy))
+    return collector
 
 
 def _make_logger(config: DQNConfig):
