@@ -488,7 +488,13 @@ class ReproduceSettings:
     address: str = field(
         default="", metadata={"help": "Ray cluster address ('' = start a local Ray instance)"}
     )
-    dqn_frames: int = field(default=200_000, metadata={"help": "DQN budget per preset"})
+    dqn_frames: int = field(
+        default=200_000, metadata={"help": "DQN budget per preset on the RC building"}
+    )
+    finetune_frames: int = field(
+        default=100_000,
+        metadata={"help": "other backends: fine-tuning of the RC DQN on them (0 = use as is)"},
+    )
     mal_seeds: int = field(
         default=3, metadata={"help": "seeds of the model-assisted table (SEED, SEED + 1, ...)"}
     )
@@ -529,6 +535,7 @@ def reproduce(settings: ReproduceSettings) -> int:
             engine=settings.engine,
             address=settings.address or None,
             dqn_frames=settings.dqn_frames,
+            finetune_frames=settings.finetune_frames,
             command=command,
         )
         reports.append(("report.md", results))

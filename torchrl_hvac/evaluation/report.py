@@ -224,11 +224,11 @@ def write_report(out: Path, results: dict) -> Path:
         "paper's rows come from its EnergyPlus buildings in Riverside, CA (Tables 3–6); ours "
         f"are our {backend} buildings in Fresno, CA, so compare shapes, not absolute values.",
         "",
-        "## Claims",
-        "",
-        "| claim | holds | measured |",
-        "|---|---|---|",
     ]
+    if "dqn_training" in results:
+        training = results["dqn_training"].items()
+        lines += ["DQN weights: " + "; ".join(f"{p}: {how}" for p, how in training) + ".", ""]
+    lines += ["## Claims", "", "| claim | holds | measured |", "|---|---|---|"]
     for claim, holds, numbers in check_claims(tables):
         verdict = "—" if holds is None else ("yes" if holds else "**no**")
         lines.append(f"| {claim} | {verdict} | {numbers} |")
@@ -245,6 +245,23 @@ def write_report(out: Path, results: dict) -> Path:
     ]
     text = "\n".join(lines)
     return atomic_write(out / "report.md", lambda tmp: Path(tmp).write_text(text))
+
+
+def dqn_training(path: str | Path) -> str:
+    """How the Q-network in ``path`` was trained, from its checkpoint, in words."""
+    from torchrl_hvac.modules.checkpoint import load_checkpoint
+
+    _, meta = load_checkpoint(path, kind="qnet")
+    dqn = meta.get("dqn", {})
+    text = (
+        f"{dqn.get('total_frames', '?')} frames on {dqn.get('num_envs', '?')} "
+        f"{dqn.get('backend', '?')} buildings"
+    )
+    if dqn.get("init_qnet"):
+        text += f" from {Path(dqn['init_qnet']).name}"
+    if "frames" in meta.get("eval", {}):
+        text += f", kept the network of frame {meta['eval']['frames']}"
+    return text
 
 
 def plot_curves(tables: dict, path: Path) -> Path:
@@ -274,6 +291,75 @@ def plot_curves(tables: dict, path: Path) -> Path:
     return save_figure(fig, path)
 
 
+def train_controller(
+    preset: str,
+    models: Path,
+    *,
+    backend: str = "rc",
+    seed: int = 0,
+    dqn_frames: int = 200_000,
+    finetune_frames: int = 100_000,
+    quick: bool = False,
+    progress: bool = True,
+) -> Path:
+    """Trains ``models/<preset>_qnet.pt``: the DQN on the RC building of ``preset``, then, for
+    another backend, fine-tuned on it.
+
+    Training on EnergyPlus from scratch would need millions of simulated minutes at about
+    2,400 per second per building; instead the RC-trained network (kept as
+    ``<preset>_qnet_rc.pt``, reused when present) is fine-tuned on ``finetune_frames`` control
+    steps of 16 buildings of ``backend``, starting at ε = 0.2 without random frames, and the
+    network with the best 3-day validation return is kept (``docs/controllers.md``).
+    """
+    from torchrl_hvac.trainers.dqn import DQNConfig, train_dqn
+
+    target = Path(model_paths(models, preset)["qnet"])
+    rc_qnet = target if backend == "rc" else models / f"{preset}_qnet_rc.pt"
+    stages = []
+    if not rc_qnet.is_file():
+        stages.append(
+            (
+                rc_qnet,
+                DQNConfig(
+                    preset=preset,
+                    backend="rc",
+                    total_frames=2 * 384 if quick else dqn_frames,
+                    init_random_frames=0 if quick else 2_000,
+                    eps_frames=384 if quick else dqn_frames // 2,
+                    eval_interval=384 if quick else 10_000,
+                    eval_days=1 if quick else 7,
+                    seed=seed,
+                ),
+            )
+        )
+    if backend != "rc":
+        frames = min(finetune_frames, 384) if quick else finetune_frames
+        if frames:
+            finetune = DQNConfig(
+                preset=preset,
+                backend=backend,
+                init_qnet=rc_qnet,
+                num_envs=2 if quick else 16,
+                total_frames=frames,
+                init_random_frames=0,
+                eps_init=0.2,
+                eps_frames=max(1, frames // 2),
+                eval_interval=384 if quick else 10_000,
+                eval_days=1 if quick else 3,
+                seed=seed,
+            )
+            stages.append((target, finetune))
+    for path, config in stages:
+        with tempfile.TemporaryDirectory() as scratch:
+            config.log_dir, config.logger, config.progress = Path(scratch), "none", progress
+            train_dqn(config)
+            trained = Path(scratch) / "qnet.pt"
+            atomic_write(path, lambda tmp, src=trained: shutil.copyfile(src, tmp))
+    if not target.is_file():  # another backend, no fine-tuning: the RC weights as they are
+        atomic_write(target, lambda tmp: shutil.copyfile(rc_qnet, tmp))
+    return target
+
+
 def reproduce(
     out: str | Path,
     *,
@@ -286,6 +372,7 @@ def reproduce(
     engine: str = "local",
     address: str | None = None,
     dqn_frames: int = 200_000,
+    finetune_frames: int = 100_000,
     command: str = "",
     progress: bool = True,
 ) -> dict:
@@ -307,11 +394,14 @@ def reproduce(
         engine: where the sweep's cells run, ``"local"`` or ``"ray"``
             (:func:`~torchrl_hvac.evaluation.sweep.run_cached`). Defaults to ``"local"``.
         address: the Ray cluster; ``None`` starts a local instance. Defaults to ``None``.
-        dqn_frames: DQN training budget per preset, control steps. Defaults to ``200_000``.
+        dqn_frames: DQN training budget per preset on the RC building, control steps.
+            Defaults to ``200_000``.
+        finetune_frames: on another backend, control steps of fine-tuning the RC-trained DQN
+            on it (:func:`train_controller`); ``0`` uses the RC weights as they are. Defaults to
+            ``100_000``.
         command: the command line to record. Defaults to ``""``.
         progress: show progress bars. Defaults to ``True``.
     """
-    from torchrl_hvac.trainers.dqn import DQNConfig, train_dqn
     from torchrl_hvac.trainers.pretrain import pretrain
 
     out = Path(out)
@@ -335,24 +425,16 @@ def reproduce(
                 **budget,
             )
         if not Path(paths["qnet"]).is_file():
-            with tempfile.TemporaryDirectory() as scratch:
-                # The DQN trains on the RC building of the preset on every backend: training on
-                # EnergyPlus directly needs millions of simulated minutes (docs/controllers.md).
-                config = DQNConfig(
-                    preset=preset,
-                    backend="rc",
-                    total_frames=2 * 384 if quick else dqn_frames,
-                    init_random_frames=0 if quick else 2_000,
-                    eps_frames=384 if quick else dqn_frames // 2,
-                    eval_interval=384 if quick else 10_000,
-                    eval_days=1 if quick else 7,
-                    seed=seed,
-                    log_dir=Path(scratch),
-                    logger="none",
-                    progress=progress,
-                )
-                train_dqn(config)
-                shutil.copyfile(Path(scratch) / "qnet.pt", paths["qnet"])
+            train_controller(
+                preset,
+                models,
+                backend=backend,
+                seed=seed,
+                dqn_frames=dqn_frames,
+                finetune_frames=finetune_frames,
+                quick=quick,
+                progress=progress,
+            )
     settings = SweepSettings(
         replicas=replicas, seed=seed, period_days=1 if quick else 31, backend=backend
     )
@@ -400,6 +482,9 @@ def reproduce(
         "backend": backend,
         "sweep": asdict(settings),
         "models": {preset: model_paths(models, preset) for preset in PRESETS},
+        "dqn_training": {
+            preset: dqn_training(model_paths(models, preset)["qnet"]) for preset in PRESETS
+        },
         "wall_time_s": time.perf_counter() - started,
         "sweep_wall_time_s": sweep_seconds,
         "cells": len(records),
