@@ -20,6 +20,13 @@ from torchrl_hvac import keys
 from torchrl_hvac._io import versions, write_json
 
 
+def _ray_address():
+    """The ``--address`` flag every Ray-capable command shares."""
+    return field(
+        default="", metadata={"help": "Ray cluster address ('' = start a local Ray instance)"}
+    )
+
+
 @dataclass
 class DemoSettings:
     """One August week on the four-zone RC building with IID sensor faults: the pretrained DQN
@@ -297,9 +304,7 @@ class TrainDQNSettings:
     num_collectors: int = field(
         default=2, metadata={"help": "workers of the multi and ray collectors"}
     )
-    address: str = field(
-        default="", metadata={"help": "Ray cluster address ('' = start a local Ray instance)"}
-    )
+    address: str = _ray_address()
     lr: float = field(default=2.5e-4, metadata={"help": "Adam learning rate"})
     batch_size: int = field(default=128, metadata={"help": "transitions per gradient step"})
     eval_interval: int = field(
@@ -378,9 +383,7 @@ class EvaluateSettings:
         default="",
         metadata={"help": "where cells run: local (process pool) or ray; '' = in this process"},
     )
-    address: str = field(
-        default="", metadata={"help": "Ray cluster address ('' = start a local Ray instance)"}
-    )
+    address: str = _ray_address()
     workers: int = field(default=0, metadata={"help": "processes / local Ray CPUs (0 = all)"})
     cells: str = field(
         default="",
@@ -408,6 +411,7 @@ def evaluate(settings: EvaluateSettings) -> int:
     from torchrl_hvac.evaluation.sweep import (
         TABLES,
         Cell,
+        SweepError,
         SweepSettings,
         cell_jobs,
         run_cached,
@@ -435,15 +439,23 @@ def evaluate(settings: EvaluateSettings) -> int:
         records = {cells[0].name: run_cell(cells[0], models, sweep_settings)}
     else:
         with tempfile.TemporaryDirectory() as scratch:
-            records = run_cached(
-                cell_jobs(cells, lambda preset: models, sweep_settings),
-                settings.cells or scratch,
-                dataclasses.asdict(sweep_settings),
-                workers=settings.workers or None,
-                engine=settings.engine or "local",
-                address=settings.address or None,
-                desc="evaluate",
-            )
+            try:
+                records = run_cached(
+                    cell_jobs(cells, lambda preset: models, sweep_settings),
+                    settings.cells or scratch,
+                    dataclasses.asdict(sweep_settings),
+                    workers=settings.workers or None,
+                    engine=settings.engine or "local",
+                    address=settings.address or None,
+                    desc="evaluate",
+                )
+            except SweepError as err:
+                if settings.cells:
+                    raise
+                raise SweepError(
+                    f"{err}\n(without --cells the finished cells are not kept: give --cells DIR "
+                    "so that a rerun skips them)"
+                ) from err
     results = {cell.name: records[cell.name]["result"] for cell in cells}
     for cell in cells:
         result = results[cell.name]
@@ -485,9 +497,7 @@ class ReproduceSettings:
     engine: str = field(
         default="local", metadata={"help": "where sweep cells run: local (process pool) or ray"}
     )
-    address: str = field(
-        default="", metadata={"help": "Ray cluster address ('' = start a local Ray instance)"}
-    )
+    address: str = _ray_address()
     dqn_frames: int = field(
         default=200_000, metadata={"help": "DQN budget per preset on the RC building"}
     )

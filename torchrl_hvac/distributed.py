@@ -41,6 +41,13 @@ class MissingExtraError(ImportError):
 class ClusterError(RuntimeError):
     """A Ray instance could not be started, or the cluster at the given address reached."""
 
+    @classmethod
+    def wrap(cls, options: dict, err: BaseException) -> ClusterError:
+        """The error for ``ray.init(**options)`` failing with ``err``."""
+        address = options.get("address")
+        where = "a local Ray instance" if address in (None, "local") else f"{address!r}"
+        return cls(f"could not start or reach {where}: {err}")
+
 
 def require_ray():
     """The ``ray`` module, or a :class:`MissingExtraError` naming the extra to install."""
@@ -73,12 +80,10 @@ def ray_runtime(address: str | None = None, num_cpus: int | None = None) -> Iter
         yield ray
         return
     options = ray_init_options(address, num_cpus)
-    address = options["address"] if options["address"] != "local" else None
     try:
         ray.init(**options)
     except (ConnectionError, ValueError, RuntimeError) as err:
-        where = f"the Ray cluster at {address!r}" if address else "a local Ray instance"
-        raise ClusterError(f"could not start or reach {where}: {err}") from err
+        raise ClusterError.wrap(options, err) from err
     try:
         yield ray
     finally:

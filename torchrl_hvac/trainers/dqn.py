@@ -336,20 +336,20 @@ def make_collector(config: DQNConfig, env, policy):
     require_ray()
     from torchrl.collectors.distributed import RayCollector
 
+    options = ray_init_options(config.ray_address, config.num_collectors)
     try:
         collector = RayCollector(
             makers,
             policy,
             sync=True,
             num_collectors=config.num_collectors,
-            ray_init_config=ray_init_options(config.ray_address, config.num_collectors),
+            ray_init_config=options,
             remote_configs={"num_cpus": 1, "num_gpus": 0},
             collector_kwargs={"auto_register_policy_transforms": False},
             **common,
         )
     except ConnectionError as err:
-        where = config.ray_address or "a local Ray instance"
-        raise ClusterError(f"could not start or reach the Ray cluster {where!r}: {err}") from err
+        raise ClusterError.wrap(options, err) from err
     collector.update_policy_weights_(TensorDict.from_module(policy))
     return collector
 
