@@ -4,12 +4,14 @@ For the shipped four-zone model over the same week (warm-up included in every ti
 
 * ``plain``: ``run_energyplus`` of the model with no callbacks;
 * ``worker``: the env's worker process driven directly, one exchange per 15-minute control
-  step (``handover="control_step"``): EnergyPlus plus the callbacks, the actuators and the pipe;
-* ``env, control_step``: ``make_building(preset, backend="energyplus")`` stepped minute by
-  minute with a fixed action, ``handover="control_step"`` (what ``make_env`` uses);
-* ``env, minute``: the same with one exchange per minute (what per-minute policies need).
+  step: EnergyPlus plus the callbacks, the actuators and the pipe;
+* ``env, T=15``: ``make_building(preset, backend="energyplus")`` stepped one control step
+  (15 minutes, one exchange) at a time with a fixed action through ``step_and_maybe_reset``,
+  the env's TensorDict work included (what ``make_env`` and the DQN use);
+* ``env, T=1``: the same with ``step_minutes=1`` (what per-minute policies need).
 
-It prints simulated minutes per second and the ratio to ``plain``.
+It prints simulated minutes per second and the ratio to ``plain``; the last line is
+``ratio <env, T=15 / plain>``.
 
 Run: ``python benchmarks/energyplus_overhead.py [--preset four_zone] [--days 7]``
 """
@@ -77,15 +79,17 @@ def worker_run(env, model: dict, weather: Path, folder: Path, minutes: int) -> f
     return elapsed
 
 
-def env_run(preset: str, period: Period, handover: str) -> float:
-    env = make_building(preset, backend="energyplus", period=period, seed=0)
-    env.handover = handover
+def env_run(preset: str, period: Period, step_minutes: int) -> float:
+    env = make_building(
+        preset, backend="energyplus", period=period, seed=0, step_minutes=step_minutes
+    )
     try:
         started = time.perf_counter()
         td = env.reset()
         action = torch.ones(env.action_spec.shape, dtype=torch.int64)
-        for _ in range(period.minutes):
-            td = env.step(td.set("action", action))["next"]
+        for _ in range(period.minutes // step_minutes - 1):  # the last step would reset
+            _, td = env.step_and_maybe_reset(td.set("action", action))
+        env.step(td.set("action", action))
         return time.perf_counter() - started
     finally:
         env.close()
@@ -110,8 +114,8 @@ def main() -> None:
             "worker": worker_run(probe, model, weather, folder, minutes),
         }
     probe.close()
-    timings["env, control_step"] = env_run(args.preset, period, "control_step")
-    timings["env, minute"] = env_run(args.preset, period, "minute")
+    timings["env, T=15"] = env_run(args.preset, period, 15)
+    timings["env, T=1"] = env_run(args.preset, period, 1)
     print(
         f"preset {args.preset}, {args.days} days ({minutes} minutes) from {period.start}, "
         f"warm-up included, {MINUTES_PER_DAY} timesteps per day"
@@ -119,6 +123,7 @@ def main() -> None:
     print(f"{'run':>18} {'minutes/s':>10} {'/ plain':>8}")
     for name, seconds in timings.items():
         print(f"{name:>18} {minutes / seconds:>10,.0f} {timings['plain'] / seconds:>8.2f}")
+    print(f"ratio {timings['plain'] / timings['env, T=15']:.2f}")
 
 
 if __name__ == "__main__":

@@ -114,7 +114,7 @@ def collect(settings: CollectSettings) -> int:
     from torchrl_hvac.trainers.data import save_data, windows
 
     period = Period(start=settings.start, days=settings.days)
-    env = make_building(settings.preset, period=period, seed=settings.seed)
+    env = make_building(settings.preset, period=period, seed=settings.seed, step_minutes=1)
     trajectory = collect_trajectory(env, OnOffController(env.n_zones), period.minutes)
     samples = windows(trajectory, k=settings.k, stride=settings.stride)
     meta = {

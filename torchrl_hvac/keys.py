@@ -53,3 +53,27 @@ ESTIMATE_TEMPERATURE = ("estimate", "zone_temperature")
 OBSERVATION = "observation"
 
 MAX_AIRFLOW = ("hvac", "max_airflow")  # per zone, in collected trajectories
+
+#: The root of a step's per-minute series, ``[*B, T, ...]`` with T = the env's ``step_minutes``.
+MINUTES = "minutes"
+#: The per-minute keys a step carries under :data:`MINUTES`, with the same leaf names.
+MINUTE_SERIES_KEYS = (
+    SENSOR_TEMPERATURE,
+    SENSOR_FAULT,
+    TRUE_TEMPERATURE,
+    OUTDOOR_TEMPERATURE,
+    SOLAR_IRRADIANCE,
+    HOUR_OF_DAY,
+    AIRFLOW,
+    POWER,
+)
+
+
+def minute_series(key: tuple[str, ...]) -> tuple[str, ...]:
+    """The per-minute series of a per-minute key: ``("minutes", *key)``.
+
+    Examples:
+        >>> minute_series(SENSOR_TEMPERATURE)
+        ('minutes', 'sensor', 'zone_temperature')
+    """
+    return (MINUTES, *key)

@@ -28,7 +28,7 @@ from torchrl_hvac.trainers.predictor import PredictorTrainingConfig, train_predi
 from torchrl_hvac.trainers.selector import SelectorTrainingConfig, train_selector
 from torchrl_hvac.transforms import IIDFault
 
-env = make_building("single_zone", period=Period("07-01", 1), seed=0)
+env = make_building("single_zone", period=Period("07-01", 1), seed=0, step_minutes=1)
 samples = windows(collect(env, OnOffController(1), 1440, progress=False))
 print(samples)
 

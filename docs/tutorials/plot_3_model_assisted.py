@@ -20,9 +20,9 @@ from torchrl_hvac.trainers.data import collect, windows
 from torchrl_hvac.trainers.model_assisted import ModelAssistedConfig, ModelAssistedTrainer
 from torchrl_hvac.trainers.predictor import predictor_rmse
 
-train_env = make_building("four_zone", period=Period("07-01", 2), seed=0)
+train_env = make_building("four_zone", period=Period("07-01", 2), seed=0, step_minutes=1)
 labelled = windows(collect(train_env, OnOffController(4), 2880, progress=False))
-test_env = make_building("four_zone", period=Period("08-01", 1), seed=1)
+test_env = make_building("four_zone", period=Period("08-01", 1), seed=1, step_minutes=1)
 test_trajectory = collect(test_env, OnOffController(4), 1440, progress=False)
 test = windows(test_trajectory)
 

@@ -26,17 +26,25 @@ class RandomLevels:
 
 @pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
 @pytest.mark.parametrize("batch_size", [(), (8,), (2, 3)])
-def test_check_env_specs(preset, batch_size):
-    env = make_building(preset, batch_size=batch_size, seed=0)
+@pytest.mark.parametrize("step_minutes", [1, 15])
+def test_check_env_specs(preset, batch_size, step_minutes):
+    env = make_building(preset, batch_size=batch_size, seed=0, step_minutes=step_minutes)
     check_env_specs(env, seed=0)
     td = env.reset()
     for key in (keys.SENSOR_TEMPERATURE, keys.TRUE_TEMPERATURE, *keys.KPI_KEYS):
         assert key in td.keys(True)
+    for key in keys.MINUTE_SERIES_KEYS:
+        series = td[keys.minute_series(key)]
+        assert series.shape == (*batch_size, step_minutes, td[key].shape[-1])
+        assert torch.equal(series[..., -1, :], td[key])  # the last row is the top-level key
 
 
-def test_specs_in_serial_and_parallel_envs():
+@pytest.mark.parametrize("step_minutes", [1, 15])
+def test_specs_in_serial_and_parallel_envs(step_minutes):
     def make():
-        return make_building("single_zone", period=Period(start="08-01", days=1), seed=0)
+        return make_building(
+            "single_zone", period=Period(start="08-01", days=1), seed=0, step_minutes=step_minutes
+        )
 
     check_env_specs(SerialEnv(2, make), seed=0)
     env = ParallelEnv(2, make, mp_start_method="spawn")
@@ -46,10 +54,13 @@ def test_specs_in_serial_and_parallel_envs():
         env.close()
 
 
-def test_episode_length_and_done_flags():
-    env = make_building("single_zone", period=Period(start="08-01", days=1), seed=0)
+@pytest.mark.parametrize("step_minutes", [1, 5, 15])
+def test_episode_length_and_done_flags(step_minutes):
+    env = make_building(
+        "single_zone", period=Period(start="08-01", days=1), seed=0, step_minutes=step_minutes
+    )
     td = env.rollout(2000, break_when_any_done=True)
-    assert td.shape == (1440,)
+    assert td.shape == (1440 // step_minutes,)
     done = td["next", keys.DONE][:, 0]
     assert done[-1] and not done[:-1].any()
     assert td["next", keys.TRUNCATED][-1] and not td["next", keys.TERMINATED].any()
@@ -57,7 +68,7 @@ def test_episode_length_and_done_flags():
 
 
 def test_calendar_and_forecast_follow_the_clock():
-    env = make_building("single_zone", period=Period(start="08-02", days=1), seed=0)
+    env = make_building("single_zone", period=Period(start="08-02", days=1), seed=0, step_minutes=1)
     td = env.rollout(30)
     hours = td["next", keys.HOUR_OF_DAY][:, 0]
     assert torch.allclose(hours, torch.arange(1, 31) / 60.0)
@@ -67,6 +78,43 @@ def test_calendar_and_forecast_follow_the_clock():
     forecast = td["next", keys.FORECAST_OUTDOOR_TEMPERATURE][:15, 0]
     later = td["next", keys.OUTDOOR_TEMPERATURE][15:30, 0]
     assert torch.allclose(forecast, later)
+
+
+def test_minute_series_follow_the_clock_inside_a_step():
+    env = make_building("single_zone", period=Period(start="08-02", days=1), seed=0)
+    td = env.rollout(4)["next"]
+    hours = td[keys.minute_series(keys.HOUR_OF_DAY)][..., 0].reshape(-1)
+    assert torch.allclose(hours, torch.arange(1, 61) / 60.0)
+    assert torch.allclose(td[keys.HOUR_OF_DAY][:, 0], torch.arange(1, 5) / 4.0)
+    # The forecast one control step ahead is the outdoor temperature after the next step.
+    assert torch.allclose(
+        td[keys.FORECAST_OUTDOOR_TEMPERATURE][:-1, 0], td[keys.OUTDOOR_TEMPERATURE][1:, 0]
+    )
+
+
+@pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
+def test_a_block_step_is_its_minutes(preset):
+    """T = 15 under held actions equals T = 1 with each action repeated 15 times."""
+    period = Period(start="08-03", days=1)
+    block = make_building(preset, batch_size=(2,), period=period, seed=5)
+    minute = make_building(preset, batch_size=(2,), period=period, seed=5, step_minutes=1)
+    generator = torch.Generator().manual_seed(0)
+    actions = torch.randint(0, 2, (20, 2, block.n_zones), generator=generator)
+    td_block, td_minute = block.reset(), minute.reset()
+    for action in actions:
+        td_block = block.step(td_block.set(keys.ACTION, action))["next"]
+        rewards, rows = [], []
+        for _ in range(15):
+            td_minute = minute.step(td_minute.set(keys.ACTION, action))["next"]
+            rewards.append(td_minute[keys.REWARD])
+            rows.append(td_minute[keys.TRUE_TEMPERATURE])
+        series = td_block[keys.minute_series(keys.TRUE_TEMPERATURE)]
+        # float32 rounding of one fused product vs 15 chained ones: well under 1e-3 K a day
+        assert torch.allclose(series, torch.stack(rows, -2), atol=2e-3)
+        assert torch.allclose(td_block[keys.REWARD], sum(rewards), rtol=1e-3, atol=1e-6)
+    for key in keys.KPI_KEYS:  # degree-minutes carry the 1e-3 K rounding of ~40 warm minutes
+        assert torch.allclose(td_block[key], td_minute[key], rtol=1e-3, atol=0.1), key
+    assert torch.equal(td_block[keys.HOUR_OF_DAY], td_minute[keys.HOUR_OF_DAY])
 
 
 def test_training_period_draws_start_days_per_building():
@@ -100,7 +148,7 @@ def test_partial_reset_only_touches_masked_buildings():
     env = make_building("four_zone", batch_size=(3,), period=Period(start="08-01", days=1), seed=0)
     td = env.reset()
     td["action"] = torch.ones(3, 4, dtype=torch.int64)
-    for _ in range(30):
+    for _ in range(2):
         td = env.step(td)["next"].set("action", td["action"])
     before = td.clone()
     mask = torch.tensor([[True], [False], [True]])
@@ -128,9 +176,11 @@ def test_kpis_on_a_hand_computed_case():
         internal_gain_unoccupied_w_per_m2=0.0,
         seed=0,
     )
-    off = env.rollout(90, policy=ConstantController(0))
+    off = env.rollout(6, policy=ConstantController(0))  # 6 steps of 15 minutes
     last = off[-1]["next"]
-    assert torch.allclose(off["next", keys.TRUE_TEMPERATURE], torch.full((90, 4), 30.0))
+    assert torch.allclose(
+        off["next", keys.minute_series(keys.TRUE_TEMPERATURE)], torch.full((6, 15, 4), 30.0)
+    )
     assert torch.equal(
         last[keys.KPI_VIOLATION_MINUTES], torch.full((4,), 90.0, dtype=torch.float64)
     )
@@ -139,11 +189,12 @@ def test_kpis_on_a_hand_computed_case():
         last[keys.KPI_VIOLATION_DEGREE_MINUTES], torch.full((4,), 540.0, dtype=torch.float64)
     )
     assert last[keys.KPI_ENERGY].item() == 0.0 and last[keys.KPI_COST].item() == 0.0
-    assert torch.allclose(off["next", keys.REWARD], torch.full((90, 1), -6.25e-4 * 24.0))
+    # 4 zones × 6 K × 15 minutes of violation per step.
+    assert torch.allclose(off["next", keys.REWARD], torch.full((6, 1), -6.25e-4 * 360.0))
 
 
 def test_kpis_add_up_the_minutes():
-    env = make_building("four_zone", period=Period(start="08-03", days=1), seed=3)
+    env = make_building("four_zone", period=Period(start="08-03", days=1), seed=3, step_minutes=1)
     td = env.rollout(600, policy=RandomLevels(seed=0))
     nxt = td["next"]
     energy = (nxt[keys.POWER].double() / 60.0).sum()
@@ -176,8 +227,36 @@ def test_out_of_range_action_is_a_clear_error(four_zone):
         four_zone.step(td)
 
 
+@pytest.mark.parametrize(
+    "action, message",
+    [
+        (torch.tensor([0.0, 1.0, 1.0, 0.0]), r"integer airflow levels.*float32"),
+        (torch.tensor([0, float("nan"), 1, 0]), r"integer airflow levels.*float32"),
+        (torch.tensor([0, 1]), r"action must have shape \[4\].*got \[2\]"),
+    ],
+)
+def test_bad_actions_are_clear_errors(four_zone, action, message):
+    td = four_zone.reset()
+    with pytest.raises(ValueError, match=message):
+        four_zone._step(td.set("action", action))
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"step_minutes": 7}, r"step_minutes=7 must divide the control step of 15"),
+        ({"step_minutes": 0}, r"step_minutes must be a positive integer, got 0"),
+        ({"step_minutes": 2.5}, r"step_minutes must be a positive integer, got 2.5"),
+        ({"batch_size": (0,)}, r"batch_size must be a tuple of positive integers, got \(0,\)"),
+    ],
+)
+def test_bad_env_options_are_clear_errors(options, message):
+    with pytest.raises(ValueError, match=message):
+        make_building("single_zone", **options)
+
+
 def test_stepping_past_the_end_is_a_clear_error():
     env = make_building("single_zone", period=Period(start="08-01", days=1), seed=0)
-    td = env.rollout(1440)[-1]["next"].set("action", torch.zeros(1, dtype=torch.int64))
+    td = env.rollout(96)[-1]["next"].set("action", torch.zeros(1, dtype=torch.int64))
     with pytest.raises(RuntimeError, match="past the end"):
         env.step(td)

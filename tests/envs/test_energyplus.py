@@ -25,13 +25,14 @@ def _levels(env, level):
     return torch.full(env.action_spec.shape, level, dtype=torch.int64)
 
 
-def _run(env, level, minutes):
+def _run(env, level, steps):
+    """``steps`` env steps at a fixed level; the per-minute series ``[minutes]``."""
     td = env.reset()
     rows = []
-    for _ in range(minutes):
+    for _ in range(steps):
         td = env.step(td.set("action", _levels(env, level)))["next"]
-        rows.append(td.exclude("action"))
-    return torch.stack(rows)
+        rows.append(td[keys.MINUTES])
+    return torch.cat(rows)
 
 
 @pytest.mark.parametrize("preset", PRESETS)
@@ -41,8 +42,11 @@ def test_committed_models_are_what_the_generator_writes(preset):
 
 
 @pytest.mark.parametrize("preset", PRESETS)
-def test_check_env_specs(preset):
-    env = make_building(preset, backend="energyplus", period=DAY, seed=0)
+@pytest.mark.parametrize("step_minutes", [1, 15])
+def test_check_env_specs(preset, step_minutes):
+    env = make_building(
+        preset, backend="energyplus", period=DAY, seed=0, step_minutes=step_minutes
+    )
     try:
         check_env_specs(env, seed=0)
     finally:
@@ -60,8 +64,8 @@ def test_no_airflow_warms_the_zones_and_full_airflow_cools_them():
     try:
         start = env.reset()[keys.TRUE_TEMPERATURE]
         assert torch.allclose(start, torch.full((4,), 23.0), atol=0.5)
-        warm = _run(env, 0, 600)[keys.TRUE_TEMPERATURE]  # midnight to 10:00
-        cool = _run(env, 1, 600)[keys.TRUE_TEMPERATURE]
+        warm = _run(env, 0, 40)[keys.TRUE_TEMPERATURE]  # midnight to 10:00
+        cool = _run(env, 1, 40)[keys.TRUE_TEMPERATURE]
     finally:
         env.close()
     assert (warm[-1] > 24.0).all() and (cool[-1] < 19.0).all()
@@ -69,7 +73,7 @@ def test_no_airflow_warms_the_zones_and_full_airflow_cools_them():
 
 
 def test_kpis_match_a_recomputation_from_the_minutes():
-    env = make_building("single_zone", backend="energyplus", period=DAY, seed=1)
+    env = make_building("single_zone", backend="energyplus", period=DAY, seed=1, step_minutes=1)
     policy = OnOffController(1)
     try:
         td = env.reset()
@@ -97,7 +101,7 @@ def test_same_seed_and_actions_give_identical_temperatures():
     for _ in range(2):
         env = make_building("single_zone", backend="energyplus", period=DAY, seed=5)
         try:
-            runs.append(_run(env, 1, 120)[keys.TRUE_TEMPERATURE])
+            runs.append(_run(env, 1, 8)[keys.TRUE_TEMPERATURE])
         finally:
             env.close()
     assert torch.equal(runs[0], runs[1])
@@ -111,46 +115,78 @@ def test_twenty_resets_back_to_back_do_not_deadlock():
             td = env.reset()
             for _ in range(3):
                 td = env.step(td.set("action", _levels(env, episode % 2)))["next"]
-            assert td[keys.KPI_MINUTES].item() == 3
+            assert td[keys.KPI_MINUTES].item() == 45
     finally:
         env.close()
-    assert time.perf_counter() - started < 120
+    assert time.perf_counter() - started < 600  # a deadlock check, generous for a loaded machine
 
 
-def test_control_step_handover_serves_a_whole_step_and_refuses_a_changed_action():
-    env = make_building("single_zone", backend="energyplus", period=DAY, seed=0)
-    env.handover = "control_step"
-    try:
-        td = env.reset()
-        for _ in range(15):
-            td = env.step(td.set("action", _levels(env, 1)))["next"]
-        td = env.step(td.set("action", _levels(env, 0)))["next"]  # a new control step
-        with pytest.raises(RuntimeError, match="changed its action inside a control step"):
-            env.step(td.set("action", _levels(env, 1)))
-    finally:
-        env.close()
-
-
-def test_minute_and_control_step_handovers_simulate_the_same_building():
+def test_per_minute_and_block_steps_simulate_the_same_building():
     results = []
-    for handover in ("minute", "control_step"):
-        env = make_building("single_zone", backend="energyplus", period=DAY, seed=2)
-        env.handover = handover
+    for step_minutes in (1, 15):
+        env = make_building(
+            "single_zone", backend="energyplus", period=DAY, seed=2, step_minutes=step_minutes
+        )
         try:
-            results.append(_run(env, 1, 45)[keys.TRUE_TEMPERATURE])
+            results.append(_run(env, 1, 45 // step_minutes)[keys.TRUE_TEMPERATURE])
         finally:
             env.close()
+    assert results[0].shape == results[1].shape == (45, 1)
     assert torch.equal(results[0], results[1])
+
+
+def test_training_episodes_continue_one_run_without_restarting():
+    env = make_building(
+        "single_zone", backend="energyplus", period="train", batch_size=(2,), seed=0
+    )
+    try:
+        td = env.rollout(96 * 3, break_when_any_done=False)
+        restarts = env.restarts
+    finally:
+        env.close()
+    assert restarts == [1, 1]  # three episodes, one EnergyPlus start (and warm-up) each
+    nxt = td["next"]
+    ends = nxt[keys.DONE][..., 0]
+    assert ends.sum() == 6 and (nxt[keys.KPI_MINUTES][ends] == 1440).all()
+    # the second episode starts where the first ended: same clock, same temperatures
+    first_end = nxt[:, 95]
+    second_start = td[:, 96]
+    assert torch.equal(second_start[keys.TRUE_TEMPERATURE], first_end[keys.TRUE_TEMPERATURE])
+    assert (second_start[keys.HOUR_OF_DAY] == 0).all()
+    assert (second_start[keys.KPI_MINUTES] == 0).all()
+
+
+def test_restart_episodes_pay_a_run_each():
+    env = EnergyPlusBuildingEnv(
+        ASSETS / "single_zone.epJSON",
+        zones=zone_names("single_zone"),
+        max_airflow_kg_per_s=[0.3],
+        episodes="restart",
+        period="train",
+        seed=0,
+    )
+    try:
+        env.rollout(96 * 2, break_when_any_done=False)
+        assert env.restarts == [2]
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="episodes must be one of"):
+        EnergyPlusBuildingEnv(ASSETS / "single_zone.epJSON", zones=["office"],
+                              max_airflow_kg_per_s=[0.5], episodes="sometimes")
 
 
 def test_the_fault_tolerant_stack_runs_on_energyplus():
     env = make_env("four_zone", "energyplus", faults=[IIDFault(0.3)], period=DAY, seed=0)
     try:
-        assert env.base_env.handover == "control_step"
-        td = env.rollout(4)
+        td = env.rollout(8)
     finally:
         env.close()
-    assert td["next", "reward"].shape == (4, 1)
+    assert td["next", "reward"].shape == (8, 1) and keys.MINUTES not in td["next"].keys()
+    assert td["next", keys.HISTORY_STATES].shape == (8, 20, 10)
+    faulty = td["next", keys.SENSOR_FAULT]
+    assert 0.1 < faulty.float().mean() < 0.6  # 32 readings at p = 0.3
+    truth = td["next", keys.TRUE_TEMPERATURE]
+    assert ((truth > 15.0) & (truth < 30.0)).all()  # faults never touch the truth
 
 
 def _make_parallel():
@@ -190,10 +226,10 @@ def test_a_reference_building_with_setpoint_actuation_steps_through_a_day():
     try:
         td = env.reset()
         cooler = []
-        for minute in range(1440):
-            level = 1 if 9 * 60 <= minute < 17 * 60 else 0
+        for step in range(96):
+            level = 1 if 9 * 4 <= step < 17 * 4 else 0
             td = env.step(td.set("action", _levels(env, level)))["next"]
-            if minute == 16 * 60:
+            if step == 16 * 4:
                 cooler = td[keys.TRUE_TEMPERATURE]
     finally:
         env.close()

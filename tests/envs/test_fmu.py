@@ -60,8 +60,10 @@ def test_built_fmu_passes_fmpy_validation_and_is_cached(four_zone_fmu, fresh_fmu
 
 @pytest.mark.parametrize("preset", PRESETS)
 def test_fmu_env_matches_the_rc_env_within_1e4_kelvin_over_a_day(preset):
-    rc = RCBuildingEnv(preset_parameters(preset), period=DAY, seed=3, dtype=torch.float64)
-    fmu = make_building(preset, backend="fmu", period=DAY, seed=3)
+    rc = RCBuildingEnv(
+        preset_parameters(preset), period=DAY, seed=3, dtype=torch.float64, step_minutes=1
+    )
+    fmu = make_building(preset, backend="fmu", period=DAY, seed=3, step_minutes=1)
     policy = OnOffController(rc.n_zones)
     a, b = rc.reset(), fmu.reset()
     worst, switches, last = 0.0, 0, None
@@ -80,9 +82,27 @@ def test_fmu_env_matches_the_rc_env_within_1e4_kelvin_over_a_day(preset):
     fmu.close()
 
 
+def test_block_steps_match_the_rc_env_in_float64():
+    rc = RCBuildingEnv(preset_parameters("four_zone"), period=DAY, seed=3, dtype=torch.float64)
+    fmu = make_building("four_zone", backend="fmu", period=DAY, seed=3)
+    generator = torch.Generator().manual_seed(1)
+    a, b = rc.reset(), fmu.reset()
+    for _ in range(DAY.minutes // 15):
+        action = torch.randint(0, 2, (4,), generator=generator)
+        a = rc.step(a.set("action", action))["next"]
+        b = fmu.step(b.set("action", action.clone()))["next"]
+        series = keys.minute_series(keys.TRUE_TEMPERATURE)
+        assert (a[series] - b[series]).abs().max() < 1e-4
+    torch.testing.assert_close(a[keys.KPI_COST], b[keys.KPI_COST], rtol=1e-5, atol=0)
+    fmu.close()
+
+
 @pytest.mark.parametrize("preset", PRESETS)
-def test_check_env_specs(preset):
-    env = make_building(preset, backend="fmu", batch_size=(2,), period=DAY, seed=0)
+@pytest.mark.parametrize("step_minutes", [1, 15])
+def test_check_env_specs(preset, step_minutes):
+    env = make_building(
+        preset, backend="fmu", batch_size=(2,), period=DAY, seed=0, step_minutes=step_minutes
+    )
     check_env_specs(env, seed=0)
     env.close()
 
@@ -90,7 +110,7 @@ def test_check_env_specs(preset):
 def test_partial_reset_restarts_only_the_buildings_asked():
     env = make_building("single_zone", backend="fmu", batch_size=(2,), period=DAY, seed=0)
     td = env.reset()
-    for _ in range(30):
+    for _ in range(2):
         td = env.step(td.set("action", torch.ones(2, 1, dtype=torch.int64)))["next"]
     cooled = td[keys.TRUE_TEMPERATURE].clone()
     td.set("_reset", torch.tensor([[True], [False]]))

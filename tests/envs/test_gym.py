@@ -20,7 +20,7 @@ def test_steps_and_truncates_at_the_end_of_the_period():
     env = gymnasium.make("torchrl_hvac/FourZone-v0", period=Period(start="08-01", days=1))
     obs, info = env.reset(seed=0)
     assert obs.shape == (2 + 4 + 2 + 3 + 3 + 1,)
-    for _ in range(1440):
+    for _ in range(96):  # one step is one 15-minute control step
         obs, reward, terminated, truncated, info = env.step(np.ones(4, dtype=np.int64))
         assert reward <= 0 and not terminated
     assert truncated and info["kpi_minutes"][0] == 1440

@@ -147,10 +147,10 @@ def test_more_airflow_never_warms_a_zone_over_a_day():
     td = env.reset()
     policy = torch.tensor([[0, 0, 0, 0], [0, 1, 0, 1]])
     temps = []
-    for _ in range(1440):
+    for _ in range(96):
         td = env.step(td.set("action", policy))["next"]
-        temps.append(td[keys.TRUE_TEMPERATURE])
-    temps = torch.stack(temps)
+        temps.append(td[keys.minute_series(keys.TRUE_TEMPERATURE)])
+    temps = torch.cat(temps, 1).transpose(0, 1)  # [minutes, 2, 4]
     assert (temps[:, 1] <= temps[:, 0] + 1e-4).all()
     assert (temps[:, 1, 1] < temps[:, 0, 1] - 5).any()
 

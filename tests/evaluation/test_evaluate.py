@@ -27,7 +27,7 @@ def _always_off():
 def test_theta_and_cost_of_a_hand_made_controller_match_a_hand_computation():
     out = evaluate(_always_off(), "single_zone", replicas=2, seed=3, period=DAY)
     # The same buildings, stepped minute by minute with the airflow off, by hand:
-    building = make_building("single_zone", batch_size=(2,), period=DAY, seed=3)
+    building = make_building("single_zone", batch_size=(2,), period=DAY, seed=3, step_minutes=1)
     td = building.reset()
     outside = torch.zeros(2, 1)
     for _ in range(DAY.minutes):

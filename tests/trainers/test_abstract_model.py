@@ -98,7 +98,7 @@ def test_the_label_is_one_more_model_step_from_the_last_row():
 
 
 def test_evaluate_on_a_building_reports_the_three_error_measures():
-    env = make_building("four_zone", period=Period("07-01", 1), seed=0)
+    env = make_building("four_zone", period=Period("07-01", 1), seed=0, step_minutes=1)
     trajectory = collect(env, OnOffController(4), 720, progress=False)
     model = ARXModel(4).fit(windows(trajectory))
     errors = model.evaluate(trajectory, horizon=20)

@@ -29,7 +29,7 @@ NETWORK = PredictorConfig(n_zones=2, k=5, hidden=(32, 32, 32, 32))
 
 @pytest.fixture(scope="module")
 def samples():
-    env = make_building("four_zone", period=Period("07-01", 1), seed=0)
+    env = make_building("four_zone", period=Period("07-01", 1), seed=0, step_minutes=1)
     data = windows(collect(env, OnOffController(4), 600, progress=False), k=5)
     # Two zones keep the networks tiny: zones 0 and 1 of the four-zone building.
     histories = data.get(keys.HISTORY_STATES)
@@ -148,7 +148,7 @@ def test_divergence_is_a_clear_error(samples):
 
 
 def test_the_result_loads_into_the_temperature_predictor(tmp_path):
-    env = make_building("four_zone", period=Period("07-01", 1), seed=0)
+    env = make_building("four_zone", period=Period("07-01", 1), seed=0, step_minutes=1)
     data = windows(collect(env, OnOffController(4), 400, progress=False))
     config = dataclasses.replace(
         _config(), network=PredictorConfig(n_zones=4, k=20, hidden=(32, 32, 32, 32))

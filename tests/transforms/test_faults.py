@@ -4,6 +4,7 @@ import math
 
 import pytest
 import torch
+from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
 
 from torchrl_hvac import keys
@@ -19,7 +20,7 @@ from torchrl_hvac.transforms import (
     StuckFault,
 )
 
-from .common import TransformContract, building
+from .common import STEPS, TransformContract, building
 
 
 class TestSensorFaultContract(TransformContract):
@@ -27,23 +28,22 @@ class TestSensorFaultContract(TransformContract):
         return SensorFault(IIDFault(0.3), ContinuousFault(0.05, 4, hold=True), seed=0)
 
 
-def rollout(*models, minutes=1440, batch_size=(8,), seed=0, fault_seed=0):
-    env = TransformedEnv(
-        building(batch_size) if seed == 0 else _seeded(batch_size, seed),
-        SensorFault(*models, seed=fault_seed),
-    )
-    return env.rollout(minutes, ConstantController(0), break_when_any_done=False)
+def rollout(*models, minutes=1440, batch_size=(8,), seed=0, fault_seed=0, step_minutes=1):
+    """The per-minute series ``[*B, minutes, n]`` of a rollout, on a T = ``step_minutes`` env:
+    ``("next", key)`` for each key of the step's minutes, flattened over the steps."""
+    env = building(batch_size, step_minutes)
+    if seed:
+        env.set_seed(seed)
+    env = TransformedEnv(env, SensorFault(*models, seed=fault_seed))
+    td = env.rollout(minutes // step_minutes, ConstantController(0), break_when_any_done=False)
+    flat = td["next", keys.MINUTES].flatten(-2, -1)  # [*B, steps, T] -> [*B, minutes]
+    return TensorDict({"next": flat}, batch_size=flat.shape)
 
 
-def _seeded(batch_size, seed):
-    env = building(batch_size)
-    env.set_seed(seed)
-    return env
-
-
-def test_iid_rate_within_a_binomial_bound():
+@STEPS
+def test_iid_rate_within_a_binomial_bound(step_minutes):
     p = 0.2
-    td = rollout(IIDFault(p))
+    td = rollout(IIDFault(p), step_minutes=step_minutes)
     faults = td["next", keys.SENSOR_FAULT]
     n = faults.numel()
     assert abs(faults.float().mean().item() - p) < 4 * math.sqrt(p * (1 - p) / n)
@@ -53,9 +53,10 @@ def test_iid_rate_within_a_binomial_bound():
     assert torch.equal(clean, td["next", keys.TRUE_TEMPERATURE][~faults])
 
 
-def test_truth_is_bit_identical_with_and_without_faults():
-    faulty = rollout(IIDFault(0.5), SpoofFault(0.1, 3, 15.0))
-    clean = rollout()
+@STEPS
+def test_truth_is_bit_identical_with_and_without_faults(step_minutes):
+    faulty = rollout(IIDFault(0.5), SpoofFault(0.1, 3, 15.0), step_minutes=step_minutes)
+    clean = rollout(step_minutes=step_minutes)
     assert torch.equal(faulty["next", keys.TRUE_TEMPERATURE], clean["next", keys.TRUE_TEMPERATURE])
     assert not torch.equal(
         faulty["next", keys.SENSOR_TEMPERATURE], clean["next", keys.SENSOR_TEMPERATURE]
@@ -68,6 +69,31 @@ def test_same_seed_same_faults_whatever_the_env_does():
     c = rollout(IIDFault(0.3), ContinuousFault(0.1, 3), seed=0, fault_seed=6)
     assert torch.equal(a["next", keys.SENSOR_FAULT], b["next", keys.SENSOR_FAULT])
     assert not torch.equal(a["next", keys.SENSOR_FAULT], c["next", keys.SENSOR_FAULT])
+
+
+@pytest.mark.parametrize(
+    "models",
+    [
+        lambda: [IIDFault(0.3)],
+        lambda: [ContinuousFault(0.05, 7, hold=True)],
+        lambda: [IIDFault(0.2), ContinuousFault(0.1, 3), StuckFault(0.02, 10)],
+        lambda: [DropoutFault(0.1), DriftFault(0.5), BiasFault(0.3, zones=(2,))],
+    ],
+)
+def test_same_faults_at_every_step_length(models):
+    """Faults are a per-minute process: T = 1 and T = 15 see the very same minutes."""
+    per_minute = rollout(*models(), minutes=600, fault_seed=3, step_minutes=1)
+    block = rollout(*models(), minutes=600, fault_seed=3, step_minutes=15)
+    assert torch.equal(per_minute["next", keys.SENSOR_FAULT], block["next", keys.SENSOR_FAULT])
+    faulty = per_minute["next", keys.SENSOR_FAULT]
+    # Readings where a fault wrote a value of its own (not truth + offset) agree exactly.
+    sensor_1 = per_minute["next", keys.SENSOR_TEMPERATURE]
+    sensor_15 = block["next", keys.SENSOR_TEMPERATURE]
+    assert torch.equal(sensor_1.isnan(), sensor_15.isnan())
+    finite = ~sensor_1.isnan()
+    # Truth itself differs by float32 rounding between the two steppings (< 1e-3 K).
+    assert torch.allclose(sensor_1[finite], sensor_15[finite], atol=2e-3)
+    assert faulty.any()
 
 
 def _runs(mask_over_time):
@@ -87,9 +113,12 @@ def _runs(mask_over_time):
     return lengths
 
 
-@pytest.mark.parametrize("duration", [2, 5])
-def test_continuous_faults_last_exactly_duration_minutes(duration):
-    td = rollout(ContinuousFault(0.02, duration, hold=True), minutes=1400)
+@STEPS
+@pytest.mark.parametrize("duration", [2, 5, 20])
+def test_continuous_faults_last_exactly_duration_minutes(duration, step_minutes):
+    td = rollout(
+        ContinuousFault(0.02, duration, hold=True), minutes=1440, step_minutes=step_minutes
+    )
     faults = td["next", keys.SENSOR_FAULT].transpose(0, 1)  # [T, B, n]
     runs = _runs(faults)
     # A run can be two faults back to back (a new one may start the minute after one ends).
@@ -101,10 +130,12 @@ def test_continuous_faults_last_exactly_duration_minutes(duration):
     assert torch.all(held[t + 1 : t + 1 + duration, b, z] == held[t + 1, b, z])
 
 
-def test_continuous_duration_one_matches_iid_statistically():
+@STEPS
+def test_continuous_duration_one_matches_iid_statistically(step_minutes):
     p = 0.15
-    iid = rollout(IIDFault(p))["next", keys.SENSOR_FAULT].float()
-    cont = rollout(ContinuousFault(p, 1))["next", keys.SENSOR_FAULT].float()
+    iid = rollout(IIDFault(p), step_minutes=step_minutes)["next", keys.SENSOR_FAULT].float()
+    cont = rollout(ContinuousFault(p, 1), step_minutes=step_minutes)
+    cont = cont["next", keys.SENSOR_FAULT].float()
     sigma = math.sqrt(p * (1 - p) / iid.numel())
     assert abs(iid.mean() - cont.mean()) < 5 * sigma
     assert abs(cont.mean() - p) < 4 * sigma
@@ -127,19 +158,30 @@ def test_faults_carry_across_control_steps_and_end_with_the_episode():
     assert (fault.models[0]._remaining >= 39).sum() == (fault.models[0]._remaining > 0).sum()
 
 
-def test_partial_reset_clears_fault_state_only_where_asked():
-    env = TransformedEnv(building((3,)), SensorFault(ContinuousFault(1.0, 1000), seed=0))
+@STEPS
+def test_partial_reset_clears_fault_state_only_where_asked(step_minutes):
+    env = TransformedEnv(
+        building((3,), step_minutes), SensorFault(ContinuousFault(1.0, 1000), seed=0)
+    )
     td = env.reset()
     for _ in range(5):
         td = env.step(td.set("action", torch.zeros(3, 4, dtype=torch.int64)))["next"]
     model = env.transform.models[0]
     before = model._remaining.clone()
-    env.reset(td.clone().set(keys.RESET, torch.tensor([[False], [True], [False]])))
+    assert (before == 999 - 5 * step_minutes).all()
+    after = env.reset(td.clone().set(keys.RESET, torch.tensor([[False], [True], [False]])))
     assert torch.equal(model._remaining[[0, 2]], before[[0, 2]])
     assert (model._remaining[1] == 999).all()
+    # the reset's minute rows repeat the reset reading
+    series = after[keys.minute_series(keys.SENSOR_FAULT)]
+    assert series.shape == (3, step_minutes, 4) and series[1].all()
 
 
-def test_other_fault_models():
+@STEPS
+def test_other_fault_models(step_minutes):
+    def rollout(*models, **options):
+        return globals()["rollout"](*models, step_minutes=step_minutes, **options)
+
     td = rollout(BiasFault(1.5, zones=(1,)), minutes=30, batch_size=())
     sensor, truth = td["next", keys.SENSOR_TEMPERATURE], td["next", keys.TRUE_TEMPERATURE]
     assert torch.allclose(sensor[:, 1] - truth[:, 1], torch.full((30,), 1.5))

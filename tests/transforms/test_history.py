@@ -1,5 +1,6 @@
 """SensorHistory and SensorEstimate."""
 
+import pytest
 import torch
 from torchrl.envs import Compose, TransformedEnv
 
@@ -7,7 +8,7 @@ from torchrl_hvac import keys
 from torchrl_hvac.modules import ConstantController
 from torchrl_hvac.transforms import DropoutFault, SensorEstimate, SensorFault, SensorHistory
 
-from .common import TransformContract, building
+from .common import STEPS, TransformContract, building
 
 
 class TestSensorHistoryContract(TransformContract):
@@ -21,7 +22,7 @@ class TestSensorEstimateContract(TransformContract):
 
 
 def test_window_is_the_k_minutes_before_the_current_one_oldest_first():
-    env = TransformedEnv(building(), SensorHistory(5))
+    env = TransformedEnv(building((), step_minutes=1), SensorHistory(5))
     td = env.rollout(12, ConstantController(1))
     window = td["next", keys.HISTORY_STATES][-1]  # [5, 10] at minute 12: minutes 7..11
     expected_temps = td["next", keys.SENSOR_TEMPERATURE][-6:-1]
@@ -30,6 +31,31 @@ def test_window_is_the_k_minutes_before_the_current_one_oldest_first():
     assert torch.equal(window[:, 5], td["next", keys.OUTDOOR_TEMPERATURE][-6:-1, 0])
     assert (window[:, 6:] == 1.0).all()  # full airflow as a fraction of the maximum
     assert not (window[:, 1:5] == td["next", keys.SENSOR_TEMPERATURE][-1]).all(-1).any()
+
+
+@pytest.mark.parametrize("k", [4, 15, 20, 40])
+@pytest.mark.parametrize("step_minutes", [3, 15])
+def test_window_from_blocks_equals_the_per_minute_window(k, step_minutes):
+    """k < T, k = T and k > T: built from blocks, the window is the per-minute one."""
+    minutes = 120
+    faults = dict(seed=4)
+    per_minute = TransformedEnv(
+        building((2,), step_minutes=1),
+        Compose(SensorFault(DropoutFault(0.2), **faults), SensorHistory(k)),
+    )
+    block = TransformedEnv(
+        building((2,), step_minutes=step_minutes),
+        Compose(SensorFault(DropoutFault(0.2), **faults), SensorHistory(k)),
+    )
+    a = per_minute.rollout(minutes, ConstantController(1))
+    b = block.rollout(minutes // step_minutes, ConstantController(1))
+    windows_1 = a["next", keys.HISTORY_STATES][:, step_minutes - 1 :: step_minutes]
+    windows_t = b["next", keys.HISTORY_STATES]
+    assert windows_t.shape == (2, minutes // step_minutes, k, 10)
+    assert torch.equal(windows_1[..., 0], windows_t[..., 0])  # the clock
+    assert torch.equal(windows_1[..., 6:], windows_t[..., 6:])  # the airflow
+    # readings: truth differs by float32 rounding between the two steppings
+    assert torch.allclose(windows_1[..., 1:6], windows_t[..., 1:6], atol=2e-3)
 
 
 def test_reset_backfills_with_the_clock_running_back():
@@ -42,8 +68,9 @@ def test_reset_backfills_with_the_clock_running_back():
     assert (window[:, 1:5] == td[keys.SENSOR_TEMPERATURE]).all()
 
 
-def test_partial_reset_clears_history_only_where_asked():
-    env = TransformedEnv(building((2,)), SensorHistory(6))
+@STEPS
+def test_partial_reset_clears_history_only_where_asked(step_minutes):
+    env = TransformedEnv(building((2,), step_minutes), SensorHistory(6))
     td = env.reset()
     for _ in range(10):
         td = env.step(td.set("action", torch.ones(2, 4, dtype=torch.int64)))["next"]
@@ -56,7 +83,7 @@ def test_partial_reset_clears_history_only_where_asked():
 
 def test_nan_readings_never_leave_history_or_estimate():
     env = TransformedEnv(
-        building((4,)),
+        building((4,), step_minutes=1),
         Compose(SensorFault(DropoutFault(0.7), seed=0), SensorHistory(5), SensorEstimate()),
     )
     td = env.rollout(200, ConstantController(0))
@@ -69,3 +96,22 @@ def test_nan_readings_never_leave_history_or_estimate():
     assert torch.equal(estimate[finite], sensor[finite])
     b, t, z = (~finite[:, 1:]).nonzero()[0].tolist()  # a NaN after the first minute
     assert estimate[b, t + 1, z] == estimate[b, t, z]  # holds the last estimate
+
+
+def test_history_needs_a_bounded_airflow_spec():
+    from torchrl.data import Unbounded
+
+    env = building()
+    spec = env.observation_spec.clone()
+    spec[keys.AIRFLOW] = Unbounded(shape=spec[keys.AIRFLOW].shape)
+    env.observation_spec = spec
+    with pytest.raises(ValueError, match=r"needs a bounded \('hvac', 'airflow'\) spec"):
+        TransformedEnv(env, SensorHistory(5)).reset()
+
+
+def test_history_names_a_missing_key():
+    from torchrl_hvac.transforms.history import history_rows
+
+    td = building().reset().exclude(keys.minute_series(keys.OUTDOOR_TEMPERATURE))
+    with pytest.raises(KeyError, match=r"SensorHistory needs \('minutes', 'weather'"):
+        history_rows(td, torch.ones(4))

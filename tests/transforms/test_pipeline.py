@@ -91,7 +91,7 @@ def test_online_history_matches_the_offline_windows():
     from torchrl_hvac.trainers.data import collect, windows
 
     def env():
-        return make_building("four_zone", period=DAY, seed=4)
+        return make_building("four_zone", period=DAY, seed=4, step_minutes=1)
 
     trajectory = collect(env(), OnOffController(4), 60, progress=False)
     offline = windows(trajectory, k=20, stride=1)

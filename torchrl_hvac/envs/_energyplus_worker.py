@@ -10,7 +10,7 @@ needs no ``if __name__ == "__main__"`` guard in the user's script). Messages are
   ``(variable, key)``, ``start_temperatures`` as ``(zone, °C)``: during the warm-up days the
   zone thermostats hold these, so the run period starts from them); ``("act", values,
   minutes)``; ``("stop",)``; ``("close",)``.
-* worker → env: ``("ready", readings)`` at the first timestep of the run period,
+* worker → env: ``("ready", readings)`` when the run period's warm-up is complete,
   ``("missing", lines)`` when handles do not resolve, ``("rows", [readings per minute])``
   after each ``act``, and ``("ended", code)`` / ``("failed", code)`` when a run returns
   (``failed``: it never reached the run period).
@@ -64,20 +64,29 @@ def resolve_handles(api, state, spec: dict, handles: dict) -> list[str]:
 
 
 class Episode:
-    """One EnergyPlus run: its state, callbacks and the exchange with the env."""
+    """One EnergyPlus run: its state, callbacks and the exchange with the env.
+
+    Three callbacks: at the start of the run period's environment the thermostats are set to
+    hold the start temperatures through warm-up; when warm-up completes the handles are
+    resolved, the env gets its first readings and the first command; after that, one callback
+    per timestep (end of zone timestep, after reporting) reads the row and, at the end of a
+    block, hands the rows over and waits for the next command. The per-minute path touches only
+    pre-resolved handles and EnergyPlus's raw C getter.
+    """
 
     def __init__(self, api, conn, spec: dict):
         self.api, self.conn, self.spec = api, conn, spec
         self.started = self.finished = False
-        self.values = None
         self.left = 0
         self.rows: list[list[float]] = []
         self.handles: dict = {}
         self.pending = None  # a command that arrived mid-run and belongs to the serve loop
+        self._get = api.exchange.api.getVariableValue  # the C function, no argument checks
+        self._readings: tuple[int, ...] = ()
 
     def read(self, state) -> list[float]:
-        value = self.api.exchange.get_variable_value
-        return [value(state, h) for h in self.handles["readings"]]
+        get = self._get
+        return [get(state, h) for h in self._readings]
 
     def wait_command(self, state) -> None:
         command = self.conn.recv()
@@ -86,29 +95,19 @@ class Episode:
             self.finished = True
             self.api.runtime.stop_simulation(state)
             return
-        self.values, self.left, self.rows = command[1], command[2], []
+        values, self.left, self.rows = command[1], command[2], []
         # EMS actuator values persist until reset: set them once per command, here, and they
         # drive every timestep of the block that follows.
-        for handle, value in zip(self.handles["actuators"], self.values, strict=True):
+        for handle, value in zip(self.handles["actuators"], values, strict=True):
             self.api.exchange.set_actuator_value(state, handle, value)
 
-    def in_run_period(self, state) -> bool:
+    def new_environment(self, state) -> None:
+        """Before warm-up: the thermostats hold the env's start temperatures (±0.25 K)."""
         exchange = self.api.exchange
-        return (
-            not exchange.warmup_flag(state)
-            and exchange.kind_of_sim(state) == KIND_RUN_PERIOD_WEATHER
-            and exchange.api_data_fully_ready(state)
-        )
-
-    def hold_start_temperatures(self, state) -> None:
-        """During warm-up, the thermostats hold the env's start temperatures (set once)."""
-        exchange = self.api.exchange
-        if "start" in self.handles or not self.spec.get("start_temperatures"):
-            return
-        if not exchange.api_data_fully_ready(state):
+        if exchange.kind_of_sim(state) != KIND_RUN_PERIOD_WEATHER or "start" in self.handles:
             return
         self.handles["start"] = []
-        for zone, value in self.spec["start_temperatures"]:
+        for zone, value in self.spec.get("start_temperatures") or ():
             for control, offset in (("Cooling Setpoint", 0.25), ("Heating Setpoint", -0.25)):
                 handle = exchange.get_actuator_handle(
                     state, "Zone Temperature Control", control, zone
@@ -117,16 +116,10 @@ class Episode:
                     exchange.set_actuator_value(state, handle, value + offset)
                     self.handles["start"].append(handle)
 
-    def begin(self, state) -> None:
-        if self.started or self.finished:
-            return
+    def warmup_complete(self, state) -> None:
+        """The run period begins: release the thermostats, report, take the first command."""
         exchange = self.api.exchange
-        if exchange.kind_of_sim(state) != KIND_RUN_PERIOD_WEATHER:
-            return
-        if exchange.warmup_flag(state):
-            self.hold_start_temperatures(state)
-            return
-        if not exchange.api_data_fully_ready(state):
+        if self.started or self.finished or exchange.kind_of_sim(state) != KIND_RUN_PERIOD_WEATHER:
             return
         self.started = True
         for handle in self.handles.get("start", []):
@@ -137,16 +130,16 @@ class Episode:
             self.conn.send(("missing", missing))
             self.api.runtime.stop_simulation(state)
             return
+        self._readings = tuple(self.handles["readings"])
         self.conn.send(("ready", self.read(state)))
         self.wait_command(state)
 
     def end(self, state) -> None:
-        # Once the run period has begun nothing else runs (one run period, no warm-up).
-        if not self.started or self.finished or self.values is None:
+        if self.left <= 0:  # warm-up, or a run that is finishing
             return
         self.rows.append(self.read(state))
         self.left -= 1
-        if self.left <= 0:
+        if self.left == 0:
             self.conn.send(("rows", self.rows))
             self.wait_command(state)
 
@@ -156,7 +149,8 @@ class Episode:
         api.runtime.set_console_output_status(state, False)
         for name, key in spec["readings"]:
             api.exchange.request_variable(state, name, key)
-        api.runtime.callback_begin_system_timestep_before_predictor(state, self.begin)
+        api.runtime.callback_begin_new_environment(state, self.new_environment)
+        api.runtime.callback_after_new_environment_warmup_complete(state, self.warmup_complete)
         api.runtime.callback_end_zone_timestep_after_zone_reporting(state, self.end)
         code = api.runtime.run_energyplus(
             state, ["-d", spec["output_dir"], "-w", spec["weather_path"], spec["model_path"]]

@@ -1,15 +1,20 @@
 """The building environment contract that every backend (RC, EnergyPlus, FMU) shares.
 
-:class:`BuildingEnv` owns everything that is not physics: the clock and the episode period, the
-weather and tariff lookups, the forecasts, the reward, the cumulative KPIs, the specs, seeding
-and partial resets. A backend implements three hooks:
+One env step is one control step: :class:`BuildingEnv` advances ``step_minutes`` (T) simulated
+minutes under the action held for all of them and hands the minutes over as a block, the
+per-minute series under ``"minutes"`` (``[*B, T, ...]``) and the step's last minute at the top
+level. It owns everything that is not physics: the clock and the episode period, the weather
+and tariff lookups, the forecasts, the reward, the per-minute KPIs, the specs, seeding and
+partial resets. A backend implements:
 
 * ``_physics_reset(index, temperature_c)``: restart the buildings at flat batch positions
   ``index`` with all thermal nodes at ``temperature_c`` (``[len(index), n]``);
-* ``_physics_step(levels, airflow_kg_per_s, minute)``: advance every building by one simulated
-  minute under the given per-zone airflow, starting at minute-of-year ``minute``; return the zone
-  air temperatures at the end of the minute ``[N, n]`` and the mean electric power over the
-  minute ``[N, 1]`` in kW;
+* ``_physics_block(levels, airflow_kg_per_s, minute)``: advance every building by T minutes
+  under the given per-zone airflow, starting at minute-of-year ``minute``; return the zone air
+  temperatures at the end of each minute ``[N, T, n]`` and the mean electric power over each
+  minute ``[N, T, 1]`` in kW. A backend that can only do one minute implements
+  ``_physics_step(levels, airflow_kg_per_s, minute)`` (``[N, n]``, ``[N, 1]``) instead and
+  gets the block from the generic loop of the base class;
 * ``_physics_temperature()``: the current zone air temperatures ``[N, n]``.
 """
 
@@ -82,9 +87,9 @@ class BuildingConfig:
 
 
 class BuildingEnv(EnvBase):
-    """A batch of buildings stepped one simulated minute at a time.
+    """A batch of buildings stepped one control step (``T = step_minutes`` minutes) at a time.
 
-    Env card (``n`` zones, ``h`` forecast steps, batch shape ``*B``):
+    Env card (``n`` zones, ``h`` forecast steps, batch shape ``*B``, ``T`` minutes per step):
 
     ======================================  ===========  ==========  ======================
     observation key                         shape        unit        range
@@ -102,21 +107,33 @@ class BuildingEnv(EnvBase):
     ``("hvac","power")``                    ``[*B, 1]``  kW          last minute's mean power
     ``("tariff","price")``                  ``[*B, 1]``  $/kWh       price of the next minute
     ``("kpi", ...)``                        see keys     see keys    cumulative since reset
+    ``("minutes", <key>)``                  ``[*B, T,    as <key>    the step's minutes, for
+                                            ...]``                   the keys below
     ======================================  ===========  ==========  ======================
+
+    Every top-level key describes the step's last minute. ``"minutes"`` carries, for each of
+    ``("sensor","zone_temperature")``, ``("sensor","fault")``, ``("truth","zone_temperature")``,
+    ``("weather","outdoor_temperature")``, ``("weather","solar_irradiance")``,
+    ``("time","hour_of_day")``, ``("hvac","airflow")`` and ``("hvac","power")``
+    (:data:`~torchrl_hvac.keys.MINUTE_SERIES_KEYS`), the value after each minute of the step,
+    oldest first, so row ``T − 1`` equals the top-level key. After a reset, when no minute has
+    been simulated yet, its T rows all repeat the reset observation.
 
     * **Action**: ``"action"``, ``[*B, n]`` integers in ``[0, m)``: the airflow level of each
       zone, level ``j`` meaning ``j / (m - 1)`` of the zone's maximum airflow.
-    * **Reward** per minute: ``α·R_c + β·R_v`` with ``R_c = −(cost of the minute in $)`` and
-      ``R_v = −Σᵢ (max(T_l − Tᵢ, 0) + max(Tᵢ − T_u, 0))`` on the true temperatures at the end
-      of the minute, so the reward is always ``<= 0``. Summed over a control step
-      (``FrameSkipTransform``) it is the control step's cost and degree-minutes.
+    * **Reward** of a step: the sum over its T minutes of ``α·R_c + β·R_v``, with
+      ``R_c = −(cost of the minute in $)`` and ``R_v = −Σᵢ (max(T_l − Tᵢ, 0) + max(Tᵢ − T_u,
+      0))`` on the true temperatures at the end of the minute, so the reward is always
+      ``<= 0``: the step's cost and degree-minutes.
     * **KPIs**: ``violation_minutes`` and ``violation_degree_minutes`` per zone,
-      ``energy_kwh``, ``cost`` ($) and ``minutes`` since reset, in float64.
+      ``energy_kwh``, ``cost`` ($) and ``minutes`` since reset, in float64, accumulated minute
+      by minute.
     * **Start state**: midnight of the period's start day (drawn per batch element when the
       period has no fixed start), every thermal node uniform in
       ``initial_temperature_range_c``.
-    * **Episode end**: ``done`` and ``truncated`` after ``period.days`` days; ``terminated`` is
-      never set (the building goes on, the episode is a time limit).
+    * **Episode end**: ``done`` and ``truncated`` after ``period.days`` days, on a step
+      boundary; ``terminated`` is never set (the building goes on, the episode is a time
+      limit).
 
     Args:
         n_zones: number of thermal zones.
@@ -131,6 +148,10 @@ class BuildingEnv(EnvBase):
         config: shared settings. Defaults to :class:`BuildingConfig` ``()``.
         batch_size: the batch of buildings. Defaults to ``()``.
         seed: seed of the env's own generator. Defaults to ``None`` (non-deterministic).
+        step_minutes: T, the simulated minutes of one step; it must divide
+            ``config.control_step_minutes`` and so the period. ``1`` gives the per-minute env
+            (the ON-OFF thermostat, data collection). Defaults to ``None``:
+            ``config.control_step_minutes``.
     """
 
     def __init__(
@@ -144,13 +165,20 @@ class BuildingEnv(EnvBase):
         config: BuildingConfig | None = None,
         batch_size: tuple[int, ...] | torch.Size = (),
         seed: int | None = None,
+        step_minutes: int | None = None,
     ):
-        super().__init__(batch_size=torch.Size(batch_size), device="cpu")
+        batch_size = _check_batch_size(batch_size)
+        super().__init__(batch_size=batch_size, device="cpu")
         self.n_zones = int(n_zones)
         self.config = config if config is not None else BuildingConfig()
         self.weather = load_weather(weather)
         self.tariff = tariff if tariff is not None else TimeOfUseTariff()
         self.period = Period.parse(period)
+        self.step_minutes = _check_step_minutes(
+            self.config.control_step_minutes if step_minutes is None else step_minutes,
+            self.config.control_step_minutes,
+            self.period,
+        )
         self._n = max(math.prod(self.batch_size), 1)
         max_airflow = torch.as_tensor(max_airflow_kg_per_s, dtype=torch.float32).reshape(-1)
         if max_airflow.shape != (self.n_zones,) or (max_airflow <= 0).any():
@@ -177,11 +205,15 @@ class BuildingEnv(EnvBase):
             hour,
             day_of_week,
         ]
-        step = self.config.control_step_minutes
-        self._lookahead = step * torch.arange(self.config.forecast_steps + 1)
+        step, t = self.config.control_step_minutes, self.step_minutes
+        # A step from minute m reads rows m .. m + T (the minutes it simulates and the one it
+        # ends on) and the forecast points m + T + step·j, j = 1 .. h.
+        forecast = t + step * torch.arange(1, self.config.forecast_steps + 1)
+        self._offsets = torch.cat([torch.arange(t + 1), forecast])
+        self._reset_offsets = torch.cat([torch.zeros(1, dtype=torch.int64), forecast - t])
         # Pad with the year's start so forecasts near December 31 wrap without a modulo.
         table = np.stack(table, axis=-1)
-        pad = int(self._lookahead[-1]) + 1
+        pad = int(self._offsets[-1]) + 1
         self._table = torch.from_numpy(np.concatenate([table, table[:pad]])).float()
 
     def _make_spec(self) -> None:
@@ -192,23 +224,29 @@ class BuildingEnv(EnvBase):
         def scalar(**kwargs):
             return Unbounded(shape=(*shape, 1), **kwargs)
 
+        def per_minute(prefix: tuple[int, ...]) -> dict:
+            top = self.airflow_levels_kg_per_s[:, -1]
+            return {
+                keys.SENSOR_TEMPERATURE: Unbounded(shape=(*prefix, n)),
+                keys.SENSOR_FAULT: Binary(n=n, shape=(*prefix, n), dtype=torch.bool),
+                keys.TRUE_TEMPERATURE: Unbounded(shape=(*prefix, n)),
+                keys.OUTDOOR_TEMPERATURE: Unbounded(shape=(*prefix, 1)),
+                keys.SOLAR_IRRADIANCE: Unbounded(shape=(*prefix, 1)),
+                keys.HOUR_OF_DAY: Bounded(low=0.0, high=24.0, shape=(*prefix, 1)),
+                keys.AIRFLOW: Bounded(
+                    low=0.0, high=top.expand(*prefix, n).clone(), shape=(*prefix, n)
+                ),
+                keys.POWER: Unbounded(shape=(*prefix, 1)),
+            }
+
+        series = (*shape, self.step_minutes)
         self.observation_spec = Composite(
             {
-                keys.SENSOR_TEMPERATURE: Unbounded(shape=(*shape, n)),
-                keys.SENSOR_FAULT: Binary(n=n, shape=(*shape, n), dtype=torch.bool),
-                keys.TRUE_TEMPERATURE: Unbounded(shape=(*shape, n)),
-                keys.OUTDOOR_TEMPERATURE: scalar(),
-                keys.SOLAR_IRRADIANCE: scalar(),
+                **per_minute(tuple(shape)),
+                keys.MINUTES: Composite(per_minute(series), shape=series),
                 keys.FORECAST_OUTDOOR_TEMPERATURE: Unbounded(shape=(*shape, h)),
                 keys.FORECAST_SOLAR_IRRADIANCE: Unbounded(shape=(*shape, h)),
-                keys.HOUR_OF_DAY: Bounded(low=0.0, high=24.0, shape=(*shape, 1)),
                 keys.DAY_OF_WEEK: Bounded(low=0.0, high=6.0, shape=(*shape, 1)),
-                keys.AIRFLOW: Bounded(
-                    low=0.0,
-                    high=self.airflow_levels_kg_per_s[:, -1].expand(*shape, n).clone(),
-                    shape=(*shape, n),
-                ),
-                keys.POWER: scalar(),
                 keys.PRICE: scalar(),
                 keys.KPI_VIOLATION_MINUTES: Unbounded(shape=(*shape, n), dtype=f64),
                 keys.KPI_VIOLATION_DEGREE_MINUTES: Unbounded(shape=(*shape, n), dtype=f64),
@@ -249,15 +287,32 @@ class BuildingEnv(EnvBase):
     # -- backend hooks -----------------------------------------------------------------------
 
     def _physics_reset(self, index: torch.Tensor, temperature_c: torch.Tensor) -> None:
-        raise NotImplementedError
+        raise NotImplementedError(f"{type(self).__name__} must implement _physics_reset")
+
+    def _physics_block(
+        self, levels: torch.Tensor, airflow_kg_per_s: torch.Tensor, minute: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """T minutes under held airflow: ``(temperature [N, T, n], power [N, T, 1])``.
+
+        The generic form, for backends that can only do one minute: T calls of
+        :meth:`_physics_step`. Backends that can advance a block natively override it.
+        """
+        temperatures, powers = [], []
+        for offset in range(self.step_minutes):
+            temperature, power = self._physics_step(levels, airflow_kg_per_s, minute + offset)
+            temperatures.append(temperature)
+            powers.append(power)
+        return torch.stack(temperatures, 1), torch.stack(powers, 1)
 
     def _physics_step(
         self, levels: torch.Tensor, airflow_kg_per_s: torch.Tensor, minute: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        raise NotImplementedError
+        raise NotImplementedError(
+            f"{type(self).__name__} must implement _physics_block or _physics_step"
+        )
 
     def _physics_temperature(self) -> torch.Tensor:
-        raise NotImplementedError
+        raise NotImplementedError(f"{type(self).__name__} must implement _physics_temperature")
 
     def _release(self) -> None:
         """Frees what the backend holds outside Python (processes, libraries, files); a no-op
@@ -311,7 +366,14 @@ class BuildingEnv(EnvBase):
             ):
                 setattr(self, name, getattr(self, name).index_fill(0, index, 0.0))
             self._physics_reset(index, temperature)
-        out = self._observation(self._physics_temperature())
+        lookup = self._lookup(self._minute, self._reset_offsets)  # [N, 1 + h, 5]
+        t = self.step_minutes
+        out = self._observation(
+            self._physics_temperature().unsqueeze(1).expand(-1, t, -1),
+            self._power.unsqueeze(1).expand(-1, t, -1),
+            lookup[:, :1].expand(-1, t, -1),
+            lookup[:, 1:],
+        )
         done = self._elapsed.unsqueeze(-1) >= self.period.minutes
         out.update(
             {
@@ -322,39 +384,63 @@ class BuildingEnv(EnvBase):
         )
         return out
 
-    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        levels = tensordict.get(keys.ACTION).reshape(self._n, self.n_zones)
+    def _levels(self, action: torch.Tensor | None) -> torch.Tensor:
+        """The action as ``[N, n]`` integer levels, or a clear error."""
+        expected = (*self.batch_size, self.n_zones)
+        if action is None:
+            raise KeyError(f"step() needs an {keys.ACTION!r} entry of shape {list(expected)}")
+        if tuple(action.shape) != expected:
+            raise ValueError(
+                f"action must have shape {list(expected)} (one airflow level per zone), got "
+                f"{list(action.shape)}"
+            )
+        if action.dtype.is_floating_point or action.dtype.is_complex or action.dtype == torch.bool:
+            raise ValueError(
+                f"action must hold integer airflow levels in [0, {self.config.airflow_levels - 1}]"
+                f", got dtype {action.dtype}"
+            )
+        levels = action.reshape(self._n, self.n_zones).long()
         low, high = torch.aminmax(levels)
         if low < 0 or high >= self.config.airflow_levels:
             raise ValueError(
                 f"action levels must be integers in [0, {self.config.airflow_levels - 1}], got "
                 f"values in [{int(low)}, {int(high)}]"
             )
+        return levels
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        levels = self._levels(tensordict.get(keys.ACTION, None))
         if bool((self._elapsed >= self.period.minutes).any()):
             raise RuntimeError(
                 f"step() past the end of a {self.period.days}-day episode: reset the finished "
                 "buildings first (collectors and rollout() do this for you)"
             )
+        t = self.step_minutes
         airflow = self.airflow_levels_kg_per_s.gather(1, levels.T).T
         minute = self._minute
-        temperature, power = self._physics_step(levels, airflow, minute)
-        price = self._table.index_select(0, minute)[:, 2:3]
+        temperature, power = self._physics_block(levels, airflow, minute)  # [N, T, n], [N, T, 1]
+        lookup = self._lookup(minute, self._offsets)  # rows m .. m + T, then the forecasts
+        price = lookup[:, :t, 2:3]
         energy = power / 60.0
         cost = energy * price
         violation = (self._low - temperature).clamp_min(0) + (temperature - self._high).clamp_min(0)
-        self._kpi_violation_minutes = self._kpi_violation_minutes + (violation > 0)
-        self._kpi_violation_degree_minutes = self._kpi_violation_degree_minutes + violation
-        self._kpi_energy = self._kpi_energy + energy
-        self._kpi_cost = self._kpi_cost + cost
-        self._kpi_minutes = self._kpi_minutes + 1.0
-        self._minute = minute + 1
-        self._elapsed = self._elapsed + 1
-        self._airflow, self._power = airflow, power
-        reward = -(
-            self.config.cost_weight * cost
-            + self.config.violation_weight * violation.sum(-1, keepdim=True)
+        self._kpi_violation_minutes = self._kpi_violation_minutes + (violation > 0).sum(1)
+        self._kpi_violation_degree_minutes = (
+            self._kpi_violation_degree_minutes + violation.double().sum(1)
         )
-        out = self._observation(temperature)
+        self._kpi_energy = self._kpi_energy + energy.double().sum(1)
+        self._kpi_cost = self._kpi_cost + cost.double().sum(1)
+        self._kpi_minutes = self._kpi_minutes + float(t)
+        self._minute = minute + t
+        self._elapsed = self._elapsed + t
+        self._airflow, self._power = airflow, power[:, -1]
+        reward = -(
+            self.config.cost_weight * cost.sum(1)
+            + self.config.violation_weight * violation.sum((1, 2)).unsqueeze(-1)
+        )
+        out = self._observation(
+            temperature, power, lookup[:, 1 : t + 1], lookup[:, t + 1 :]
+        )
         done = self._elapsed.unsqueeze(-1) >= self.period.minutes
         out.update(
             {
@@ -366,28 +452,52 @@ class BuildingEnv(EnvBase):
         )
         return out
 
+    def _lookup(self, minute: torch.Tensor, offsets: torch.Tensor) -> torch.Tensor:
+        """Table rows ``minute + offsets``: ``[N, len(offsets), 5]``."""
+        index = (minute[:, None] + offsets).view(-1)
+        return self._table.index_select(0, index).view(self._n, -1, self._table.shape[1])
+
     def _view(self, tensor: torch.Tensor) -> torch.Tensor:
         return tensor.reshape(*self.batch_size, *tensor.shape[1:])
 
-    def _observation(self, temperature: torch.Tensor) -> TensorDictBase:
-        index = (self._minute[:, None] + self._lookahead).view(-1)
-        lookup = self._table.index_select(0, index).view(self._n, -1, self._table.shape[1])
-        now = lookup[:, 0]
+    def _observation(
+        self,
+        temperature: torch.Tensor,
+        power: torch.Tensor,
+        now: torch.Tensor,
+        forecast: torch.Tensor,
+    ) -> TensorDictBase:
+        """The observation of a step from its per-minute ``temperature`` ``[N, T, n]``,
+        ``power`` ``[N, T, 1]``, table rows ``now`` ``[N, T, 5]`` (after each minute) and
+        ``forecast`` ``[N, h, 5]``."""
         view = self._view
+        t = self.step_minutes
+        airflow = self._airflow.unsqueeze(1).expand(-1, t, -1)
+        fault = self._fault.unsqueeze(1).expand(-1, t, -1)
+        series = {
+            keys.SENSOR_TEMPERATURE: temperature.clone(),
+            keys.SENSOR_FAULT: fault,
+            keys.TRUE_TEMPERATURE: temperature,
+            keys.OUTDOOR_TEMPERATURE: now[:, :, 0:1],
+            keys.SOLAR_IRRADIANCE: now[:, :, 1:2],
+            keys.HOUR_OF_DAY: now[:, :, 3:4],
+            keys.AIRFLOW: airflow,
+            keys.POWER: power,
+        }
+        minutes = TensorDict(
+            {key: view(value) for key, value in series.items()},
+            batch_size=(*self.batch_size, t),
+        )
+        last = {key: view(value[:, -1]) for key, value in series.items()}
+        last[keys.SENSOR_TEMPERATURE] = last[keys.SENSOR_TEMPERATURE].clone()
         return TensorDict(
             {
-                keys.SENSOR_TEMPERATURE: view(temperature.clone()),
-                keys.SENSOR_FAULT: view(self._fault),
-                keys.TRUE_TEMPERATURE: view(temperature),
-                keys.OUTDOOR_TEMPERATURE: view(now[:, 0:1]),
-                keys.SOLAR_IRRADIANCE: view(now[:, 1:2]),
-                keys.FORECAST_OUTDOOR_TEMPERATURE: view(lookup[:, 1:, 0]),
-                keys.FORECAST_SOLAR_IRRADIANCE: view(lookup[:, 1:, 1]),
-                keys.HOUR_OF_DAY: view(now[:, 3:4]),
-                keys.DAY_OF_WEEK: view(now[:, 4:5]),
-                keys.AIRFLOW: view(self._airflow),
-                keys.POWER: view(self._power),
-                keys.PRICE: view(now[:, 2:3]),
+                **last,
+                keys.MINUTES: minutes,
+                keys.FORECAST_OUTDOOR_TEMPERATURE: view(forecast[:, :, 0]),
+                keys.FORECAST_SOLAR_IRRADIANCE: view(forecast[:, :, 1]),
+                keys.DAY_OF_WEEK: view(now[:, -1, 4:5]),
+                keys.PRICE: view(now[:, -1, 2:3]),
                 keys.KPI_VIOLATION_MINUTES: view(self._kpi_violation_minutes),
                 keys.KPI_VIOLATION_DEGREE_MINUTES: view(self._kpi_violation_degree_minutes),
                 keys.KPI_ENERGY: view(self._kpi_energy),
@@ -396,3 +506,30 @@ class BuildingEnv(EnvBase):
             },
             batch_size=self.batch_size,
         )
+
+
+def _check_batch_size(batch_size) -> torch.Size:
+    try:
+        size = torch.Size(batch_size)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"batch_size must be a tuple of positive integers, got {batch_size!r}") from err
+    if any(d < 1 for d in size):
+        raise ValueError(f"batch_size must be a tuple of positive integers, got {tuple(size)}")
+    return size
+
+
+def _check_step_minutes(step_minutes, control_step_minutes: int, period: Period) -> int:
+    if isinstance(step_minutes, bool) or int(step_minutes) != step_minutes or step_minutes < 1:
+        raise ValueError(f"step_minutes must be a positive integer, got {step_minutes!r}")
+    step_minutes = int(step_minutes)
+    if control_step_minutes % step_minutes:
+        raise ValueError(
+            f"step_minutes={step_minutes} must divide the control step of "
+            f"{control_step_minutes} minutes (forecasts and controllers run on it)"
+        )
+    if period.minutes % step_minutes:
+        raise ValueError(
+            f"step_minutes={step_minutes} must divide the {period.days}-day period "
+            f"({period.minutes} minutes) so that episodes end on a step boundary"
+        )
+    return step_minutes

@@ -7,18 +7,22 @@ thread handshake cost more than EnergyPlus's own minute; a process per building 
 lets a batch of buildings simulate in parallel. The env and a worker trade small messages over a
 pipe:
 
-* ``run``: start an episode (a fresh EnergyPlus state, the model with the episode's RunPeriod);
+* ``run``: start a run (a fresh EnergyPlus state, the model with the run's RunPeriod);
   warm-up and sizing timesteps are skipped, and the worker answers with the zone temperatures
-  at the first timestep of the run period;
-* ``act``: hold these actuator values for the next ``k`` minutes; the worker answers with the
-  ``k`` per-minute readings (zone temperatures, cooling or HVAC power);
-* ``stop`` / ``close``: end the episode early / end the worker.
+  when the run period's warm-up is complete;
+* ``act``: hold these actuator values for the next T minutes; the worker answers with the T
+  per-minute readings (zone temperatures, cooling or HVAC power);
+* ``stop`` / ``close``: end the run early / end the worker.
 
-With ``handover="minute"`` every minute is one ``act`` (any policy, ON-OFF included). With
-``handover="control_step"`` one ``act`` covers the rest of the current control step and the
-env serves the per-minute readings from a buffer, checking that the caller keeps sending the
-held action: this is what the fault-tolerant stack (frame skip = one control step) uses, and
-what makes the env about as fast as a plain EnergyPlus run.
+One env step (T = ``step_minutes`` minutes) is one ``act`` per building, all buildings
+simulating their block in parallel: with T = 15 the env runs close to a plain EnergyPlus run;
+T = 1 serves per-minute policies (the ON-OFF thermostat).
+
+A run is not always an episode. With ``episodes="continue"`` (the default) and a period with a
+random start (``"train"``), a run covers the period's whole window of start days, and a reset
+of a building whose run can hold another episode does not restart EnergyPlus: the episode
+starts where the building is, at the current time and temperatures. A run restarts (with its
+warm-up) only when the next episode would not fit in it, or with ``episodes="restart"``.
 """
 
 from __future__ import annotations
@@ -43,7 +47,7 @@ from torchrl_hvac.envs.tariff import TimeOfUseTariff
 from torchrl_hvac.envs.weather import Weather, load_weather
 
 ACTUATIONS = ("airflow", "setpoint")
-HANDOVERS = ("minute", "control_step")
+EPISODES = ("continue", "restart")
 WORKER_SCRIPT = Path(__file__).with_name("_energyplus_worker.py")
 ZONE_TEMPERATURE = "Zone Mean Air Temperature"
 IDEAL_LOADS_COOLING = "Zone Ideal Loads Supply Air Sensible Cooling Rate"
@@ -162,9 +166,9 @@ class _Worker:
         theirs.close()
         self.conn = Connection(ours.detach())
         self.running = False
-        self.buffer: list[list[float]] = []
-        self.held: list[float] | None = None
         self.output_dir: Path | None = None
+        self.last_day = -1  # the last day of the year the current run simulates
+        self.starts = 0  # EnergyPlus runs started, warm-up each
 
     def _receive(self, timeout: float):
         if not self.conn.poll(timeout):
@@ -178,7 +182,7 @@ class _Worker:
                 f"the EnergyPlus worker died:\n{_err_tail(self.output_dir)}"
             ) from err
 
-    def start(self, spec: dict) -> list[float]:
+    def start(self, spec: dict, last_day: int) -> list[float]:
         self.stop()
         self.output_dir = Path(spec["output_dir"])
         self.conn.send(("run", spec))
@@ -191,14 +195,14 @@ class _Worker:
                 f"EnergyPlus stopped before the run period began (exit code {payload}):\n"
                 f"{_err_tail(self.output_dir)}"
             )
-        self.running, self.buffer, self.held = True, [], None
+        self.running, self.last_day = True, int(last_day)
+        self.starts += 1
         return payload
 
     def request(self, values: list[float], minutes: int) -> None:
         self.conn.send(("act", values, int(minutes)))
-        self.held = values
 
-    def collect(self) -> None:
+    def collect(self) -> list[list[float]]:
         kind, payload = self._receive(STEP_TIMEOUT_S)
         if kind != "rows":
             self.running = False
@@ -206,7 +210,7 @@ class _Worker:
                 f"EnergyPlus ended the run early (exit code {payload}):\n"
                 f"{_err_tail(self.output_dir)}"
             )
-        self.buffer = list(payload)
+        return payload
 
     def stop(self) -> None:
         if self.running:
@@ -240,11 +244,13 @@ class EnergyPlusBuildingEnv(BuildingEnv):
 
     Observations, action, reward, KPIs, start state and episode end are those of
     :class:`~torchrl_hvac.envs.building.BuildingEnv` (its env card). Each building of the batch
-    is an EnergyPlus run in its own worker process, stepped one minute (one EnergyPlus
-    timestep) at a time; an episode is one EnergyPlus run period. During EnergyPlus's warm-up
-    days each zone's thermostat holds the env's drawn reset temperature (±0.25 K, through the
-    ``Zone Temperature Control`` actuators, released when the run period begins), so an
-    episode starts near the drawn temperatures with the structure in equilibrium with them.
+    is an EnergyPlus run in its own worker process with one-minute EnergyPlus timesteps; an env
+    step hands the worker the held action and gets back the step's T minutes in one exchange.
+    During EnergyPlus's warm-up days each zone's thermostat holds the env's drawn reset
+    temperature (±0.25 K, through the ``Zone Temperature Control`` actuators, released when the
+    run period begins), so a run starts near the drawn temperatures with the structure in
+    equilibrium with them. With ``episodes="continue"`` later episodes of the same run start
+    where the building is (see the module docstring).
 
     Actuation:
 
@@ -272,9 +278,11 @@ class EnergyPlusBuildingEnv(BuildingEnv):
             (so a higher level cools more). Defaults to ``None``.
         cooling_cop: chiller COP of the ``"airflow"`` power. Defaults to ``3.0``.
         fan_power_w_per_kg_per_s: fan power of the ``"airflow"`` power. Defaults to ``500.0``.
-        handover: ``"minute"`` (one exchange per minute; any policy) or ``"control_step"``
-            (one exchange per control step; the action must stay the same inside it).
-            Defaults to ``"minute"``.
+        episodes: ``"continue"`` (a reset continues the running EnergyPlus simulation when
+            the next episode fits in it: no restart, no warm-up; the episode starts at the
+            building's current time and temperatures) or ``"restart"`` (every reset starts a
+            fresh run at a drawn start day and drawn temperatures). Only periods with a random
+            start can continue. Defaults to ``"continue"``.
         keep_output: keep EnergyPlus's output folder (printed in errors) instead of deleting
             it on close. Defaults to ``False``.
         weather: a name from ``pyenergyplus.dataset.weather_files`` or an EPW path.
@@ -284,6 +292,7 @@ class EnergyPlusBuildingEnv(BuildingEnv):
         config: shared settings. Defaults to :class:`BuildingConfig` ``()``.
         batch_size: the batch of buildings (one worker process each). Defaults to ``()``.
         seed: seed of the env's generator. Defaults to ``None``.
+        step_minutes: T, minutes per env step. Defaults to ``None`` (the control step).
 
     Raises:
         FileNotFoundError: for a missing model or weather file.
@@ -294,8 +303,8 @@ class EnergyPlusBuildingEnv(BuildingEnv):
     Examples:
         >>> from torchrl_hvac.envs import Period, make_building
         >>> env = make_building("single_zone", backend="energyplus", period=Period("08-01", 1))
-        >>> env.rollout(3)["next", "truth", "zone_temperature"].shape
-        torch.Size([3, 1])
+        >>> env.rollout(3)["next", "minutes", "truth", "zone_temperature"].shape
+        torch.Size([3, 15, 1])
         >>> env.close()
     """
 
@@ -310,7 +319,7 @@ class EnergyPlusBuildingEnv(BuildingEnv):
         setpoints_c: Sequence[float] | None = None,
         cooling_cop: float = 3.0,
         fan_power_w_per_kg_per_s: float = 500.0,
-        handover: str = "minute",
+        episodes: str = "continue",
         keep_output: bool = False,
         weather: str | Path | None = None,
         tariff: TimeOfUseTariff | None = None,
@@ -318,6 +327,7 @@ class EnergyPlusBuildingEnv(BuildingEnv):
         config: BuildingConfig | None = None,
         batch_size: tuple[int, ...] | torch.Size = (),
         seed: int | None = None,
+        step_minutes: int | None = None,
     ):
         self._workers: list[_Worker] = []
         self._scratch: Path | None = None
@@ -326,8 +336,8 @@ class EnergyPlusBuildingEnv(BuildingEnv):
             raise ValueError("give at least one zone name")
         if actuation not in ACTUATIONS:
             raise ValueError(f"actuation must be one of {ACTUATIONS}, got {actuation!r}")
-        if handover not in HANDOVERS:
-            raise ValueError(f"handover must be one of {HANDOVERS}, got {handover!r}")
+        if episodes not in EPISODES:
+            raise ValueError(f"episodes must be one of {EPISODES}, got {episodes!r}")
         config = config if config is not None else BuildingConfig()
         n = len(zones)
         if actuation == "airflow":
@@ -360,8 +370,9 @@ class EnergyPlusBuildingEnv(BuildingEnv):
             config=config,
             batch_size=batch_size,
             seed=seed,
+            step_minutes=step_minutes,
         )
-        self.zones, self.actuation, self.handover = zones, actuation, handover
+        self.zones, self.actuation, self.episodes = zones, actuation, episodes
         self.keep_output = keep_output
         self._base_model = base
         self._weather_file = weather_file
@@ -387,6 +398,7 @@ class EnergyPlusBuildingEnv(BuildingEnv):
             extra = (FACILITY_HVAC_POWER,)
         self._readings = tuple((ZONE_TEMPERATURE, zone) for zone in zones) + extra
         self._temperature = torch.zeros(self._n, n)
+        self._run_minute = torch.zeros(self._n, dtype=torch.int64)  # where each run is now
         self._runs = 0
         self._workers = [_Worker() for _ in range(self._n)]
 
@@ -404,11 +416,11 @@ class EnergyPlusBuildingEnv(BuildingEnv):
 
     # -- backend hooks ---------------------------------------------------------------------------
 
-    def _spec(self, i: int, start_day: int, temperature_c: list[float]) -> dict:
+    def _spec(self, i: int, start_day: int, days: int, temperature_c: list[float]) -> dict:
         self._runs += 1
         folder = self._scratch / f"building{i}" / f"run{self._runs}"
         folder.mkdir(parents=True, exist_ok=True)
-        model = prepare_model(self._base_model, self.period, start_day, self.period.days)
+        model = prepare_model(self._base_model, self.period, start_day, days)
         path = folder / "model.epJSON"
         path.write_text(json.dumps(model))
         return {
@@ -420,15 +432,39 @@ class EnergyPlusBuildingEnv(BuildingEnv):
             "start_temperatures": list(zip(self.zones, temperature_c, strict=True)),
         }
 
+    def _run_days(self, start_day: int) -> int:
+        """Days a run from ``start_day`` covers: the episode, or with ``"continue"`` the rest
+        of the period's window of start days."""
+        if self.episodes == "restart":
+            return self.period.days
+        _, last_start = self.period.start_days()
+        return max(self.period.days, last_start + self.period.days - start_day)
+
     def _physics_reset(self, index: torch.Tensor, temperature_c: torch.Tensor) -> None:
         days = (self._minute.index_select(0, index) // MINUTES_PER_DAY).tolist()
         temperatures = temperature_c.tolist()
         for row, (i, day) in enumerate(zip(index.tolist(), days, strict=True)):
-            previous = self._workers[i].output_dir
-            readings = self._workers[i].start(self._spec(i, day, temperatures[row]))
+            worker = self._workers[i]
+            if self._continues(i, worker):
+                # The episode starts where the building is: its own clock and temperatures.
+                self._minute[i] = self._run_minute[i]
+                continue
+            previous = worker.output_dir
+            run_days = self._run_days(day)
+            readings = worker.start(
+                self._spec(i, day, run_days, temperatures[row]), last_day=day + run_days - 1
+            )
             if previous is not None and not self.keep_output:
                 shutil.rmtree(previous, ignore_errors=True)
             self._temperature[i] = torch.tensor(readings[: self.n_zones])
+            self._run_minute[i] = self._minute[i]
+
+    def _continues(self, i: int, worker: _Worker) -> bool:
+        """Whether building ``i``'s run can hold a whole next episode from where it is."""
+        if self.episodes != "continue" or not worker.running:
+            return False
+        end_minute = int(self._run_minute[i]) + self.period.minutes
+        return end_minute <= (worker.last_day + 1) * MINUTES_PER_DAY
 
     def _values(self, levels: torch.Tensor, airflow_kg_per_s: torch.Tensor) -> list[list[float]]:
         if self.actuation == "airflow":
@@ -436,41 +472,30 @@ class EnergyPlusBuildingEnv(BuildingEnv):
             return [[v for m in row for v in (m, supply)] for row in airflow_kg_per_s.tolist()]
         return [[self._setpoints[level] for level in row] for row in levels.tolist()]
 
-    def _physics_step(self, levels, airflow_kg_per_s, minute):
+    def _physics_block(self, levels, airflow_kg_per_s, minute):
         values = self._values(levels, airflow_kg_per_s)
-        step = self.config.control_step_minutes
-        left = (self.period.minutes - self._elapsed).tolist()
-        elapsed = self._elapsed.tolist()
-        waiting = []
+        t, n = self.step_minutes, self.n_zones
         for i, worker in enumerate(self._workers):
             if not worker.running:
                 raise RuntimeError("the EnergyPlus run has ended: reset the env")
-            if worker.buffer:
-                if values[i] != worker.held:
-                    raise RuntimeError(
-                        f"building {i} changed its action inside a control step (minute "
-                        f"{elapsed[i] % step} of {step}) with handover='control_step': keep the "
-                        "action for the whole control step (a frame skip of "
-                        "control_step_minutes) or use handover='minute'"
-                    )
-                continue
-            block = 1 if self.handover == "minute" else step - elapsed[i] % step
-            worker.request(values[i], min(block, left[i]))
-            waiting.append(worker)
-        for worker in waiting:  # every building simulates its block in parallel
-            worker.collect()
-        n = self.n_zones
-        power = torch.zeros(self._n, 1)
-        for i, worker in enumerate(self._workers):
-            row = worker.buffer.pop(0)
-            self._temperature[i] = torch.tensor(row[:n])
-            if self.actuation == "airflow":
-                cooling = torch.tensor(row[n:]).clamp_min(0.0)
-                electric = cooling / self._cop + self._fan * airflow_kg_per_s[i].double()
-                power[i, 0] = float(electric.sum()) / 1000.0
-            else:
-                power[i, 0] = row[n] / 1000.0
-        return self._temperature.clone(), power
+            worker.request(values[i], t)
+        # Every building simulates its block in parallel; then collect the rows in order.
+        rows = torch.tensor([worker.collect() for worker in self._workers], dtype=torch.float64)
+        self._run_minute = self._run_minute + t
+        temperature = rows[..., :n].float()  # [N, T, n]
+        if self.actuation == "airflow":
+            cooling = rows[..., n:].clamp_min(0.0)
+            electric = cooling / self._cop + self._fan * airflow_kg_per_s.double().unsqueeze(1)
+            power = electric.sum(-1, keepdim=True) / 1000.0
+        else:
+            power = rows[..., n : n + 1] / 1000.0
+        self._temperature = temperature[:, -1].clone()
+        return temperature, power.float()
+
+    @property
+    def restarts(self) -> list[int]:
+        """EnergyPlus runs started so far, per building (each pays a warm-up)."""
+        return [worker.starts for worker in self._workers]
 
     def _physics_temperature(self) -> torch.Tensor:
         return self._temperature.clone()

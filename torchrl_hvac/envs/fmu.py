@@ -4,7 +4,9 @@
 it every simulated minute (the communication step): it writes the airflow of each zone (in
 kg/s, or as a normalised fan signal), the supply air temperature, weather signals and any
 per-minute boundary inputs, calls ``doStep``, and reads the zone temperatures and the HVAC
-power. Everything else — clock, weather and tariff lookups, forecasts, reward, KPIs, specs,
+power. An env step of T minutes prepares the T rows of inputs at once and runs the minute
+loop inside the backend, straight on the FMU's C functions over preallocated buffers, with no
+TensorDict work per minute. Everything else — clock, weather and tariff lookups, forecasts, reward, KPIs, specs,
 seeding, partial resets — is :class:`~torchrl_hvac.envs.building.BuildingEnv`'s, so transforms,
 trainers and the evaluation run on it unchanged.
 
@@ -38,6 +40,8 @@ WEATHER_SIGNALS = {
 TEMPERATURE_UNITS = {"degC": 0.0, "K": 273.15}
 AIRFLOW_SIGNALS = ("kg_per_s", "fraction")
 STEP_S = 60.0
+FMI2_STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+FMI2_WARNING = 1
 
 
 def _unknown(kind: str, names: Sequence[str], available: Sequence[str]) -> ValueError:
@@ -54,11 +58,12 @@ def _unknown(kind: str, names: Sequence[str], available: Sequence[str]) -> Value
 class _Instance:
     """One FMI 2.0 co-simulation instance, with preallocated buffers for the per-minute trade.
 
-    :meth:`exchange` writes the inputs, steps and reads the outputs through fmpy's checked
-    FMI calls on arrays allocated once, which keeps the per-minute cost near the FMU's own.
+    :meth:`run_block` writes the inputs, steps and reads the outputs of T minutes through the
+    FMU's own C functions (fmpy's ctypes bindings, status checked) on arrays allocated once,
+    which keeps the per-minute cost near the FMU's own.
     """
 
-    def __init__(self, description, unpacked: str, name: str, inputs, outputs):
+    def __init__(self, description, unpacked: str, name: str, inputs, outputs, minutes: int):
         from fmpy.fmi2 import FMU2Slave
 
         self.fmu = FMU2Slave(
@@ -75,6 +80,15 @@ class _Instance:
         self._output_vr = (ctypes.c_uint * len(outputs))(*outputs)
         self._input_buffer = (ctypes.c_double * len(inputs)).from_buffer(self.inputs)
         self._output_buffer = (ctypes.c_double * len(outputs)).from_buffer(self.outputs)
+        self.block_inputs = np.zeros((minutes, len(inputs)))
+        self.block_outputs = np.zeros((minutes, len(outputs)))
+        self._block_rows = [
+            (
+                (ctypes.c_double * len(inputs)).from_buffer(self.block_inputs[t]),
+                (ctypes.c_double * len(outputs)).from_buffer(self.block_outputs[t]),
+            )
+            for t in range(minutes)
+        ]
 
     def start(self, start_time: float, reals: dict[int, float], booleans: dict[int, bool]):
         fmu = self.fmu
@@ -97,13 +111,30 @@ class _Instance:
         fmu.fmi2GetReal(fmu.component, self._output_vr, len(self.outputs), self._output_buffer)
         return self.outputs
 
-    def exchange(self, values: np.ndarray, time_s: float, step_s: float) -> np.ndarray:
-        """Writes ``values`` to the inputs, steps ``step_s`` from ``time_s``, reads outputs."""
+    def run_block(self, values: np.ndarray, time_s: float, step_s: float) -> np.ndarray:
+        """T communication steps of ``step_s`` from ``time_s``, minute ``t`` under the inputs
+        ``values[t]`` (``[T, inputs]``); returns the outputs after each, ``[T, outputs]``."""
         fmu = self.fmu
-        self.inputs[:] = values
-        fmu.fmi2SetReal(fmu.component, self._input_vr, len(self.inputs), self._input_buffer)
-        fmu.fmi2DoStep(fmu.component, time_s, step_s, 1)
-        return self.read()
+        functions = fmu._functions
+        set_real, do_step = functions["fmi2SetReal"], functions["fmi2DoStep"]
+        get_real = functions["fmi2GetReal"]
+        component, n_in, n_out = fmu.component, len(self.inputs), len(self.outputs)
+        input_vr, output_vr = self._input_vr, self._output_vr
+        self.block_inputs[:] = values
+        for t, (row_in, row_out) in enumerate(self._block_rows):
+            now = time_s + t * step_s
+            status = max(
+                set_real(component, input_vr, n_in, row_in),
+                do_step(component, now, step_s, 1),
+                get_real(component, output_vr, n_out, row_out),
+            )
+            if status > FMI2_WARNING:
+                raise RuntimeError(
+                    f"the FMU returned status {status} ({FMI2_STATUS.get(status, '?')}) in the "
+                    f"communication step from t = {now:.0f} s"
+                )
+        self.outputs[:] = self.block_outputs[-1]
+        return self.block_outputs
 
     def close(self):
         if self.live:
@@ -153,6 +184,7 @@ class FMUBuildingEnv(BuildingEnv):
         config: shared settings. Defaults to :class:`BuildingConfig` ``()``.
         batch_size: the batch of buildings (one FMU instance each). Defaults to ``()``.
         seed: seed of the env's generator. Defaults to ``None``.
+        step_minutes: T, minutes per env step. Defaults to ``None`` (the control step).
 
     Raises:
         FileNotFoundError: when ``fmu`` does not exist.
@@ -163,8 +195,8 @@ class FMUBuildingEnv(BuildingEnv):
     Examples:
         >>> from torchrl_hvac.envs import make_building
         >>> env = make_building("single_zone", backend="fmu", period="august", seed=0)
-        >>> env.rollout(3)["next", "truth", "zone_temperature"].shape
-        torch.Size([3, 1])
+        >>> env.rollout(3)["next", "minutes", "truth", "zone_temperature"].shape
+        torch.Size([3, 15, 1])
         >>> env.close()
     """
 
@@ -189,6 +221,7 @@ class FMUBuildingEnv(BuildingEnv):
         config: BuildingConfig | None = None,
         batch_size: tuple[int, ...] | torch.Size = (),
         seed: int | None = None,
+        step_minutes: int | None = None,
     ):
         self._instances: list[_Instance] = []
         self._unpacked: str | None = None
@@ -254,6 +287,7 @@ class FMUBuildingEnv(BuildingEnv):
             config=config,
             batch_size=batch_size,
             seed=seed,
+            step_minutes=step_minutes,
         )
         vr = {name: v.valueReference for name, v in variables.items()}
         self._offset = TEMPERATURE_UNITS[temperature_unit]
@@ -299,7 +333,9 @@ class FMUBuildingEnv(BuildingEnv):
         inputs += [self._supply_vr] if self._supply_vr is not None else []
         outputs = self._temperature_vr + self._power_vr
         self._instances = [
-            _Instance(description, self._unpacked, f"building{i}", inputs, outputs)
+            _Instance(
+                description, self._unpacked, f"building{i}", inputs, outputs, self.step_minutes
+            )
             for i in range(self._n)
         ]
         self._started = [False] * self._n
@@ -358,20 +394,31 @@ class FMUBuildingEnv(BuildingEnv):
         self._temperature[i] = torch.from_numpy(outputs[:n] - self._offset).float()
         self._power_kw[i, 0] = float(outputs[n:].sum()) / 1000.0
 
-    def _physics_step(self, levels, airflow_kg_per_s, minute):
-        parts = [airflow_kg_per_s.double() * self._airflow_scale]
+    def _physics_block(self, levels, airflow_kg_per_s, minute):
+        t, n = self.step_minutes, self.n_zones
+        index = (minute[:, None] + torch.arange(t)).view(-1)
+        shape = (self._n, t, -1)
+        parts = [(airflow_kg_per_s.double() * self._airflow_scale).unsqueeze(1).expand(shape)]
         if self._weather_columns:
-            weather = self._table.index_select(0, minute).double()[:, self._weather_columns]
-            parts.append(weather + self._weather_offsets)
-        parts.append(self._boundary.index_select(0, minute))
+            weather = self._table.index_select(0, index).double()[:, self._weather_columns]
+            parts.append(weather.view(shape) + self._weather_offsets)
+        parts.append(self._boundary.index_select(0, index).view(shape))
         if self._supply_vr is not None:
             supply = self.config.supply_air_temperature_c + self._offset
-            parts.append(torch.full((self._n, 1), supply, dtype=torch.float64))
+            parts.append(torch.full((self._n, t, 1), supply, dtype=torch.float64))
         values = torch.cat(parts, -1).numpy()
         times = (minute.double() * STEP_S).tolist()
-        for i, instance in enumerate(self._instances):
-            self._store(i, instance.exchange(values[i], times[i], STEP_S))
-        return self._temperature.clone(), self._power_kw.clone()
+        outputs = np.stack(
+            [
+                instance.run_block(values[i], times[i], STEP_S)
+                for i, instance in enumerate(self._instances)
+            ]
+        )  # [N, T, outputs]
+        outputs = torch.from_numpy(outputs)
+        temperature = (outputs[..., :n] - self._offset).float()
+        power = (outputs[..., n:].sum(-1, keepdim=True) / 1000.0).float()
+        self._temperature, self._power_kw = temperature[:, -1].clone(), power[:, -1].clone()
+        return temperature, power
 
     def _physics_temperature(self) -> torch.Tensor:
         return self._temperature.clone()

@@ -136,6 +136,7 @@ def make_building(
     seed: int | None = None,
     *,
     tariff: TimeOfUseTariff | None = None,
+    step_minutes: int | None = None,
     **overrides,
 ) -> BuildingEnv:
     """Builds a named building on a simulation backend.
@@ -152,6 +153,9 @@ def make_building(
 
     Keyword Args:
         tariff: the electricity price. Defaults to :class:`TimeOfUseTariff` ``()``.
+        step_minutes: T, the simulated minutes of one step (its per-minute series under
+            ``"minutes"``); ``1`` for per-minute policies such as the ON-OFF thermostat.
+            Defaults to ``None``: the control step, ``control_step_minutes`` (15).
         **overrides: fields of :class:`~torchrl_hvac.envs.building.BuildingConfig` (e.g.
             ``comfort_low_c=20.0``) or of :class:`~torchrl_hvac.envs.rc.RCParameters` (e.g.
             ``cooling_cop=4.0``).
@@ -187,6 +191,7 @@ def make_building(
         config=config,
         batch_size=batch_size,
         seed=seed,
+        step_minutes=step_minutes,
     )
     if backend == "energyplus":
         return _energyplus_building(preset, parameters, overrides, common)

@@ -11,10 +11,13 @@ mass. Heat flows (W):
   equipment on an office schedule), split between air and mass;
 * the fan coil: ``ṁ · c_p · (T_supply − T_air)``, with ``ṁ`` the chosen airflow level.
 
-With inputs held over the one-minute step, the network is linear, ``ẋ = A(ṁ) x + B(ṁ) w``. The
-step is solved exactly (zero-order hold): one augmented matrix exponential per joint action,
-precomputed at construction, maps ``[x₀; w]`` to both the end state and the exact mean state over
-the minute (used for the cooling power). A step is then one batched matrix product.
+With inputs held over each minute, the network is linear, ``ẋ = A(ṁ) x + B(ṁ) w``. A minute is
+solved exactly (zero-order hold): one augmented matrix exponential per joint action, precomputed
+at construction, maps ``[x₀; w]`` to both the end state and the exact mean state over the minute
+(used for the cooling power). A block of T minutes under one action is the same map unrolled:
+:meth:`RCNetwork.block_transition` composes it into one matrix per joint action from
+``[x₀; w₁ … w_T]`` to every minute's zone air temperature and cooling, so the env advances a
+whole control step with one matrix product per joint action in use.
 
 Electric power is ``Σᵢ ṁᵢ c_p (T̄_airᵢ − T_supply) / COP + fan power``, the fan drawing
 ``fan_power_w_per_kg_per_s · ṁ``.
@@ -237,8 +240,7 @@ class RCNetwork:
                 f"{MAX_JOINT_ACTIONS}"
             )
         self.radix = m ** torch.arange(n)
-        digits = (torch.arange(combos)[:, None] // self.radix) % m
-        airflows = self.airflow_levels_kg_per_s.double()[torch.arange(n), digits]
+        airflows = self._joint_airflows()
         self.transition = torch.stack([self._discretise(a) for a in airflows]).to(self.dtype)
         rows = self.transition.shape[1]
         # All joint actions in one GEMM, then each building picks its row block: much faster
@@ -342,6 +344,74 @@ class RCNetwork:
             out = torch.bmm(self.transition[combo], z.unsqueeze(-1)).squeeze(-1)
         return out[:, : self.n_states], out[:, self.n_states :]
 
+    def block_transition(self, minutes: int) -> torch.Tensor:
+        """The exact map of ``minutes`` minutes under one joint action, per joint action.
+
+        Row blocks: the zone air temperature after each minute (``T·n``), the mass
+        temperatures after the last (``n``) and each minute's mean cooling power (``T·n``, W);
+        columns: ``[x₀ (2n); w of minute 1 (p); …; w of minute T (p)]``. Composed in float64
+        from the one-minute transition, stored in :attr:`dtype`.
+
+        Returns:
+            ``[m**n, (2T + 1)·n, 2n + T·p]``.
+        """
+        one = torch.stack(
+            [self._discretise(a) for a in self._joint_airflows()]
+        )  # float64 [C, 3n, s + p]
+        s, p, n = self.n_states, self.n_inputs, self.parameters.n_zones
+        a, b = one[:, :s, :s], one[:, :s, s:]
+        cx, cw = one[:, s:, :s], one[:, s:, s:]
+        combos, columns = one.shape[0], s + minutes * p
+        state = torch.zeros(combos, s, columns, dtype=torch.float64)
+        state[:, :, :s] = torch.eye(s, dtype=torch.float64)
+        air, cooling = [], []
+        for t in range(minutes):
+            inputs = slice(s + t * p, s + (t + 1) * p)
+            cool = cx @ state
+            cool[:, :, inputs] += cw
+            cooling.append(cool)
+            state = a @ state
+            state[:, :, inputs] += b
+            air.append(state[:, :n])
+        rows = torch.cat([*air, state[:, n:], *cooling], 1)
+        return rows.to(self.dtype)
+
+    def _joint_airflows(self) -> torch.Tensor:
+        """Per-zone airflow of every joint action, ``[m**n, n]`` (float64)."""
+        n, m = self.airflow_levels_kg_per_s.shape
+        digits = (torch.arange(m**n)[:, None] // self.radix) % m
+        return self.airflow_levels_kg_per_s.double()[torch.arange(n), digits]
+
+    def advance(
+        self, block: torch.Tensor, x: torch.Tensor, w: torch.Tensor, levels: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """T exact minutes under held ``levels`` ``[N, n]`` with a :meth:`block_transition`.
+
+        Args:
+            block: ``block_transition(T)`` transposed, ``[m**n, 2n + T·p, (2T + 1)·n]``.
+            x: start states ``[N, 2n]``.
+            w: the inputs of the T minutes ``[N, T, p]``.
+            levels: per-zone airflow levels ``[N, n]``.
+
+        Returns:
+            ``(air [N, T, n], x_end [N, 2n], cooling_w [N, T, n])``.
+        """
+        count, minutes = w.shape[0], w.shape[1]
+        n = self.parameters.n_zones
+        z = torch.cat((x, w.reshape(count, -1)), 1)
+        combo = self.joint_action(levels)
+        if count <= 16:
+            out = torch.bmm(z.unsqueeze(1), block.index_select(0, combo)).squeeze(1)
+        else:  # one GEMM per joint action in use, not one matrix copy per building
+            out = torch.empty(count, block.shape[-1], dtype=z.dtype)
+            for action in torch.unique(combo).tolist():
+                index = (combo == action).nonzero().squeeze(-1)
+                out.index_copy_(0, index, z.index_select(0, index) @ block[action])
+        air = out[:, : minutes * n].view(count, minutes, n)
+        x_end = torch.cat((air[:, -1], out[:, minutes * n : (minutes + 1) * n]), 1)
+        cooling = out[:, (minutes + 1) * n :].view(count, minutes, n)
+        return air, x_end, cooling
+
     def input_table(self, weather: Weather, period: Period, supply_air_c: float) -> torch.Tensor:
         """Inputs ``w`` for every minute of the year, ``[525600, p]`` (float32, as stored)."""
         par = self.parameters
@@ -357,7 +427,8 @@ class RCNetwork:
     def electric_power_kw(
         self, airflow_kg_per_s: torch.Tensor, cooling_w: torch.Tensor
     ) -> torch.Tensor:
-        """Mean electric power ``[N, 1]`` in kW of chiller and fans over a step."""
+        """Mean electric power ``[..., 1]`` in kW of chiller and fans over a step, from
+        ``airflow_kg_per_s`` and ``cooling_w`` ``[..., n]`` (broadcast)."""
         electric_w = (
             cooling_w.clamp_min(0.0) / self.parameters.cooling_cop
             + self.parameters.fan_power_w_per_kg_per_s * airflow_kg_per_s
@@ -370,8 +441,10 @@ class RCBuildingEnv(BuildingEnv):
 
     Observations, action, reward, KPIs, start state and episode end are those of
     :class:`~torchrl_hvac.envs.building.BuildingEnv` (its env card). The physics is the exact
-    one-minute discretisation of the two-node-per-zone RC network described in this module;
-    the thermal parameters are an :class:`RCParameters` in SI units. Presets:
+    one-minute discretisation of the two-node-per-zone RC network described in this module,
+    unrolled over the step's T minutes into one matrix per joint action
+    (:meth:`RCNetwork.block_transition`); the thermal parameters are an
+    :class:`RCParameters` in SI units. Presets:
     :func:`~torchrl_hvac.envs.make_building` ``("single_zone")`` and ``("four_zone")``.
 
     Args:
@@ -388,13 +461,19 @@ class RCBuildingEnv(BuildingEnv):
             from the exact solution by a few 1e-4 K per simulated day through rounding;
             ``torch.float64`` is the reference the FMU backend is checked against.
             Observations are float32 either way. Defaults to ``torch.float32``.
+        step_minutes: T, minutes per step. Defaults to ``None`` (the control step).
+        fused: advance a step with the composed block matrix (one product per joint action);
+            ``False`` loops over T one-minute products instead (same physics, the reference
+            ``benchmarks/env_throughput.py`` compares against). Defaults to ``True``.
 
     Examples:
         >>> from torchrl_hvac.envs import make_building
         >>> env = make_building("four_zone", batch_size=(2,), period="august", seed=0)
-        >>> td = env.rollout(3)
+        >>> td = env.rollout(3)  # three 15-minute control steps
         >>> td["next", "truth", "zone_temperature"].shape
         torch.Size([2, 3, 4])
+        >>> td["next", "minutes", "truth", "zone_temperature"].shape
+        torch.Size([2, 3, 15, 4])
     """
 
     def __init__(
@@ -408,6 +487,8 @@ class RCBuildingEnv(BuildingEnv):
         batch_size: tuple[int, ...] | torch.Size = (),
         seed: int | None = None,
         dtype: torch.dtype = torch.float32,
+        step_minutes: int | None = None,
+        fused: bool = True,
     ):
         self.parameters = parameters
         super().__init__(
@@ -419,8 +500,16 @@ class RCBuildingEnv(BuildingEnv):
             config=config,
             batch_size=batch_size,
             seed=seed,
+            step_minutes=step_minutes,
         )
         self.network = RCNetwork(parameters, self.airflow_levels_kg_per_s, dtype=dtype)
+        # At T = 1 the block is the one-minute step itself (RCNetwork.step).
+        self.fused = bool(fused) and self.step_minutes > 1
+        self._block = (
+            self.network.block_transition(self.step_minutes).transpose(1, 2).contiguous()
+            if self.fused
+            else None
+        )
         self._supply_air_c = self.config.supply_air_temperature_c
         self._inputs = self.network.input_table(self.weather, self.period, self._supply_air_c)
         self._inputs = self._inputs.to(dtype)
@@ -441,6 +530,17 @@ class RCBuildingEnv(BuildingEnv):
     def _physics_reset(self, index: torch.Tensor, temperature_c: torch.Tensor) -> None:
         nodes = torch.cat([temperature_c, temperature_c], -1).to(self._x.dtype)
         self._x = self._x.index_copy(0, index, nodes)
+
+    def _physics_block(self, levels, airflow_kg_per_s, minute):
+        if self._block is None:
+            return super()._physics_block(levels, airflow_kg_per_s, minute)
+        t = self.step_minutes
+        index = (minute[:, None] + torch.arange(t)).view(-1)
+        w = self._inputs.index_select(0, index).view(self._n, t, -1)
+        air, self._x, cooling = self.network.advance(self._block, self._x, w, levels)
+        self._cooling_w = cooling[:, -1]
+        power = self.network.electric_power_kw(airflow_kg_per_s.unsqueeze(1), cooling)
+        return air.float(), power.float()
 
     def _physics_step(self, levels, airflow_kg_per_s, minute):
         w = self._inputs.index_select(0, minute)

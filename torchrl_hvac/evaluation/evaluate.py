@@ -86,13 +86,15 @@ def _policy_env(
         env = make_env(
             preset, backend, faults=list(faults), batch_size=(replicas,), period=period, seed=seed
         )
-        return env, controller, period.minutes // env.base_env.config.control_step_minutes
+        return env, controller, period.minutes // env.base_env.step_minutes
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
     if controller == "onoff":
         from torchrl_hvac.modules import OnOffController
 
-        env = make_building(preset, backend, batch_size=(replicas,), period=period, seed=seed)
+        env = make_building(
+            preset, backend, batch_size=(replicas,), period=period, seed=seed, step_minutes=1
+        )
         if faults:
             env = TransformedEnv(env, SensorFault(*faults, seed=fault_seed(seed)))
         return env, OnOffController(env.n_zones), period.minutes
@@ -112,7 +114,7 @@ def _policy_env(
         seed=seed,
         **extra,
     )
-    steps = period.minutes // env.base_env.config.control_step_minutes
+    steps = period.minutes // env.base_env.step_minutes
     return env, actor_from_qnet(parts.get("qnet"), env), steps
 
 

@@ -95,7 +95,9 @@ def _runs(settings: MALSettings, progress: bool) -> dict:
         ("eval", settings.eval_start, settings.eval_days, 1),
     ):
         period = Period(start, days)
-        env = make_building(settings.preset, period=period, seed=seed, backend=settings.backend)
+        env = make_building(
+            settings.preset, period=period, seed=seed, backend=settings.backend, step_minutes=1
+        )
         runs[name] = collect(env, OnOffController(env.n_zones), period.minutes, progress=progress)
     return runs
 

@@ -41,7 +41,7 @@ class KPIs:
         Examples:
             >>> from torchrl_hvac.envs import make_building
             >>> env = make_building("single_zone", period="august", seed=0)
-            >>> td = env.rollout(60)
+            >>> td = env.rollout(4)  # four 15-minute steps
             >>> KPIs.from_tensordict(td[-1]["next"]).minutes
             60.0
         """

@@ -85,7 +85,7 @@ class ARXModel:
         >>> from torchrl_hvac.envs import Period, make_building
         >>> from torchrl_hvac.modules import OnOffController
         >>> from torchrl_hvac.trainers.data import collect, windows
-        >>> env = make_building("four_zone", period=Period("07-01", 1), seed=0)
+        >>> env = make_building("four_zone", period=Period("07-01", 1), seed=0, step_minutes=1)
         >>> model = ARXModel(4).fit(windows(collect(env, OnOffController(4), 600,
         ...                                          progress=False)))
         >>> bool((model.alpha > 0.9).all())

@@ -51,7 +51,8 @@ def collect(env, policy, minutes: int, *, progress: bool = True) -> TensorDictBa
     """Runs ``policy`` on ``env`` for ``minutes`` simulated minutes from a reset.
 
     Args:
-        env: a minute-level building env (no frame skip), any batch size.
+        env: a per-minute building env (``step_minutes=1``), optionally with transforms, any
+            batch size.
         policy: a TensorDictModule writing ``"action"`` (airflow levels per zone).
         minutes: number of steps.
 
@@ -65,12 +66,18 @@ def collect(env, policy, minutes: int, *, progress: bool = True) -> TensorDictBa
     Examples:
         >>> from torchrl_hvac.envs import make_building
         >>> from torchrl_hvac.modules import OnOffController
-        >>> env = make_building("four_zone", period="august", seed=0)
+        >>> env = make_building("four_zone", period="august", seed=0, step_minutes=1)
         >>> collect(env, OnOffController(4), 30, progress=False).shape
         torch.Size([31])
     """
     if int(minutes) != minutes or minutes < 1:
         raise ValueError(f"minutes must be a positive integer, got {minutes}")
+    step_minutes = getattr(getattr(env, "base_env", env), "step_minutes", 1)
+    if step_minutes != 1:
+        raise ValueError(
+            f"collect runs a per-minute policy and needs a per-minute env, got one that steps "
+            f"{step_minutes} minutes: build it with make_building(..., step_minutes=1)"
+        )
     period = getattr(env, "period", None)
     if period is not None and minutes > period.minutes:
         raise ValueError(
@@ -161,7 +168,7 @@ def with_faults(trajectory: TensorDictBase, *models, seed: int = 0) -> TensorDic
         >>> from torchrl_hvac.envs import make_building
         >>> from torchrl_hvac.modules import OnOffController
         >>> from torchrl_hvac.transforms import IIDFault
-        >>> env = make_building("four_zone", period="august", seed=0)
+        >>> env = make_building("four_zone", period="august", seed=0, step_minutes=1)
         >>> faulty = with_faults(collect(env, OnOffController(4), 600, progress=False),
         ...                      IIDFault(0.3))
         >>> round(faulty["sensor", "fault"].float().mean().item(), 1)

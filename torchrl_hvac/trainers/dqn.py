@@ -398,7 +398,7 @@ class GreedyEvaluation:
             seed=config.seed + 10_000,
             **config.reward_overrides(),
         )
-        self.steps = config.eval_days * 24 * 60 // self.env.base_env.config.control_step_minutes
+        self.steps = config.eval_days * 24 * 60 // self.env.base_env.step_minutes
         self.next_at = config.eval_interval
         self.history: list[dict] = []
         self.best: dict | None = None

@@ -289,7 +289,8 @@ class ModelAssistedTrainer:
         >>> from torchrl_hvac.envs import Period, make_building
         >>> from torchrl_hvac.modules import OnOffController
         >>> from torchrl_hvac.trainers.data import collect, windows
-        >>> env = make_building("single_zone", period=Period("07-01", 1), seed=0)
+        >>> env = make_building("single_zone", period=Period("07-01", 1), seed=0,
+        ...                     step_minutes=1)
         >>> data = windows(collect(env, OnOffController(1), 400, progress=False), k=5)
         >>> config = ModelAssistedConfig(
         ...     network=PredictorConfig(1, 5, (32, 32, 32, 32)), ssl_samples=64, ssl_rounds=1,

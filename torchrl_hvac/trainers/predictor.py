@@ -180,7 +180,8 @@ def train_predictor(
         >>> from torchrl_hvac.envs import Period, make_building
         >>> from torchrl_hvac.modules import OnOffController
         >>> from torchrl_hvac.trainers.data import collect, windows
-        >>> env = make_building("single_zone", period=Period("07-01", 1), seed=0)
+        >>> env = make_building("single_zone", period=Period("07-01", 1), seed=0,
+        ...                     step_minutes=1)
         >>> data = windows(collect(env, OnOffController(1), 600, progress=False), k=5)
         >>> cfg = PredictorTrainingConfig(network=PredictorConfig(1, 5, (32,)), epochs=2,
         ...                               progress=False)

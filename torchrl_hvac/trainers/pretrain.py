@@ -78,7 +78,7 @@ def pretrain(
         ("train", Period(start=start, days=days), seed),
         ("eval", Period(start=EVAL_START, days=eval_days), seed + 1),
     ):
-        env = make_building(preset, backend, period=period, seed=run_seed)
+        env = make_building(preset, backend, period=period, seed=run_seed, step_minutes=1)
         try:
             runs[name] = collect(
                 env, OnOffController(env.n_zones), period.minutes, progress=progress

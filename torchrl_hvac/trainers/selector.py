@@ -218,7 +218,8 @@ def train_selector(
         >>> from torchrl_hvac.envs import Period, make_building
         >>> from torchrl_hvac.modules import OnOffController
         >>> from torchrl_hvac.trainers.data import collect, windows
-        >>> env = make_building("single_zone", period=Period("07-01", 1), seed=0)
+        >>> env = make_building("single_zone", period=Period("07-01", 1), seed=0,
+        ...                     step_minutes=1)
         >>> data = windows(collect(env, OnOffController(1), 300, progress=False), k=5)
         >>> cfg = SelectorTrainingConfig(network=SelectorConfig(1, 5, (8,) * 4, (16,)),
         ...                              epochs=2, progress=False)

@@ -13,7 +13,7 @@ from torchrl_hvac.transforms.faults import (
     StuckFault,
 )
 from torchrl_hvac.transforms.filters import HampelEstimate
-from torchrl_hvac.transforms.history import SensorHistory
+from torchrl_hvac.transforms.history import DropMinuteSeries, SensorHistory
 from torchrl_hvac.transforms.pipeline import HVACEnv, make_env
 from torchrl_hvac.transforms.predictor import TemperaturePredictor
 from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
@@ -22,6 +22,7 @@ __all__ = [
     "BiasFault",
     "ContinuousFault",
     "DriftFault",
+    "DropMinuteSeries",
     "DropoutFault",
     "FaultModel",
     "HVACEnv",

@@ -2,8 +2,11 @@
 
 :class:`SensorFault` holds one or more fault models and applies them in order to
 ``("sensor","zone_temperature")``, writing ``("sensor","fault")`` (which readings a fault
-corrupted this minute). It never touches ``("truth", ...)``. Place it inside the frame skip
-(directly on the building env) so that faults happen per minute, as in the paper.
+corrupted this minute). It never touches ``("truth", ...)``. On a block-stepped building (one
+step = T minutes) it corrupts the step's per-minute series ``("minutes","sensor",...)`` minute
+by minute, in time order, and writes the last minute to the top-level keys, so faults happen
+per minute as in the paper and run across step boundaries (a 5-minute fault starting at minute
+13 of a 15-minute step covers minutes 13–15 and 1–2 of the next).
 
 Fault models, each independent per zone and per batch element, optionally restricted to some
 zones (``zones=(0, 2)``):
@@ -23,9 +26,10 @@ model                                         reading while faulty
 :class:`SpoofFault` ``(p, duration, value)``  ``value``, written by an attacker
 ============================================  ====================================================
 
-Randomness comes from the transform's own ``torch.Generator`` (``seed=``). Every minute each
-model draws the same number of random numbers whatever the readings, so the same seed gives the
-same faults whatever the env or the controller does.
+Randomness comes from the transform's own ``torch.Generator`` (``seed=``); each model after the
+first draws from its own generator, seeded from the first. Every minute each model draws the
+same number of random numbers whatever the readings, so the same seed gives the same faults
+whatever the env, its step length T or the controller does.
 
 NaN readings (:class:`DropoutFault`) are handled downstream: :class:`SensorHistory` and
 :class:`SensorEstimate` hold the last finite reading, so a NaN never reaches a network or the
@@ -39,6 +43,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.data import Binary, Composite
 from torchrl.envs import Transform
+from torchrl.envs.transforms.utils import _get_reset
 
 from torchrl_hvac import keys
 
@@ -106,6 +111,14 @@ class FaultModel:
     def apply(self, reading, truth, generator):
         raise NotImplementedError
 
+    def apply_block(self, reading, truth, generator):
+        """``apply`` over a block of minutes: ``reading``, ``truth`` ``[N, T, n]``, in time
+        order. Models whose minutes are independent override it with one vectorised draw."""
+        rows = [
+            self.apply(reading[:, t], truth[:, t], generator) for t in range(reading.shape[1])
+        ]
+        return torch.stack([r for r, _ in rows], 1), torch.stack([f for _, f in rows], 1)
+
     def _restrict(self, faulty: torch.Tensor) -> torch.Tensor:
         return faulty & self._mask
 
@@ -137,6 +150,14 @@ class IIDFault(FaultModel):
 
     def apply(self, reading, truth, generator):
         draw = torch.rand(2, *reading.shape, generator=generator)
+        faulty = self._restrict(draw[0] < self.p)
+        value = self.low + (self.high - self.low) * draw[1]
+        return torch.where(faulty, value, reading), faulty
+
+    def apply_block(self, reading, truth, generator):
+        # The same numbers as T calls of apply: minute-major, two draws per sensor.
+        count, minutes, n = reading.shape
+        draw = torch.rand(minutes, 2, count, n, generator=generator).permute(1, 2, 0, 3)
         faulty = self._restrict(draw[0] < self.p)
         value = self.low + (self.high - self.low) * draw[1]
         return torch.where(faulty, value, reading), faulty
@@ -271,6 +292,12 @@ class DropoutFault(FaultModel):
         faulty = self._restrict(torch.rand(*reading.shape, generator=generator) < self.p)
         return reading.masked_fill(faulty, float("nan")), faulty
 
+    def apply_block(self, reading, truth, generator):
+        count, minutes, n = reading.shape
+        draw = torch.rand(minutes, count, n, generator=generator).transpose(0, 1)
+        faulty = self._restrict(draw < self.p)
+        return reading.masked_fill(faulty, float("nan")), faulty
+
 
 class BiasFault(FaultModel):
     """A miscalibrated sensor: it always reads ``offset`` K off.
@@ -289,6 +316,8 @@ class BiasFault(FaultModel):
     def apply(self, reading, truth, generator):
         faulty = self._restrict(torch.full(reading.shape, self.offset != 0.0))
         return torch.where(faulty, reading + self.offset, reading), faulty
+
+    apply_block = apply
 
 
 class DriftFault(FaultModel):
@@ -317,13 +346,23 @@ class DriftFault(FaultModel):
         faulty = self._restrict((offset != 0).expand_as(reading))
         return torch.where(faulty, reading + offset, reading), faulty
 
+    def apply_block(self, reading, truth, generator):
+        minutes = self._minutes + torch.arange(reading.shape[1], dtype=self._minutes.dtype)
+        offset = (self.rate_per_hour * minutes / 60.0).unsqueeze(-1)  # [N, T, 1]
+        self._minutes = self._minutes + float(reading.shape[1])
+        faulty = self._restrict((offset != 0).expand_as(reading))
+        return torch.where(faulty, reading + offset, reading), faulty
+
 
 class SensorFault(Transform):
     """Corrupts ``("sensor","zone_temperature")`` with fault models; writes ``("sensor","fault")``.
 
-    It acts on every output of the env it is appended to, reset outputs included, so put it
-    directly on the building env (inside any frame skip) for per-minute faults. It keeps the
-    models' state itself and honours partial resets (``"_reset"``).
+    Put it directly on the building env. On each step it corrupts the step's minutes
+    (``("minutes","sensor",...)``, ``[*B, T, n]``) in time order and writes the last minute to
+    the top-level keys; on a reset it corrupts the reset reading (one minute) and repeats it
+    over the reset's ``"minutes"`` rows. On a tensordict without ``"minutes"`` (one minute, e.g.
+    offline in :func:`~torchrl_hvac.trainers.data.with_faults`) it corrupts the top-level keys.
+    It keeps the models' state itself and honours partial resets (``"_reset"``).
 
     Args:
         *models: the :class:`FaultModel` instances, applied in order.
@@ -336,10 +375,11 @@ class SensorFault(Transform):
         >>> from torchrl_hvac.envs import make_building
         >>> building = make_building("four_zone", seed=0)
         >>> env = TransformedEnv(building, SensorFault(IIDFault(0.5), seed=0))
-        >>> td = env.rollout(100)
-        >>> 0.4 < td["next", "sensor", "fault"].float().mean().item() < 0.6
-        True
-        >>> bool((td["next", "truth", "zone_temperature"] < 30).all())
+        >>> td = env.rollout(8)  # 8 control steps of 15 minutes
+        >>> faults = td["next", "minutes", "sensor", "fault"]
+        >>> tuple(faults.shape), 0.4 < faults.float().mean().item() < 0.6
+        ((8, 15, 4), True)
+        >>> bool((td["next", "minutes", "truth", "zone_temperature"] < 30).all())
         True
     """
 
@@ -350,40 +390,74 @@ class SensorFault(Transform):
                 raise TypeError(f"SensorFault takes FaultModel instances, got {model!r}")
         self.models = list(models)
         self.generator = torch.Generator()
+        # One stream per model, so that the order in which a block is corrupted (model by
+        # model over T minutes) cannot change what each model draws.
+        self._generators = [self.generator] + [torch.Generator() for _ in self.models[1:]]
         self.set_seed(seed)
         self._bound_to = None
 
     def set_seed(self, seed: int | None) -> None:
-        """Reseeds the fault generator (state is not cleared: reset the env for that)."""
+        """Reseeds the fault generators (state is not cleared: reset the env for that)."""
         if seed is None:
-            self.generator.seed()
-        else:
-            self.generator.manual_seed(int(seed))
+            for generator in self._generators:
+                generator.seed()
+            return
+        for i, generator in enumerate(self._generators):
+            generator.manual_seed(int(seed) if i == 0 else _model_seed(int(seed), i))
 
-    def _ensure_bound(self, reading: torch.Tensor) -> None:
-        shape = (reading.shape[:-1].numel(), reading.shape[-1])
+    def _ensure_bound(self, reading: torch.Tensor, series: bool) -> tuple[int, int]:
+        shape = (reading.shape[: -2 if series else -1].numel(), reading.shape[-1])
         if self._bound_to != shape:
             for model in self.models:
                 model.bind(*shape)
             self._bound_to = shape
+        return shape
+
+    def _corrupt_block(
+        self, reading: torch.Tensor, truth: torch.Tensor, fault: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Applies every model to ``[N, T, n]`` blocks; returns ``(reading, fault)``."""
+        fault = torch.zeros_like(reading, dtype=torch.bool) if fault is None else fault
+        for model, generator in zip(self.models, self._generators, strict=False):
+            reading, faulty = model.apply_block(reading, truth, generator)
+            fault = fault | faulty
+        return reading, fault
 
     def _corrupt(self, tensordict: TensorDictBase) -> TensorDictBase:
-        reading = tensordict.get(keys.SENSOR_TEMPERATURE)
-        self._ensure_bound(reading)
-        flat = reading.reshape(self._bound_to)
-        truth = tensordict.get(keys.TRUE_TEMPERATURE).reshape(self._bound_to)
-        fault = tensordict.get(keys.SENSOR_FAULT, None)
-        fault = (
-            torch.zeros_like(flat, dtype=torch.bool)
-            if fault is None
-            else fault.reshape(self._bound_to)
+        series = tensordict.get(keys.MINUTES, None) is not None
+        source = keys.minute_series if series else (lambda key: key)
+        reading = _require(tensordict, source(keys.SENSOR_TEMPERATURE), self)
+        truth = _require(tensordict, source(keys.TRUE_TEMPERATURE), self)
+        fault = tensordict.get(source(keys.SENSOR_FAULT), None)
+        count, n = self._ensure_bound(reading, series)
+        block = (count, -1, n)
+        reading_out, fault_out = self._corrupt_block(
+            reading.reshape(block),
+            truth.reshape(block),
+            None if fault is None else fault.reshape(block),
         )
-        for model in self.models:
-            flat, faulty = model.apply(flat, truth, self.generator)
-            fault = fault | faulty
-        tensordict.set(keys.SENSOR_TEMPERATURE, flat.reshape(reading.shape))
-        tensordict.set(keys.SENSOR_FAULT, fault.reshape(reading.shape))
-        return tensordict
+        if series:
+            tensordict.set(source(keys.SENSOR_TEMPERATURE), reading_out.reshape(reading.shape))
+            tensordict.set(source(keys.SENSOR_FAULT), fault_out.reshape(reading.shape))
+            last = reading.shape[:-2] + reading.shape[-1:]
+            reading_out, fault_out = reading_out[:, -1], fault_out[:, -1]
+        else:
+            last = reading.shape
+        tensordict.set(keys.SENSOR_TEMPERATURE, reading_out.reshape(last))
+        return tensordict.set(keys.SENSOR_FAULT, fault_out.reshape(last))
+
+    def _corrupt_reset(self, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        """One minute of faults on the reset reading, repeated over its ``"minutes"`` rows."""
+        minutes = tensordict_reset.get(keys.MINUTES, None)
+        if minutes is None:
+            return self._corrupt(tensordict_reset)
+        top = tensordict_reset.exclude(keys.MINUTES)
+        self._corrupt(top)
+        for key in (keys.SENSOR_TEMPERATURE, keys.SENSOR_FAULT):
+            value = top.get(key)
+            tensordict_reset.set(key, value)
+            minutes.set(key, value.unsqueeze(-2).expand(minutes.get(key).shape).clone())
+        return tensordict_reset
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         return self._corrupt(next_tensordict)
@@ -392,17 +466,18 @@ class SensorFault(Transform):
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
         reading = tensordict_reset.get(keys.SENSOR_TEMPERATURE)
-        self._ensure_bound(reading)
-        mask = tensordict.get(keys.RESET, None) if tensordict is not None else None
+        count, _ = self._ensure_bound(reading, series=False)
+        mask = None
+        if tensordict is not None and tensordict.get(keys.RESET, None) is not None:
+            mask = _get_reset(keys.RESET, tensordict).reshape(count)
         if mask is None:
             for model in self.models:
-                model.reset(torch.arange(self._bound_to[0]))
-            return self._corrupt(tensordict_reset)
-        mask = mask.reshape(self._bound_to[0])
+                model.reset(torch.arange(count))
+            return self._corrupt_reset(tensordict_reset)
         states = [model.state() for model in self.models]
         for model in self.models:
             model.reset(mask.nonzero().squeeze(-1))
-        self._corrupt(tensordict_reset)
+        self._corrupt_reset(tensordict_reset)
         # Buildings that were not reset keep their fault state: their reset outputs are unused.
         for model, state in zip(self.models, states, strict=True):
             model.restore(state, ~mask)
@@ -412,9 +487,31 @@ class SensorFault(Transform):
         return self._corrupt(tensordict)
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        shape = observation_spec[keys.SENSOR_TEMPERATURE].shape
-        observation_spec[keys.SENSOR_FAULT] = Binary(n=shape[-1], shape=shape, dtype=torch.bool)
+        for prefix in ((), (keys.MINUTES,)):
+            key = (*prefix, *keys.SENSOR_TEMPERATURE)
+            if prefix and key not in observation_spec.keys(True, True):
+                continue
+            shape = observation_spec[key].shape
+            observation_spec[(*prefix, *keys.SENSOR_FAULT)] = Binary(
+                n=shape[-1], shape=shape, dtype=torch.bool
+            )
         return observation_spec
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({', '.join(map(repr, self.models))})"
+
+
+def _model_seed(seed: int, index: int) -> int:
+    """The seed of model ``index``'s generator (decorrelated from the transform's seed)."""
+    return (seed * 2862933555777941757 + 3037000493 * index) % 2**63
+
+
+def _require(tensordict: TensorDictBase, key, transform: Transform) -> torch.Tensor:
+    """``tensordict[key]``, or an error naming the key and the transform."""
+    value = tensordict.get(key, None)
+    if value is None:
+        raise KeyError(
+            f"{type(transform).__name__} needs {key!r} in its input, which has "
+            f"{sorted(map(str, tensordict.keys(True, True)))[:12]}"
+        )
+    return value

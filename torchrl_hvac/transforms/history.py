@@ -10,6 +10,10 @@ proposals. The same functions build the offline training windows
 (:func:`torchrl_hvac.trainers.data.windows`), so the predictor sees the same layout at training
 and at run time.
 
+On a block-stepped building (one step = T minutes) the rows come from the step's per-minute
+series ``("minutes", ...)``, so the window is the same for any T and any k (k < T, k = T,
+k > T): the k minutes before the step's last minute.
+
 Missing readings (NaN, from :class:`~torchrl_hvac.transforms.DropoutFault`) are replaced by the
 zone's previous reading in the window (at reset, by ``fallback_c``).
 """
@@ -27,17 +31,33 @@ DEFAULT_WINDOW_MINUTES = 20
 FALLBACK_TEMPERATURE_C = 22.0
 
 
+HISTORY_KEYS = (keys.HOUR_OF_DAY, keys.SENSOR_TEMPERATURE, keys.OUTDOOR_TEMPERATURE, keys.AIRFLOW)
+
+
 def history_row(td: TensorDictBase, max_airflow_kg_per_s: torch.Tensor) -> torch.Tensor:
     """One history row ``[N, 2 + 2n]`` per building, flat over the batch, from an observation."""
-    reading = td.get(keys.SENSOR_TEMPERATURE)
+    return history_rows(td, max_airflow_kg_per_s, series=False)[:, 0]
+
+
+def history_rows(
+    td: TensorDictBase, max_airflow_kg_per_s: torch.Tensor, *, series: bool = True
+) -> torch.Tensor:
+    """History rows ``[N, T, 2 + 2n]`` of a step's minutes (``series``) or ``[N, 1, 2 + 2n]``
+    of its top-level keys, flat over the batch."""
+    parts = []
+    for key in HISTORY_KEYS:
+        name = keys.minute_series(key) if series else key
+        value = td.get(name, None)
+        if value is None:
+            raise KeyError(f"SensorHistory needs {name!r} in its input; it is missing")
+        parts.append(value)
+    reading = parts[1]
     n = reading.shape[-1]
-    parts = (
-        td.get(keys.HOUR_OF_DAY),
-        reading,
-        td.get(keys.OUTDOOR_TEMPERATURE),
-        td.get(keys.AIRFLOW) / max_airflow_kg_per_s,
-    )
-    return torch.cat([p.reshape(-1, p.shape[-1]).float() for p in parts], -1).reshape(-1, 2 + 2 * n)
+    rows = reading.shape[-2] if series else 1
+    parts[3] = parts[3] / max_airflow_kg_per_s
+    return torch.cat(
+        [p.reshape(-1, rows, p.shape[-1]).float() for p in parts], -1
+    ).reshape(-1, rows, 2 + 2 * n)
 
 
 def backfill(row: torch.Tensor, k: int) -> torch.Tensor:
@@ -62,9 +82,11 @@ def fill_missing(row: torch.Tensor, previous: torch.Tensor, n_zones: int) -> tor
 class SensorHistory(Transform):
     """Keeps the ``k`` minutes before the current one in ``("history","states")``.
 
-    Place it inside the frame skip, after any :class:`~torchrl_hvac.transforms.SensorFault`, so
-    that it records every minute as read. At reset the window is back-filled with the reset
-    observation (the clock running backwards); partial resets refill only the buildings asked.
+    Place it after any :class:`~torchrl_hvac.transforms.SensorFault`, so that it records every
+    minute as read: each step appends the step's ``("minutes", ...)`` rows (or, on an env
+    without them, its top-level keys as one minute). At reset the window is back-filled with
+    the reset observation (the clock running backwards); partial resets refill only the
+    buildings asked.
 
     Args:
         k: window length in minutes. Defaults to ``20``.
@@ -79,6 +101,10 @@ class SensorHistory(Transform):
         >>> env = TransformedEnv(make_building("four_zone", seed=0), SensorHistory(20))
         >>> env.reset()["history", "states"].shape
         torch.Size([20, 10])
+        >>> td = env.rollout(2)  # the window after a 15-minute step ends on its last minute
+        >>> bool((td["next", "history", "states"][1, -1, 1:5]
+        ...       == td["next", "minutes", "sensor", "zone_temperature"][1, -2]).all())
+        True
     """
 
     def __init__(
@@ -96,10 +122,12 @@ class SensorHistory(Transform):
         if self._max_airflow is None:
             spec = self.parent.full_observation_spec[keys.AIRFLOW]
             high = getattr(getattr(spec, "space", None), "high", None)
-            if high is None:
+            if high is None or not bool(torch.isfinite(high).all()) or bool((high > 1e6).any()):
                 raise ValueError(
-                    f"SensorHistory needs a bounded {keys.AIRFLOW} spec to scale the airflow, got "
-                    f"{type(spec).__name__}"
+                    f"SensorHistory scales the airflow by its maximum and needs a bounded "
+                    f"{keys.AIRFLOW} spec (Bounded, high = the zone's maximum airflow in kg/s), "
+                    f"got {type(spec).__name__}"
+                    + ("" if high is None else f" with high {high.reshape(-1)[:4].tolist()}")
                 )
             self._max_airflow = high.reshape(-1, high.shape[-1])[0].clamp_min(1e-9)
         return self._max_airflow
@@ -119,10 +147,16 @@ class SensorHistory(Transform):
         return self._write(tensordict_reset)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        row = history_row(next_tensordict, self._max_airflow_kg_per_s())
-        n = (row.shape[-1] - 2) // 2
-        row = fill_missing(row, self._states[:, -1], n)
-        self._states = torch.cat([self._states[:, 1:], row.unsqueeze(1)], 1)
+        series = next_tensordict.get(keys.MINUTES, None) is not None
+        rows = history_rows(next_tensordict, self._max_airflow_kg_per_s(), series=series)
+        n = (rows.shape[-1] - 2) // 2
+        if rows[:, :, 1 : 1 + n].isnan().any():
+            filled, previous = [], self._states[:, -1]
+            for row in rows.unbind(1):
+                previous = fill_missing(row, previous, n)
+                filled.append(previous)
+            rows = torch.stack(filled, 1)
+        self._states = torch.cat([self._states, rows], 1)[:, -(self.k + 1) :]
         return self._write(next_tensordict)
 
     def _write(self, td: TensorDictBase) -> TensorDictBase:
@@ -137,4 +171,41 @@ class SensorHistory(Transform):
         n = observation_spec[keys.SENSOR_TEMPERATURE].shape[-1]
         shape = observation_spec.shape
         observation_spec[keys.HISTORY_STATES] = Unbounded(shape=(*shape, self.k, 2 + 2 * n))
+        return observation_spec
+
+
+class DropMinuteSeries(Transform):
+    """Removes the step's per-minute series (``"minutes"``) from the env's outputs and specs.
+
+    Put it after the transforms that read the minutes (:class:`SensorFault`,
+    :class:`SensorHistory`): the per-minute series then never reach a collector's batch or a
+    replay buffer, which store one frame per control step. (TorchRL's ``ExcludeTransform``
+    removes leaves only; ``"minutes"`` is a whole sub-tensordict.)
+
+    Examples:
+        >>> from torchrl.envs import Compose, TransformedEnv
+        >>> from torchrl_hvac.envs import make_building
+        >>> env = TransformedEnv(make_building("four_zone", seed=0),
+        ...                      Compose(SensorHistory(20), DropMinuteSeries()))
+        >>> "minutes" in env.rollout(2).keys(), "minutes" in env.observation_spec.keys()
+        (False, False)
+    """
+
+    def __init__(self):
+        super().__init__(in_keys=[], out_keys=[])
+
+    def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return tensordict.exclude(keys.MINUTES)
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        return tensordict_reset.exclude(keys.MINUTES)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return self._call(tensordict)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        if keys.MINUTES in observation_spec.keys():
+            del observation_spec[keys.MINUTES]
         return observation_spec

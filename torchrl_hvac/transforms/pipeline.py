@@ -2,10 +2,10 @@
 
 ::
 
-    building env (1 step = 1 simulated minute)           make_building(...)
-      └─ SensorFault(*faults)        per minute           (only with faults)
-      └─ SensorHistory(k)            per minute           ("history","states")
-      └─ FrameSkipTransform(15)      1 control step = 15 minutes, rewards summed
+    building env (1 step = 1 control step of T = 15 minutes, ("minutes", ...) [*B, T, ...])
+      └─ SensorFault(*faults)        per minute, over the step's minutes    (only with faults)
+      └─ SensorHistory(k)            the last k minutes, from the blocks  ("history","states")
+      └─ DropMinuteSeries()          per-minute series never reach the replay buffer
       └─ predictor                   ("proposal","predicted")        (when given)
       └─ selector | SensorEstimate   ("estimate","zone_temperature")
       └─ CatTensors                  "observation": hour, estimates, T_out, solar, forecasts
@@ -15,7 +15,8 @@
 
 Every part is an ordinary TorchRL transform: build any sub-stack by hand with
 ``TransformedEnv(make_building(...), Compose(...))``. The DQN observation has
-``1 + n + 1 + 1 + 2h`` entries (9 + n for the paper's h = 3).
+``1 + n + 1 + 1 + 2h`` entries (9 + n for the paper's h = 3). The reward of a step is the sum of
+its minutes' rewards (the building env's own).
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ import torch
 from torchrl.envs import (
     CatTensors,
     Compose,
-    FrameSkipTransform,
     ObservationNorm,
     RewardSum,
     StepCounter,
@@ -38,7 +38,11 @@ from torchrl_hvac import keys
 from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.transforms.actions import JointAction
 from torchrl_hvac.transforms.faults import FaultModel, SensorFault
-from torchrl_hvac.transforms.history import DEFAULT_WINDOW_MINUTES, SensorHistory
+from torchrl_hvac.transforms.history import (
+    DEFAULT_WINDOW_MINUTES,
+    DropMinuteSeries,
+    SensorHistory,
+)
 from torchrl_hvac.transforms.predictor import TemperaturePredictor
 from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
 
@@ -110,7 +114,8 @@ def make_env(
         seed: seeds the building and (through :func:`fault_seed`) the faults.
             Defaults to ``None``.
         history: k, the history window in minutes. Defaults to ``20``.
-        **overrides: passed to :func:`~torchrl_hvac.envs.make_building`.
+        **overrides: passed to :func:`~torchrl_hvac.envs.make_building` (``step_minutes``
+            included: the default is the control step).
 
     Examples:
         >>> from torchrl_hvac.transforms import IIDFault
@@ -132,15 +137,11 @@ def make_env(
         seed=seed,
         **overrides,
     )
-    if getattr(base, "handover", None) == "minute":
-        # The frame skip below holds each action for a whole control step: let an EnergyPlus
-        # building simulate the step in one exchange instead of one per minute.
-        base.handover = "control_step"
     config = base.config
     transforms: list[Transform] = []
     if faults:
         transforms.append(SensorFault(*faults, seed=None if seed is None else fault_seed(seed)))
-    transforms += [SensorHistory(history), FrameSkipTransform(config.control_step_minutes)]
+    transforms += [SensorHistory(history), DropMinuteSeries()]
     if predictor is not None:
         if not isinstance(predictor, Transform):
             predictor = TemperaturePredictor(predictor)
