@@ -2,10 +2,11 @@
 
 For each batch size it times, per simulated minute of every building:
 
-* ``bare``: the building env stepped minute by minute with a fixed action;
-* ``dqn``: the full ``make_env`` stack with IID faults and the raw-sensor estimate (faults,
-  history, frame skip, observation, joint action), stepped one control step (15 minutes) at a
-  time with a fixed action;
+* ``bare``: the building env stepped one control step (15 minutes) at a time with a fixed
+  action;
+* ``dqn``: the full ``make_env`` stack with IID faults and the raw-sensor estimate (faults on
+  the step's minutes, history, dropping the minutes, observation, joint action), stepped the
+  same way;
 * ``ftf``: the same stack with the shipped predictor and selector in it.
 
 It prints simulated building-minutes per second and the ratios to ``bare``.
@@ -47,7 +48,7 @@ def main() -> None:
     for batch in args.batch:
         with torch.no_grad():
             bare = make_building(args.preset, batch_size=(batch,), period=period, seed=0)
-            speeds = {"bare": minutes_per_second(bare, 15 * args.control_steps, 1)}
+            speeds = {"bare": minutes_per_second(bare, args.control_steps, bare.step_minutes)}
             for name, extra in (("dqn", {}), ("ftf", parts)):
                 env = make_env(
                     args.preset,

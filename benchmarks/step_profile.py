@@ -1,7 +1,7 @@
-"""Where one simulated minute of ``BuildingEnv.step`` goes: a cProfile of the env stepped minute
-by minute with a fixed action, split into our ``_step`` and TorchRL's bookkeeping around it.
+"""Where one ``BuildingEnv.step`` goes: a cProfile of the env stepped with a fixed action, split
+into our ``_step`` (physics, KPIs, the observation) and TorchRL's bookkeeping around it.
 
-Run: ``python benchmarks/step_profile.py [--backend rc] [--minutes 1440]``
+Run: ``python benchmarks/step_profile.py [--backend rc] [--step-minutes 15] [--steps 1440]``
 """
 
 from __future__ import annotations
@@ -20,17 +20,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="four_zone")
     parser.add_argument("--backend", default="rc", help="rc, energyplus or fmu")
-    parser.add_argument("--minutes", type=int, default=1440)
+    parser.add_argument("--steps", type=int, default=1440)
+    parser.add_argument("--step-minutes", type=int, default=15)
     parser.add_argument("--top", type=int, default=15, help="functions to list")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    options = {"handover": "control_step"} if args.backend == "energyplus" else {}
-    env = make_building(args.preset, args.backend, period=Period("08-01", 2), seed=0, **options)
+    days = max(2, -(-(args.steps + 20) * args.step_minutes // 1440))
+    env = make_building(
+        args.preset,
+        args.backend,
+        period=Period("08-01", days),
+        seed=0,
+        step_minutes=args.step_minutes,
+    )
     try:
-        unprofiled = time_env(env, args.minutes)
+        unprofiled = time_env(env, args.steps)
         profile = cProfile.Profile()
         profile.enable()
-        time_env(env, args.minutes)
+        time_env(env, args.steps)
         profile.disable()
     finally:
         env.close()
@@ -43,8 +50,9 @@ def main() -> None:
     )
     share = 100 * ours / total
     print(
-        f"{args.preset} on {args.backend}: {unprofiled / args.minutes * 1e6:.0f} µs per simulated "
-        f"minute unprofiled; under the profiler BuildingEnv._step is {share:.0f} % of the step, "
+        f"{args.preset} on {args.backend}, T = {args.step_minutes}: "
+        f"{unprofiled / args.steps * 1e6:.0f} µs per step unprofiled; under the profiler "
+        f"BuildingEnv._step is {share:.0f} % of the step, "
         f"TorchRL's step_and_maybe_reset around it the other {100 - share:.0f} %"
     )
     stats.sort_stats("tottime").print_stats(args.top)

@@ -10,8 +10,9 @@ collector on the result.
 # %%
 # A building
 # ----------
-# One env step is one simulated minute. The sensors read the truth until a fault model says
-# otherwise.
+# One env step is one control step of 15 simulated minutes; the step's minutes come along
+# under ``"minutes"``. ``step_minutes=1`` gives the per-minute env the ON-OFF thermostat needs.
+# The sensors read the truth until a fault model says otherwise.
 import matplotlib.pyplot as plt
 import torch
 from torchrl.collectors import Collector
@@ -34,7 +35,7 @@ print(td[keys.SENSOR_TEMPERATURE], td[keys.TRUE_TEMPERATURE])
 # ``ContinuousFault(p, duration)`` starts a fault with probability p that lasts ``duration``
 # minutes. A :class:`~torchrl_hvac.transforms.SensorFault` applies them every minute.
 faulty = TransformedEnv(
-    make_building("four_zone", period=day, seed=0),
+    make_building("four_zone", period=day, seed=0, step_minutes=1),
     SensorFault(IIDFault(0.05), ContinuousFault(0.02, 5), seed=0),
 )
 rollout = faulty.rollout(480, OnOffController(4))  # the ON-OFF thermostat on raw readings
@@ -52,8 +53,8 @@ fig.tight_layout()
 # %%
 # The whole stack
 # ---------------
-# :func:`~torchrl_hvac.transforms.make_env` adds the 20-minute history, the 15-minute control
-# step, the predictor and the selector (here the shipped weights), the DQN observation and the
+# :func:`~torchrl_hvac.transforms.make_env` adds the 20-minute history (built from the
+# per-minute blocks, which it then drops), the predictor and the selector (here the shipped weights), the DQN observation and the
 # joint action. What comes out is an ordinary TorchRL env.
 env = make_env(
     "four_zone",

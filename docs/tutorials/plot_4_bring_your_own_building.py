@@ -36,13 +36,13 @@ office = EnergyPlusBuildingEnv(
 )
 td = office.reset()
 rows = []
-for minute in range(day.minutes):
-    level = 1 if 8 * 60 <= minute < 18 * 60 else 0   # cool harder in office hours
+for step in range(day.minutes // office.step_minutes):  # one step = 15 simulated minutes
+    level = 1 if 8 * 4 <= step < 18 * 4 else 0   # cool harder in office hours
     action = torch.full(office.action_spec.shape, level, dtype=torch.int64)
     td = office.step(td.set("action", action))["next"]
-    rows.append(td.select(keys.TRUE_TEMPERATURE, keys.POWER))
+    rows.append(td["minutes"].select(keys.TRUE_TEMPERATURE, keys.POWER))  # its 15 minutes
 office.close()
-office_day = torch.stack(rows)
+office_day = torch.cat(rows)  # one row per minute
 print(office_day[-1])
 
 # %%
@@ -63,6 +63,7 @@ fmu = FMUBuildingEnv(
     power_outputs=["P_electric"],
     period=day,
     seed=0,
+    step_minutes=1,  # the ON-OFF thermostat switches any minute
 )
 fmu_day = fmu.rollout(day.minutes, OnOffController(1))
 fmu.close()

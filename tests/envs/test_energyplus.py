@@ -44,9 +44,7 @@ def test_committed_models_are_what_the_generator_writes(preset):
 @pytest.mark.parametrize("preset", PRESETS)
 @pytest.mark.parametrize("step_minutes", [1, 15])
 def test_check_env_specs(preset, step_minutes):
-    env = make_building(
-        preset, backend="energyplus", period=DAY, seed=0, step_minutes=step_minutes
-    )
+    env = make_building(preset, backend="energyplus", period=DAY, seed=0, step_minutes=step_minutes)
     try:
         check_env_specs(env, seed=0)
     finally:
@@ -171,8 +169,12 @@ def test_restart_episodes_pay_a_run_each():
     finally:
         env.close()
     with pytest.raises(ValueError, match="episodes must be one of"):
-        EnergyPlusBuildingEnv(ASSETS / "single_zone.epJSON", zones=["office"],
-                              max_airflow_kg_per_s=[0.5], episodes="sometimes")
+        EnergyPlusBuildingEnv(
+            ASSETS / "single_zone.epJSON",
+            zones=["office"],
+            max_airflow_kg_per_s=[0.5],
+            episodes="sometimes",
+        )
 
 
 def test_the_fault_tolerant_stack_runs_on_energyplus():

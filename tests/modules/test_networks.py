@@ -108,3 +108,20 @@ def test_mismatched_or_foreign_checkpoint_raises(tmp_path):
     (tmp_path / "junk.pt").write_bytes(b"junk")
     with pytest.raises(ValueError, match="is not a torchrl-hvac checkpoint"):
         load_checkpoint(tmp_path / "junk.pt")
+
+
+@pytest.mark.parametrize("kernel_size, stride", [(3, 2), (3, 1), (5, 2), (1, 1)])
+def test_selector_convolution_as_gemm_equals_torch_conv1d(kernel_size, stride):
+    from torchrl_hvac.modules.networks import _conv1d_as_gemm
+
+    generator = torch.Generator().manual_seed(0)
+    layer = torch.nn.Conv1d(10, 16, kernel_size, stride, padding=kernel_size // 2)
+    x = torch.randn(3, 10, 20, generator=generator, requires_grad=True)
+    expected = layer(x)
+    got = _conv1d_as_gemm(layer, x)
+    assert got.shape == expected.shape
+    assert torch.allclose(got, expected, atol=1e-5)
+    # gradients flow the same way (the selector trains through it)
+    (grad_expected,) = torch.autograd.grad(expected.square().sum(), x)
+    (grad_got,) = torch.autograd.grad(got.square().sum(), x)
+    assert torch.allclose(grad_got, grad_expected, atol=1e-4)

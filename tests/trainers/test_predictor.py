@@ -19,9 +19,7 @@ from torchrl_hvac.transforms import IIDFault, TemperaturePredictor, make_env
 
 @pytest.fixture(scope="module")
 def small_data():
-    env = make_building(
-        "single_zone", period=Period(start="07-01", days=2), seed=0, step_minutes=1
-    )
+    env = make_building("single_zone", period=Period(start="07-01", days=2), seed=0, step_minutes=1)
     return windows(collect(env, OnOffController(1), 2880, progress=False), k=5, stride=2)
 
 

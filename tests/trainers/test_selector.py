@@ -21,9 +21,7 @@ SMALL = SelectorConfig(n_zones=1, k=5, channels=(32, 32, 32, 32), hidden=(64, 64
 
 @pytest.fixture(scope="module")
 def small_data():
-    env = make_building(
-        "single_zone", period=Period(start="07-01", days=1), seed=0, step_minutes=1
-    )
+    env = make_building("single_zone", period=Period(start="07-01", days=1), seed=0, step_minutes=1)
     return windows(collect(env, OnOffController(1), 1440, progress=False), k=5, stride=2)
 
 
@@ -109,9 +107,7 @@ class _Echo(torch.nn.Module):
 
 
 def test_selection_quality_of_an_oracle_and_of_always_trusting_the_sensor():
-    env = make_building(
-        "single_zone", period=Period(start="08-01", days=1), seed=0, step_minutes=1
-    )
+    env = make_building("single_zone", period=Period(start="08-01", days=1), seed=0, step_minutes=1)
     trajectory = with_faults(
         collect(env, OnOffController(1), 600, progress=False), IIDFault(0.3), seed=0
     )

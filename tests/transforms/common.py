@@ -44,9 +44,7 @@ class TransformContract:
 
     @STEPS
     def test_serial_env(self, step_minutes):
-        env = SerialEnv(
-            2, lambda: TransformedEnv(building((), step_minutes), self._compose())
-        )
+        env = SerialEnv(2, lambda: TransformedEnv(building((), step_minutes), self._compose()))
         check_env_specs(env, seed=0)
 
     @STEPS
@@ -59,9 +57,7 @@ class TransformContract:
 
     @STEPS
     def test_transform_outside_a_serial_env(self, step_minutes):
-        env = TransformedEnv(
-            SerialEnv(2, lambda: building((), step_minutes)), self._compose()
-        )
+        env = TransformedEnv(SerialEnv(2, lambda: building((), step_minutes)), self._compose())
         check_env_specs(env, seed=0)
 
     @STEPS

@@ -98,15 +98,23 @@ def test_nan_readings_never_leave_history_or_estimate():
     assert estimate[b, t + 1, z] == estimate[b, t, z]  # holds the last estimate
 
 
-def test_history_needs_a_bounded_airflow_spec():
+def test_history_and_collect_need_a_bounded_airflow_spec():
     from torchrl.data import Unbounded
 
-    env = building()
-    spec = env.observation_spec.clone()
-    spec[keys.AIRFLOW] = Unbounded(shape=spec[keys.AIRFLOW].shape)
-    env.observation_spec = spec
-    with pytest.raises(ValueError, match=r"needs a bounded \('hvac', 'airflow'\) spec"):
-        TransformedEnv(env, SensorHistory(5)).reset()
+    from torchrl_hvac.modules import OnOffController
+    from torchrl_hvac.trainers.data import collect
+
+    def unbounded(env):
+        spec = env.observation_spec.clone()
+        spec[keys.AIRFLOW] = Unbounded(shape=spec[keys.AIRFLOW].shape)
+        env.observation_spec = spec
+        return env
+
+    message = r"needs a bounded \('hvac', 'airflow'\) spec"
+    with pytest.raises(ValueError, match=message):
+        TransformedEnv(unbounded(building()), SensorHistory(5)).reset()
+    with pytest.raises(ValueError, match=message):
+        collect(unbounded(building((), step_minutes=1)), OnOffController(4), 10, progress=False)
 
 
 def test_history_names_a_missing_key():

@@ -438,9 +438,7 @@ class BuildingEnv(EnvBase):
             self.config.cost_weight * cost.sum(1)
             + self.config.violation_weight * violation.sum((1, 2)).unsqueeze(-1)
         )
-        out = self._observation(
-            temperature, power, lookup[:, 1 : t + 1], lookup[:, t + 1 :]
-        )
+        out = self._observation(temperature, power, lookup[:, 1 : t + 1], lookup[:, t + 1 :])
         done = self._elapsed.unsqueeze(-1) >= self.period.minutes
         out.update(
             {
@@ -458,6 +456,11 @@ class BuildingEnv(EnvBase):
         return self._table.index_select(0, index).view(self._n, -1, self._table.shape[1])
 
     def _view(self, tensor: torch.Tensor) -> torch.Tensor:
+        """A flat ``[N, ...]`` tensor in the batch shape (on the hot path: no copy)."""
+        if len(self.batch_size) == 1:
+            return tensor
+        if not self.batch_size:
+            return tensor[0]
         return tensor.reshape(*self.batch_size, *tensor.shape[1:])
 
     def _observation(
@@ -484,13 +487,12 @@ class BuildingEnv(EnvBase):
             keys.AIRFLOW: airflow,
             keys.POWER: power,
         }
-        minutes = TensorDict(
-            {key: view(value) for key, value in series.items()},
-            batch_size=(*self.batch_size, t),
+        minutes = _tensordict(
+            {key: view(value) for key, value in series.items()}, (*self.batch_size, t)
         )
         last = {key: view(value[:, -1]) for key, value in series.items()}
         last[keys.SENSOR_TEMPERATURE] = last[keys.SENSOR_TEMPERATURE].clone()
-        return TensorDict(
+        return _tensordict(
             {
                 **last,
                 keys.MINUTES: minutes,
@@ -504,15 +506,39 @@ class BuildingEnv(EnvBase):
                 keys.KPI_COST: view(self._kpi_cost),
                 keys.KPI_MINUTES: view(self._kpi_minutes),
             },
-            batch_size=self.batch_size,
+            self.batch_size,
         )
+
+
+def _tensordict(entries: dict, batch_size) -> TensorDict:
+    """A TensorDict of ``entries`` (tuple keys nest) built without per-entry checks: every
+    value is made here with the right shape, and this runs once per env step."""
+    tree: dict = {}
+    for key, value in entries.items():
+        node = tree
+        if isinstance(key, tuple):
+            for part in key[:-1]:
+                node = node.setdefault(part, {})
+            key = key[-1]
+        node[key] = value
+    size = torch.Size(batch_size)
+
+    def build(node: dict) -> TensorDict:
+        return TensorDict._new_unsafe(
+            {k: build(v) if isinstance(v, dict) else v for k, v in node.items()},
+            batch_size=size,
+        )
+
+    return build(tree)
 
 
 def _check_batch_size(batch_size) -> torch.Size:
     try:
         size = torch.Size(batch_size)
     except (TypeError, ValueError) as err:
-        raise ValueError(f"batch_size must be a tuple of positive integers, got {batch_size!r}") from err
+        raise ValueError(
+            f"batch_size must be a tuple of positive integers, got {batch_size!r}"
+        ) from err
     if any(d < 1 for d in size):
         raise ValueError(f"batch_size must be a tuple of positive integers, got {tuple(size)}")
     return size

@@ -6,9 +6,10 @@ kg/s, or as a normalised fan signal), the supply air temperature, weather signal
 per-minute boundary inputs, calls ``doStep``, and reads the zone temperatures and the HVAC
 power. An env step of T minutes prepares the T rows of inputs at once and runs the minute
 loop inside the backend, straight on the FMU's C functions over preallocated buffers, with no
-TensorDict work per minute. Everything else — clock, weather and tariff lookups, forecasts, reward, KPIs, specs,
-seeding, partial resets — is :class:`~torchrl_hvac.envs.building.BuildingEnv`'s, so transforms,
-trainers and the evaluation run on it unchanged.
+TensorDict work per minute. Everything else — clock, weather and tariff lookups, forecasts,
+reward, KPIs, specs, seeding, partial resets — is
+:class:`~torchrl_hvac.envs.building.BuildingEnv`'s, so transforms, trainers and the evaluation
+run on it unchanged.
 
 The caller maps the env contract onto the FMU's variable names. For our RC building
 (:func:`rc_fmu_env`, or ``make_building(preset, backend="fmu")``) that mapping is built in;

@@ -34,7 +34,7 @@ OBSERVATION_KEYS = {
 
 
 class GymBuildingEnv(gymnasium.Env):
-    """A building as a ``gymnasium.Env`` (one simulated minute per step).
+    """A building as a ``gymnasium.Env`` (one control step of ``step_minutes`` per step).
 
     The observation concatenates :data:`OBSERVATION_KEYS` (NaN readings from a dropout fault
     fall outside the Box): hour of day, day of week, the ``n``
@@ -95,7 +95,8 @@ class GymBuildingEnv(gymnasium.Env):
         return self._flatten(self._td), self._info(self._td)
 
     def step(self, action):
-        """One simulated minute under ``action`` (an airflow level per zone).
+        """One env step (``step_minutes`` simulated minutes) under ``action`` (an airflow level
+        per zone).
 
         Returns:
             ``(observation, reward, terminated, truncated, info)``, gymnasium's five-tuple.

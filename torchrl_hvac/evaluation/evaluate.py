@@ -25,12 +25,18 @@ from pathlib import Path
 
 import torch
 from torch import nn
-from torchrl.envs import TransformedEnv
+from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_hvac import keys
 from torchrl_hvac.envs import Period, make_building
-from torchrl_hvac.transforms import FaultModel, HampelEstimate, SensorFault, make_env
+from torchrl_hvac.transforms import (
+    DropMinuteSeries,
+    FaultModel,
+    HampelEstimate,
+    SensorFault,
+    make_env,
+)
 from torchrl_hvac.transforms.pipeline import fault_seed
 
 CONTROLLERS = ("onoff", "dqn", "ftf", "filter")
@@ -95,9 +101,10 @@ def _policy_env(
         env = make_building(
             preset, backend, batch_size=(replicas,), period=period, seed=seed, step_minutes=1
         )
-        if faults:
-            env = TransformedEnv(env, SensorFault(*faults, seed=fault_seed(seed)))
-        return env, OnOffController(env.n_zones), period.minutes
+        transforms = [SensorFault(*faults, seed=fault_seed(seed))] if faults else []
+        # The KPIs are all this run reports: its one-minute series need not be rolled out.
+        env = TransformedEnv(env, Compose(*transforms, DropMinuteSeries()))
+        return env, OnOffController(env.base_env.n_zones), period.minutes
     from torchrl_hvac.trainers.dqn import actor_from_qnet
 
     extra = {}
@@ -175,13 +182,25 @@ def evaluate(
     )
     try:
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            rollout = env.rollout(steps, policy, break_when_any_done=False)
+            if trajectory:
+                rollout = env.rollout(steps, policy, break_when_any_done=False)
+                last = rollout[:, -1].get("next")
+            else:  # only the final KPIs matter: keep no trajectory (a month at T = 1 is GBs)
+                last = _final_step(env, policy, steps)
     finally:
         env.close()  # EnergyPlus and FMU buildings hold processes and libraries
-    out = summarize(rollout[:, -1].get("next"))
+    out = summarize(last)
     if trajectory:
         out["trajectory"] = rollout
     return out
+
+
+def _final_step(env, policy, steps: int):
+    """The ``"next"`` tensordict of the last of ``steps`` steps of ``policy`` on ``env``."""
+    td = env.reset()
+    for _ in range(steps - 1):
+        _, td = env.step_and_maybe_reset(policy(td))
+    return env.step(policy(td)).get("next")  # no reset after the last step
 
 
 def summarize(last) -> dict:

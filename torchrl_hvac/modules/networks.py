@@ -263,11 +263,31 @@ class SelectorNet(nn.Module):
         batch = history.shape[:-2]
         reference = self.scaling.zone_reference(history)
         x = self.scaling(history, reference, self._squash).reshape(-1, c.k, c.features)
-        features = self.conv(x.transpose(-1, -2)).flatten(1)
+        features = x.transpose(-1, -2)
+        for layer in self.conv:
+            conv = isinstance(layer, nn.Conv1d)
+            features = _conv1d_as_gemm(layer, features) if conv else layer(features)
+        features = features.flatten(1)
         proposals = torch.stack([first, second], -1).expand(*batch, c.n_zones, 2)
         relative = self._squash(proposals - reference.unsqueeze(-1)).reshape(-1, 2 * c.n_zones)
         logits = self.head(torch.cat([features, relative], -1))
         return logits.reshape(*batch, c.n_zones, 2)
+
+
+def _conv1d_as_gemm(layer: nn.Conv1d, x: torch.Tensor) -> torch.Tensor:
+    """``layer(x)`` for ``x`` ``[B, C, L]`` as one matrix product over the unfolded windows.
+
+    The same weights and sums as ``nn.Conv1d``; for the selector's small inputs (a 20-minute
+    window, a few buildings) it runs about twice as fast as torch's CPU convolution, whose
+    per-call set-up dominates at this size (``benchmarks/evaluation_speed.py``).
+    """
+    (k,), (stride,), (padding,) = layer.kernel_size, layer.stride, layer.padding
+    windows = nn.functional.pad(x, (padding, padding)).unfold(2, k, stride)  # [B, C, L', k]
+    batch, channels, length, _ = windows.shape
+    columns = windows.permute(0, 2, 1, 3).reshape(batch * length, channels * k)
+    weight = layer.weight.view(layer.out_channels, channels * k)
+    out = columns @ weight.T if layer.bias is None else torch.addmm(layer.bias, columns, weight.T)
+    return out.view(batch, length, layer.out_channels).transpose(1, 2)
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from torchrl_hvac.transforms.history import (
     backfill,
     fill_missing,
     history_row,
+    max_airflow_of,
 )
 
 TRAJECTORY_KEYS = (
@@ -84,7 +85,7 @@ def collect(env, policy, minutes: int, *, progress: bool = True) -> TensorDictBa
             f"cannot collect {minutes} minutes from a {period.days}-day period ({period.minutes} "
             "minutes): lengthen the period"
         )
-    max_airflow = env.full_observation_spec[keys.AIRFLOW].space.high
+    max_airflow = max_airflow_of(env.full_observation_spec[keys.AIRFLOW])
     td = env.reset()
     td.set(keys.ACTION, torch.zeros(env.full_action_spec[keys.ACTION].shape, dtype=torch.int64))
     rows = [td.select(*TRAJECTORY_KEYS).clone()]

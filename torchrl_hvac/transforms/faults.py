@@ -114,9 +114,7 @@ class FaultModel:
     def apply_block(self, reading, truth, generator):
         """``apply`` over a block of minutes: ``reading``, ``truth`` ``[N, T, n]``, in time
         order. Models whose minutes are independent override it with one vectorised draw."""
-        rows = [
-            self.apply(reading[:, t], truth[:, t], generator) for t in range(reading.shape[1])
-        ]
+        rows = [self.apply(reading[:, t], truth[:, t], generator) for t in range(reading.shape[1])]
         return torch.stack([r for r, _ in rows], 1), torch.stack([f for _, f in rows], 1)
 
     def _restrict(self, faulty: torch.Tensor) -> torch.Tensor:

@@ -34,6 +34,20 @@ FALLBACK_TEMPERATURE_C = 22.0
 HISTORY_KEYS = (keys.HOUR_OF_DAY, keys.SENSOR_TEMPERATURE, keys.OUTDOOR_TEMPERATURE, keys.AIRFLOW)
 
 
+def max_airflow_of(spec) -> torch.Tensor:
+    """The maximum airflow ``[*B, n]`` of a bounded ``("hvac","airflow")`` spec, which the
+    history scales the airflow by; a clear error for an unbounded one."""
+    high = getattr(getattr(spec, "space", None), "high", None)
+    if high is None or not bool(torch.isfinite(high).all()) or bool((high > 1e6).any()):
+        raise ValueError(
+            f"the history scales the airflow by its maximum and needs a bounded {keys.AIRFLOW} "
+            f"spec (Bounded, high = the zone's maximum airflow in kg/s), got "
+            f"{type(spec).__name__}"
+            + ("" if high is None else f" with high {high.reshape(-1)[:4].tolist()}")
+        )
+    return high
+
+
 def history_row(td: TensorDictBase, max_airflow_kg_per_s: torch.Tensor) -> torch.Tensor:
     """One history row ``[N, 2 + 2n]`` per building, flat over the batch, from an observation."""
     return history_rows(td, max_airflow_kg_per_s, series=False)[:, 0]
@@ -55,9 +69,9 @@ def history_rows(
     n = reading.shape[-1]
     rows = reading.shape[-2] if series else 1
     parts[3] = parts[3] / max_airflow_kg_per_s
-    return torch.cat(
-        [p.reshape(-1, rows, p.shape[-1]).float() for p in parts], -1
-    ).reshape(-1, rows, 2 + 2 * n)
+    return torch.cat([p.reshape(-1, rows, p.shape[-1]).float() for p in parts], -1).reshape(
+        -1, rows, 2 + 2 * n
+    )
 
 
 def backfill(row: torch.Tensor, k: int) -> torch.Tensor:
@@ -120,15 +134,7 @@ class SensorHistory(Transform):
 
     def _max_airflow_kg_per_s(self) -> torch.Tensor:
         if self._max_airflow is None:
-            spec = self.parent.full_observation_spec[keys.AIRFLOW]
-            high = getattr(getattr(spec, "space", None), "high", None)
-            if high is None or not bool(torch.isfinite(high).all()) or bool((high > 1e6).any()):
-                raise ValueError(
-                    f"SensorHistory scales the airflow by its maximum and needs a bounded "
-                    f"{keys.AIRFLOW} spec (Bounded, high = the zone's maximum airflow in kg/s), "
-                    f"got {type(spec).__name__}"
-                    + ("" if high is None else f" with high {high.reshape(-1)[:4].tolist()}")
-                )
+            high = max_airflow_of(self.parent.full_observation_spec[keys.AIRFLOW])
             self._max_airflow = high.reshape(-1, high.shape[-1])[0].clamp_min(1e-9)
         return self._max_airflow
 
