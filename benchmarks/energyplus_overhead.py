@@ -66,7 +66,7 @@ def worker_run(env, model: dict, weather: Path, folder: Path, minutes: int) -> f
     worker = _Worker()
     try:
         started = time.perf_counter()
-        worker.start(spec)
+        worker.start(spec, last_day=365)
         done = 0
         while done < minutes:
             block = min(env.config.control_step_minutes, minutes - done)

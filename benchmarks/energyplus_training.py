@@ -75,7 +75,7 @@ def reset_share(preset: str, episodes: int, mode: str) -> tuple[float, float, li
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="four_zone")
-    parser.add_argument("--frames", type=int, default=20_000)
+    parser.add_argument("--frames", type=int, default=20_000, help="0: skip the training")
     parser.add_argument("--num-envs", type=int, default=2)
     parser.add_argument("--episodes", type=int, default=10)
     args = parser.parse_args()
@@ -87,6 +87,8 @@ def main() -> None:
             f"{runs[0]} EnergyPlus run(s) started",
             flush=True,
         )
+    if args.frames <= 0:
+        return
     rate = throughput(args.preset, args.frames, args.num_envs)
     print(
         f"train_dqn on EnergyPlus ({args.preset}, {args.num_envs} buildings, stock "

@@ -3,13 +3,15 @@
 For each batch size, in one run, it times:
 
 * ``env``: ``RCBuildingEnv.step_and_maybe_reset`` (what TorchRL collectors call) with a fixed
-  random action, i.e. the physics plus the env's clock, weather, tariff, KPIs, reward, specs and
-  TensorDict plumbing;
-* ``bare``: a plain loop doing the same state update with the same precomputed matrices and
-  input table (input lookup, the all-joint-action GEMM, the per-building row pick, the power),
-  with nothing around it.
+  random action, one 15-minute control step per call, the block advanced by the fused block
+  matrix: the physics plus the env's clock, weather, tariff, KPIs, reward, specs, the
+  per-minute series and the TensorDict plumbing;
+* ``env, loop``: the same env with ``fused=False``: the block as 15 one-minute products;
+* ``bare``: a plain per-minute loop doing the same state update with the same precomputed
+  matrices and input table (input lookup, the all-joint-action GEMM, the per-building row
+  pick, the power), with nothing around it.
 
-It prints simulated zone-minutes per second for both and the ratio env / bare.
+It prints simulated zone-minutes per second and the ratios to ``bare``.
 
 Run: ``python benchmarks/env_throughput.py [--preset four_zone] [--batch 1 64 4096]``
 """
@@ -22,10 +24,12 @@ import time
 import torch
 
 from torchrl_hvac import keys
-from torchrl_hvac.envs import make_building
+from torchrl_hvac.envs import RCBuildingEnv, make_building
+from torchrl_hvac.envs.presets import preset_parameters
 
 
 def time_env(env, steps: int) -> float:
+    """Seconds for ``steps`` env steps (after 10 warm-up steps) under a fixed random action."""
     td = env.reset()
     td.set(keys.ACTION, env.action_spec.rand())
     action = td.get(keys.ACTION)
@@ -67,16 +71,30 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1000)
     args = parser.parse_args()
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, preset {args.preset}")
-    print(f"{'batch':>6} {'env zone-min/s':>16} {'bare zone-min/s':>16} {'env/bare':>9}")
+    print(
+        f"{'batch':>6} {'env zone-min/s':>15} {'env, loop':>13} {'bare':>13} {'env/bare':>9} "
+        f"{'loop/bare':>9}"
+    )
     for batch in args.batch:
-        env = make_building(args.preset, batch_size=(batch,), period="august", seed=0)
-        steps = max(200, args.steps if batch >= 1024 else 5 * args.steps)
-        zone_minutes = steps * batch * env.n_zones
-        env_s = time_env(env, steps)
-        bare_s = time_bare(env, steps)
+        fused = make_building(args.preset, batch_size=(batch,), period="august", seed=0)
+        loop = RCBuildingEnv(
+            preset_parameters(args.preset),
+            batch_size=(batch,),
+            period="august",
+            seed=0,
+            fused=False,
+        )
+        minute = make_building(
+            args.preset, batch_size=(batch,), period="august", seed=0, step_minutes=1
+        )
+        t = fused.step_minutes
+        steps = max(40, args.steps // 15 if batch >= 1024 else args.steps // 3)
+        zone_minutes = steps * t * batch * fused.n_zones
+        fused_s, loop_s = time_env(fused, steps), time_env(loop, steps)
+        bare_s = time_bare(minute, steps * t)
         print(
-            f"{batch:>6} {zone_minutes / env_s:>16,.0f} {zone_minutes / bare_s:>16,.0f} "
-            f"{bare_s / env_s:>9.2f}"
+            f"{batch:>6} {zone_minutes / fused_s:>15,.0f} {zone_minutes / loop_s:>13,.0f} "
+            f"{zone_minutes / bare_s:>13,.0f} {bare_s / fused_s:>9.2f} {bare_s / loop_s:>9.2f}"
         )
 
 

@@ -2,9 +2,10 @@
 
 For the shipped RC building FMU of a preset, over the same period and the same inputs:
 
-* ``env``: ``make_building(preset, backend="fmu")`` stepped minute by minute with a fixed
-  (random) action through ``step_and_maybe_reset``, i.e. the FMU plus the
-  env's clock, weather, tariff, KPIs, reward, specs and TensorDict plumbing;
+* ``env``: ``make_building(preset, backend="fmu")`` stepped one 15-minute control step at a
+  time with a fixed (random) action through ``step_and_maybe_reset``, i.e. the FMU (its minute
+  loop inside the backend) plus the env's clock, weather, tariff, KPIs, reward, specs, the
+  per-minute series and the TensorDict plumbing;
 * ``simulate_fmu``: fmpy's own simulation loop over the same minutes, fed the same inputs
   (outdoor temperature, supply temperature, airflow, solar and internal gains) as a table.
 
@@ -66,8 +67,10 @@ def compare_with_simulate_fmu(preset: str, period: Period) -> tuple[float, float
         initial_temperature_range_c=(start_temperature, start_temperature),
     )
     start = period.start_days()[0] * MINUTES_PER_DAY
-    steps = period.minutes - 1  # stop one minute short of the end: no reset in the timed loop
-    env_s = time_env(env, steps - 10)  # time_env steps 10 minutes before it starts timing
+    t = env.step_minutes
+    env_steps = period.minutes // t - 1  # stop one step short of the end: no reset in the loop
+    steps = env_steps * t  # simulated minutes, the 10 untimed warm-up steps included
+    env_s = time_env(env, env_steps - 10)  # time_env steps 10 times before it starts timing
     env_end = env._temperature[0].clone()
     n = env.n_zones
     start_values = {
@@ -90,7 +93,7 @@ def compare_with_simulate_fmu(preset: str, period: Period) -> tuple[float, float
     env.close()
     fmpy_end = torch.tensor([result[f"zone[{i + 1}].T_air"][-1] for i in range(n)])
     gap = (fmpy_end - env_end.double()).abs().max().item()
-    return steps / env_s, steps / fmpy_s, gap
+    return (env_steps - 10) * t / env_s, steps / fmpy_s, gap
 
 
 def main() -> None:
@@ -126,10 +129,11 @@ def main() -> None:
         )
 
 
-def time_rate(env, period: Period, steps: int = 1000) -> float:
-    """Simulated building-minutes per second of ``env`` over ``steps`` minutes."""
-    steps = min(steps, period.minutes - 11)
-    return steps * max(1, env.batch_size.numel()) / time_env(env, steps)
+def time_rate(env, period: Period, steps: int = 200) -> float:
+    """Simulated building-minutes per second of ``env`` over ``steps`` env steps."""
+    steps = min(steps, period.minutes // env.step_minutes - 11)
+    minutes = steps * env.step_minutes
+    return minutes * max(1, env.batch_size.numel()) / time_env(env, steps)
 
 
 if __name__ == "__main__":
