@@ -27,6 +27,7 @@ from pathlib import Path
 import torch
 
 from torchrl_hvac.envs import Period, make_building
+from torchrl_hvac.envs._energyplus_worker import SPIN_S
 from torchrl_hvac.envs.energyplus import _Worker, epw_path, prepare_model
 from torchrl_hvac.envs.energyplus_model import ASSETS
 from torchrl_hvac.envs.period import MINUTES_PER_DAY
@@ -61,9 +62,10 @@ def worker_run(env, model: dict, weather: Path, folder: Path, minutes: int) -> f
         "actuators": env._actuators,
         "readings": env._readings,
         "start_temperatures": [(zone, 23.0) for zone in env.zones],
+        "spin_s": SPIN_S,
     }
     values = [v for _ in env.zones for v in (0.1, env.config.supply_air_temperature_c)]
-    worker = _Worker()
+    worker = _Worker(SPIN_S)
     try:
         started = time.perf_counter()
         worker.start(spec, last_day=365)

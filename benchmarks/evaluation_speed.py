@@ -8,8 +8,7 @@
   into a scratch folder so that nothing is reused.
 
 Targets of the control-step issue: the FTF cell in <= 5 s on one thread, the 88-cell sweep in
-<= 8 minutes on 2 cores. The committed RC cells of the per-minute contract (each cell's
-``seconds`` in ``results/rc/cells``, same machine) are printed beside them for reference.
+<= 8 minutes on 2 cores.
 
 Run: ``python benchmarks/evaluation_speed.py [--sweep] [--workers 2]``
 """
@@ -17,7 +16,6 @@ Run: ``python benchmarks/evaluation_speed.py [--sweep] [--workers 2]``
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 from pathlib import Path
@@ -29,15 +27,6 @@ from torchrl_hvac.evaluation import LearnedParts, evaluate
 from torchrl_hvac.evaluation.report import PRESETS, model_paths
 from torchrl_hvac.evaluation.sweep import SweepSettings, grid, sweep
 from torchrl_hvac.transforms import IIDFault
-
-COMMITTED_CELLS = Path(__file__).resolve().parents[1] / "results" / "rc" / "cells"
-
-
-def committed_seconds(name: str) -> str:
-    path = COMMITTED_CELLS / f"{name}.json"
-    if not path.is_file():
-        return "n/a"
-    return f"{json.loads(path.read_text())['seconds']:.1f} s"
 
 
 def time_cell(controller: str) -> float:
@@ -56,8 +45,7 @@ def main() -> None:
     print(f"torch {torch.__version__}, 1 thread; August, 3 replicas, four zones, IID p = 0.4")
     for controller in ("ftf", "onoff"):
         seconds = time_cell(controller)
-        committed = committed_seconds(f"four_zone-iid-0.4-{controller}")
-        print(f"{controller:>6} cell: {seconds:6.2f} s  (committed per-minute run: {committed})")
+        print(f"{controller:>6} cell: {seconds:6.2f} s")
         if controller == "ftf":
             print(f"ftf target <= 5 s: {'met' if seconds <= 5.0 else 'missed'}")
     if not args.sweep:

@@ -280,3 +280,19 @@ def test_a_broken_model_raises_with_the_err_file(tmp_path):
             env.close()
     with pytest.raises(FileNotFoundError, match="no EnergyPlus model"):
         EnergyPlusBuildingEnv(tmp_path / "missing.idf", zones=["a"], max_airflow_kg_per_s=[1.0])
+
+
+@pytest.mark.parametrize("step_minutes", [1, 15])
+def test_the_fault_tolerant_stack_passes_check_env_specs(step_minutes):
+    env = make_env(
+        "single_zone",
+        "energyplus",
+        faults=[IIDFault(0.3)],
+        period=DAY,
+        seed=0,
+        step_minutes=step_minutes,
+    )
+    try:
+        check_env_specs(env, seed=0)
+    finally:
+        env.close()

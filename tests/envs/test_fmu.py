@@ -212,3 +212,14 @@ def test_missing_and_corrupt_fmus_are_clear_errors(tmp_path, single_zone_fmu):
             dst.writestr(item, data)
     with pytest.raises(ValueError, match="is not a readable FMU"):
         FMUBuildingEnv(broken, **_mapping())
+
+
+@pytest.mark.parametrize("step_minutes", [1, 15])
+def test_the_fault_tolerant_stack_passes_check_env_specs(step_minutes):
+    env = make_env(
+        "single_zone", "fmu", faults=[IIDFault(0.3)], period=DAY, seed=0, step_minutes=step_minutes
+    )
+    try:
+        check_env_specs(env, seed=0)
+    finally:
+        env.close()

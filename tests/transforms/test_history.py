@@ -123,3 +123,10 @@ def test_history_names_a_missing_key():
     td = building().reset().exclude(keys.minute_series(keys.OUTDOOR_TEMPERATURE))
     with pytest.raises(KeyError, match=r"SensorHistory needs \('minutes', 'weather'"):
         history_rows(td, torch.ones(4))
+
+
+def test_history_state_is_a_registered_buffer():
+    env = TransformedEnv(building((2,)), SensorHistory(6))
+    env.reset()
+    state = env.transform.state_dict()
+    assert state["_states"].shape == (2, 7, 10)  # the k minutes and the current one

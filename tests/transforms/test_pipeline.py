@@ -19,10 +19,20 @@ STACKS = {
 
 
 @pytest.mark.parametrize("stack", list(STACKS))
-@pytest.mark.parametrize("batch_size", [(), (4,)])
-def test_check_env_specs_on_every_stack(stack, batch_size):
-    env = make_env("four_zone", batch_size=batch_size, period=DAY, seed=0, **STACKS[stack])
+@pytest.mark.parametrize("batch_size", [(), (3,)])
+@pytest.mark.parametrize("step_minutes", [1, 15])
+def test_check_env_specs_on_every_stack(stack, batch_size, step_minutes):
+    env = make_env(
+        "four_zone",
+        batch_size=batch_size,
+        period=DAY,
+        seed=0,
+        step_minutes=step_minutes,
+        **STACKS[stack],
+    )
     check_env_specs(env, seed=0)
+    td = env.rollout(3)
+    assert keys.MINUTES not in td.keys() and keys.MINUTES not in td["next"].keys()
 
 
 def _make_faulty():
@@ -56,7 +66,7 @@ def test_one_step_is_a_control_step_and_observation_has_9_plus_n_values():
     assert torch.allclose(summed.double(), expected.sum(), rtol=1e-4)
 
 
-def test_faults_happen_every_minute_inside_the_frame_skip():
+def test_faults_happen_every_minute_inside_a_control_step():
     env = make_env("four_zone", faults=[IIDFault(0.5)], period=DAY, seed=0)
     td = env.rollout(3)
     window = td["next", keys.HISTORY_STATES][-1]  # the 20 minutes before the current one
@@ -99,3 +109,16 @@ def test_online_history_matches_the_offline_windows():
     online = online_env.rollout(60, OnOffController(4))
     assert torch.allclose(offline[keys.HISTORY_STATES], online["next", keys.HISTORY_STATES])
     assert torch.equal(offline[keys.TRUE_TEMPERATURE], online["next", keys.TRUE_TEMPERATURE])
+
+
+def test_every_minute_of_every_step_reaches_the_history():
+    """The history window is 20 consecutive minutes at every step (the former 15-minute frame
+    skip let one minute of each control step bypass the transforms before it)."""
+    env = make_env("four_zone", faults=[IIDFault(0.3)], period=DAY, seed=0)
+    td = env.rollout(8)
+    hours = td["next", keys.HISTORY_STATES][..., 0]
+    steps = torch.remainder(hours[:, 1:] - hours[:, :-1], 24.0)
+    assert torch.allclose(steps, torch.full_like(steps, 1 / 60), atol=1e-4)
+    # and the window ends on the minute before the step's last one
+    last = td["next", keys.HOUR_OF_DAY][:, 0]
+    assert torch.allclose(torch.remainder(last - hours[:, -1], 24.0), torch.full((8,), 1 / 60))

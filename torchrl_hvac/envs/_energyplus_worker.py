@@ -17,9 +17,21 @@ needs no ``if __name__ == "__main__"`` guard in the user's script). Messages are
 """
 
 import sys
+import time
 from multiprocessing.connection import Connection
 
 KIND_RUN_PERIOD_WEATHER = 3  # EnergyPlus KindOfSim::RunPeriodWeather
+SPIN_S = 0.002
+
+
+def spin(conn, seconds: float) -> None:
+    """Polls ``conn`` for up to ``seconds`` before a blocking read. The answer usually comes
+    within a millisecond, and waking a process that sleeps in ``recv`` costs a few hundred µs
+    here, a third of a control step's simulation; the env asks for it only while every worker
+    and the env itself can have a core of their own (``spin_s`` in the run's spec)."""
+    deadline = time.perf_counter() + seconds
+    while not conn.poll() and time.perf_counter() < deadline:
+        pass
 
 
 def resolve_handles(api, state, spec: dict, handles: dict) -> list[str]:
@@ -89,6 +101,7 @@ class Episode:
         return [get(state, h) for h in self._readings]
 
     def wait_command(self, state) -> None:
+        spin(self.conn, self.spec.get("spin_s", 0.0))
         command = self.conn.recv()
         if command[0] != "act":  # "stop" ends this run; anything else is kept for later
             self.pending = None if command[0] == "stop" else command

@@ -30,6 +30,7 @@ from __future__ import annotations
 import datetime
 import difflib
 import json
+import os
 import shutil
 import socket
 import subprocess
@@ -41,6 +42,7 @@ from pathlib import Path
 
 import torch
 
+from torchrl_hvac.envs._energyplus_worker import SPIN_S, spin
 from torchrl_hvac.envs.building import BuildingConfig, BuildingEnv
 from torchrl_hvac.envs.period import MINUTES_PER_DAY, Period
 from torchrl_hvac.envs.tariff import TimeOfUseTariff
@@ -156,7 +158,8 @@ def prepare_model(model: dict, period: Period, start_day: int, days: int) -> dic
 class _Worker:
     """The env's side of one worker process (``_energyplus_worker.py``)."""
 
-    def __init__(self):
+    def __init__(self, spin_s: float = 0.0):
+        self.spin_s = spin_s
         ours, theirs = socket.socketpair()
         self.process = subprocess.Popen(
             [sys.executable, str(WORKER_SCRIPT), str(theirs.fileno())],
@@ -171,6 +174,7 @@ class _Worker:
         self.starts = 0  # EnergyPlus runs started, warm-up each
 
     def _receive(self, timeout: float):
+        spin(self.conn, self.spin_s)
         if not self.conn.poll(timeout):
             raise EnergyPlusError(
                 f"EnergyPlus did not answer within {timeout:.0f} s:\n{_err_tail(self.output_dir)}"
@@ -400,7 +404,9 @@ class EnergyPlusBuildingEnv(BuildingEnv):
         self._temperature = torch.zeros(self._n, n)
         self._run_minute = torch.zeros(self._n, dtype=torch.int64)  # where each run is now
         self._runs = 0
-        self._workers = [_Worker() for _ in range(self._n)]
+        # Busy-wait for answers only while every worker and the env have a core each.
+        spin_s = SPIN_S if self._n < (os.cpu_count() or 1) else 0.0
+        self._workers = [_Worker(spin_s) for _ in range(self._n)]
 
     @staticmethod
     def _check_zones(model: dict, zones: Sequence[str]) -> None:
@@ -430,6 +436,7 @@ class EnergyPlusBuildingEnv(BuildingEnv):
             "actuators": self._actuators,
             "readings": self._readings,
             "start_temperatures": list(zip(self.zones, temperature_c, strict=True)),
+            "spin_s": self._workers[i].spin_s,
         }
 
     def _run_days(self, start_day: int) -> int:

@@ -8,7 +8,7 @@ a ``Collector``, ``DQNLoss`` with ``HardUpdate``, a ``ReplayBuffer`` and
 module adds is the configuration, a periodic greedy evaluation on a fixed August week (a
 trainer hook) and atomic checkpoints of the Q-network.
 
-One frame is one control step (15 simulated minutes): the frame skip lives inside the env.
+One frame is one control step (15 simulated minutes): one step of the block-stepped env.
 """
 
 from __future__ import annotations

@@ -39,7 +39,7 @@ class HampelEstimate(EstimateTransform):
     Hampel identifier flags it; ``("proposal","use_predicted")`` marks the replaced zones.
 
     Place it where a :class:`~torchrl_hvac.transforms.ProposalSelector` would go (after the
-    frame skip, reading the history): ``make_env(..., selector=HampelEstimate())``.
+    history, once per control step): ``make_env(..., selector=HampelEstimate())``.
 
     Keyword Args:
         n_sigmas: the outlier threshold in robust standard deviations. Defaults to ``3.0``.

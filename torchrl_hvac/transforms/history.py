@@ -24,6 +24,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs import Transform
+from torchrl.envs.transforms.utils import _get_reset
 
 from torchrl_hvac import keys
 
@@ -129,8 +130,9 @@ class SensorHistory(Transform):
         super().__init__(in_keys=[keys.SENSOR_TEMPERATURE], out_keys=[keys.HISTORY_STATES])
         self.k = int(k)
         self.fallback_c = float(fallback_c)
-        self._states = None
-        self._max_airflow = None
+        # Registered buffers (set on first use): state_dict, .to() and batched envs see them.
+        self.register_buffer("_states", None)
+        self.register_buffer("_max_airflow", None, persistent=False)
 
     def _max_airflow_kg_per_s(self) -> torch.Tensor:
         if self._max_airflow is None:
@@ -146,8 +148,9 @@ class SensorHistory(Transform):
         row = fill_missing(row, torch.full_like(row, self.fallback_c), n)
         # k + 1 rows: the k minutes before the reset minute (the output), then the reset minute.
         window = backfill(row, self.k + 1)
-        mask = tensordict.get(keys.RESET, None) if tensordict is not None else None
-        if mask is not None and self._states is not None and self._states.shape == window.shape:
+        partial = tensordict is not None and tensordict.get(keys.RESET, None) is not None
+        if partial and self._states is not None and self._states.shape == window.shape:
+            mask = _get_reset(keys.RESET, tensordict)
             window = torch.where(mask.reshape(-1, 1, 1), window, self._states)
         self._states = window
         return self._write(tensordict_reset)

@@ -14,8 +14,9 @@ from torchrl_hvac import keys
 class TemperaturePredictor(Transform):
     """Runs a predictor network on ``("history","states")``; writes ``("proposal","predicted")``.
 
-    The module runs in eval mode under ``torch.no_grad``, batched over the env's batch. Place it
-    after the frame skip (once per control step), as :func:`~torchrl_hvac.transforms.make_env`
+    The module runs in eval mode under ``torch.no_grad``, batched over the env's batch, once per
+    env step (one control step). Place it after the
+    :class:`~torchrl_hvac.transforms.SensorHistory`, as :func:`~torchrl_hvac.transforms.make_env`
     does when given ``predictor=``.
 
     Args:

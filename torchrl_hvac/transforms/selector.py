@@ -13,6 +13,7 @@ from tensordict import TensorDictBase
 from torch import nn
 from torchrl.data import Binary, Composite, Unbounded
 from torchrl.envs import Transform
+from torchrl.envs.transforms.utils import _get_reset
 
 from torchrl_hvac import keys
 from torchrl_hvac.transforms.history import FALLBACK_TEMPERATURE_C
@@ -39,7 +40,7 @@ class SensorEstimate(Transform):
     def __init__(self, *, fallback_c: float = FALLBACK_TEMPERATURE_C):
         super().__init__(in_keys=[keys.SENSOR_TEMPERATURE], out_keys=[keys.ESTIMATE_TEMPERATURE])
         self.fallback_c = float(fallback_c)
-        self._last = None
+        self.register_buffer("_last", None)  # the last estimate, per building
 
     def _estimate(self, td: TensorDictBase, previous: torch.Tensor) -> TensorDictBase:
         reading = td.get(keys.SENSOR_TEMPERATURE)
@@ -52,9 +53,10 @@ class SensorEstimate(Transform):
     ) -> TensorDictBase:
         reading = tensordict_reset.get(keys.SENSOR_TEMPERATURE)
         previous = torch.full_like(reading, self.fallback_c)
-        mask = tensordict.get(keys.RESET, None) if tensordict is not None else None
-        if mask is not None and self._last is not None and self._last.shape == reading.shape:
-            previous = torch.where(mask.expand_as(reading), previous, self._last)
+        partial = tensordict is not None and tensordict.get(keys.RESET, None) is not None
+        if partial and self._last is not None and self._last.shape == reading.shape:
+            mask = _get_reset(keys.RESET, tensordict)
+            previous = torch.where(mask.unsqueeze(-1).expand_as(reading), previous, self._last)
         return self._estimate(tensordict_reset, previous)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
