@@ -112,8 +112,8 @@ def test_online_history_matches_the_offline_windows():
 
 
 def test_every_minute_of_every_step_reaches_the_history():
-    """The history window is 20 consecutive minutes at every step (the former 15-minute frame
-    skip let one minute of each control step bypass the transforms before it)."""
+    """The history window is 20 consecutive minutes at every step (under the former 15-minute
+    frame skip the first minute of every control step after the first was missing from it)."""
     env = make_env("four_zone", faults=[IIDFault(0.3)], period=DAY, seed=0)
     td = env.rollout(8)
     hours = td["next", keys.HISTORY_STATES][..., 0]
