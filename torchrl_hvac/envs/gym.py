@@ -1,6 +1,7 @@
 """A thin gymnasium adapter over an unbatched :class:`~torchrl_hvac.envs.BuildingEnv`.
 
-Registered ids: ``torchrl_hvac/SingleZone-v0`` and ``torchrl_hvac/FourZone-v0``. The
+Registered ids (:mod:`torchrl_hvac.gym_ids`): ``torchrl_hvac/SingleZone-v0`` and
+``torchrl_hvac/FourZone-v0``. The
 observation is a flat float32 vector, the action a ``MultiDiscrete`` airflow level per zone.
 """
 
@@ -14,11 +15,7 @@ import torch
 from tensordict import TensorDict
 
 from torchrl_hvac import keys
-
-GYM_IDS = {
-    "torchrl_hvac/SingleZone-v0": "single_zone",
-    "torchrl_hvac/FourZone-v0": "four_zone",
-}
+from torchrl_hvac.gym_ids import GYM_IDS, register_gym_envs  # noqa: F401  (re-exported)
 
 #: The observation vector, in order, with the physical bounds of each entry.
 OBSERVATION_KEYS = {
@@ -119,14 +116,3 @@ class GymBuildingEnv(gymnasium.Env):
             bool(out[keys.TRUNCATED]),
             self._info(out),
         )
-
-
-def register_gym_envs() -> None:
-    """Registers the gymnasium ids (idempotent; no I/O)."""
-    for gym_id, preset in GYM_IDS.items():
-        if gym_id not in gymnasium.registry:
-            gymnasium.register(
-                id=gym_id,
-                entry_point="torchrl_hvac.envs.gym:GymBuildingEnv",
-                kwargs={"preset": preset},
-            )
