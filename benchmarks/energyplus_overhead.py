@@ -3,6 +3,8 @@
 For the shipped four-zone model over the same week (warm-up included in every timing):
 
 * ``plain``: ``run_energyplus`` of the model with no callbacks;
+* ``callback``: the floor of any Python-driven run: the env's actuators set once when warm-up
+  completes and one callback per minute reading the env's variables, nothing sent anywhere;
 * ``worker``: the env's worker process driven directly, one exchange per 15-minute control
   step: EnergyPlus plus the callbacks, the actuators and the pipe;
 * ``env, T=15``: ``make_building(preset, backend="energyplus")`` stepped one control step
@@ -49,6 +51,44 @@ def plain_run(model: dict, weather: Path, folder: Path) -> float:
     api.state_manager.delete_state(state)
     if code != 0:
         raise RuntimeError(f"plain EnergyPlus run failed with code {code}")
+    return elapsed
+
+
+def callback_run(env, model: dict, weather: Path, folder: Path) -> float:
+    from pyenergyplus.api import EnergyPlusAPI
+
+    path = folder / "callback.epJSON"
+    path.write_text(json.dumps(model))
+    api = EnergyPlusAPI()
+    state = api.state_manager.new_state()
+    api.runtime.set_console_output_status(state, False)
+    for name, key in env._readings:
+        api.exchange.request_variable(state, name, key)
+    values = [v for _ in env.zones for v in (0.1, env.config.supply_air_temperature_c)]
+    handles, rows = {}, []
+
+    def warmup_complete(s):
+        exchange = api.exchange
+        handles["readings"] = [exchange.get_variable_handle(s, *r) for r in env._readings]
+        for actuator, value in zip(env._actuators, values, strict=True):
+            exchange.set_actuator_value(s, exchange.get_actuator_handle(s, *actuator), value)
+
+    get = api.exchange.api.getVariableValue
+
+    def end(s):
+        if "readings" in handles:
+            rows.append([get(s, h) for h in handles["readings"]])
+
+    api.runtime.callback_after_new_environment_warmup_complete(state, warmup_complete)
+    api.runtime.callback_end_zone_timestep_after_zone_reporting(state, end)
+    started = time.perf_counter()
+    code = api.runtime.run_energyplus(
+        state, ["-d", str(folder / "callback"), "-w", str(weather), str(path)]
+    )
+    elapsed = time.perf_counter() - started
+    api.state_manager.delete_state(state)
+    if code != 0 or not rows:
+        raise RuntimeError(f"the callback run failed with code {code}")
     return elapsed
 
 
@@ -113,6 +153,7 @@ def main() -> None:
         folder = Path(scratch)
         timings = {
             "plain": plain_run(model, weather, folder),
+            "callback": callback_run(probe, model, weather, folder),
             "worker": worker_run(probe, model, weather, folder, minutes),
         }
     probe.close()

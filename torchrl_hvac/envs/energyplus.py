@@ -16,7 +16,7 @@ pipe:
 
 One env step (T = ``step_minutes`` minutes) is one ``act`` per building, all buildings
 simulating their block in parallel: with T = 15 the exchange and TorchRL's step are paid once
-per 15 simulated minutes (about 0.4 of a plain EnergyPlus run for one building,
+per 15 simulated minutes (0.4 of a plain EnergyPlus run for one building,
 docs/buildings.md); T = 1 serves per-minute policies (the ON-OFF thermostat).
 
 A run is not always an episode. With ``episodes="continue"`` (the default) and a period with a
