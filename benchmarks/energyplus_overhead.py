@@ -35,60 +35,58 @@ from torchrl_hvac.envs.energyplus_model import ASSETS
 from torchrl_hvac.envs.period import MINUTES_PER_DAY
 
 
-def plain_run(model: dict, weather: Path, folder: Path) -> float:
+def timed_run(model: dict, weather: Path, folder: Path, name: str, setup=None) -> float:
+    """Seconds of one ``run_energyplus`` of ``model``; ``setup(api, state)`` registers what
+    the run needs (variables, callbacks) before it starts."""
     from pyenergyplus.api import EnergyPlusAPI
 
-    path = folder / "plain.epJSON"
+    path = folder / f"{name}.epJSON"
     path.write_text(json.dumps(model))
     api = EnergyPlusAPI()
     state = api.state_manager.new_state()
     api.runtime.set_console_output_status(state, False)
+    if setup is not None:
+        setup(api, state)
     started = time.perf_counter()
     code = api.runtime.run_energyplus(
-        state, ["-d", str(folder / "plain"), "-w", str(weather), str(path)]
+        state, ["-d", str(folder / name), "-w", str(weather), str(path)]
     )
     elapsed = time.perf_counter() - started
     api.state_manager.delete_state(state)
     if code != 0:
-        raise RuntimeError(f"plain EnergyPlus run failed with code {code}")
+        raise RuntimeError(f"the {name} EnergyPlus run failed with code {code}")
     return elapsed
 
 
-def callback_run(env, model: dict, weather: Path, folder: Path) -> float:
-    from pyenergyplus.api import EnergyPlusAPI
+def plain_run(model: dict, weather: Path, folder: Path) -> float:
+    return timed_run(model, weather, folder, "plain")
 
-    path = folder / "callback.epJSON"
-    path.write_text(json.dumps(model))
-    api = EnergyPlusAPI()
-    state = api.state_manager.new_state()
-    api.runtime.set_console_output_status(state, False)
-    for name, key in env._readings:
-        api.exchange.request_variable(state, name, key)
+
+def callback_run(env, model: dict, weather: Path, folder: Path) -> float:
     values = [v for _ in env.zones for v in (0.1, env.config.supply_air_temperature_c)]
     handles, rows = {}, []
 
-    def warmup_complete(s):
+    def setup(api, state):
         exchange = api.exchange
-        handles["readings"] = [exchange.get_variable_handle(s, *r) for r in env._readings]
-        for actuator, value in zip(env._actuators, values, strict=True):
-            exchange.set_actuator_value(s, exchange.get_actuator_handle(s, *actuator), value)
+        get = exchange.api.getVariableValue
+        for name, key in env._readings:
+            exchange.request_variable(state, name, key)
 
-    get = api.exchange.api.getVariableValue
+        def warmup_complete(s):
+            handles["readings"] = [exchange.get_variable_handle(s, *r) for r in env._readings]
+            for actuator, value in zip(env._actuators, values, strict=True):
+                exchange.set_actuator_value(s, exchange.get_actuator_handle(s, *actuator), value)
 
-    def end(s):
-        if "readings" in handles:
-            rows.append([get(s, h) for h in handles["readings"]])
+        def end(s):
+            if "readings" in handles:
+                rows.append([get(s, h) for h in handles["readings"]])
 
-    api.runtime.callback_after_new_environment_warmup_complete(state, warmup_complete)
-    api.runtime.callback_end_zone_timestep_after_zone_reporting(state, end)
-    started = time.perf_counter()
-    code = api.runtime.run_energyplus(
-        state, ["-d", str(folder / "callback"), "-w", str(weather), str(path)]
-    )
-    elapsed = time.perf_counter() - started
-    api.state_manager.delete_state(state)
-    if code != 0 or not rows:
-        raise RuntimeError(f"the callback run failed with code {code}")
+        api.runtime.callback_after_new_environment_warmup_complete(state, warmup_complete)
+        api.runtime.callback_end_zone_timestep_after_zone_reporting(state, end)
+
+    elapsed = timed_run(model, weather, folder, "callback", setup)
+    if not rows:
+        raise RuntimeError("the callback run read no minutes")
     return elapsed
 
 
