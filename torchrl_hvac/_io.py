@@ -36,6 +36,36 @@ def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
     return path
 
 
+def read_torch(path: str | Path, what: str) -> dict:
+    """Reads a weights-only torch file that must hold a dict; ``what`` names it in errors.
+
+    A missing, truncated, corrupt or foreign file raises a :class:`ValueError` that says what the
+    file is not. Torch's own message is left out on purpose: it advises ``weights_only=False``
+    (running the file's code), which is the wrong advice for a corrupt file.
+
+    Raises:
+        ValueError: if ``path`` is not a file, or does not load as a weights-only dict.
+    """
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{what} {str(path)!r} does not exist")
+    try:
+        payload = torch.load(path, weights_only=True)
+    except Exception:
+        raise ValueError(
+            f"{str(path)!r} is not a torchrl-hvac {what}: it does not load as a weights-only "
+            "torch file (truncated, corrupt, or written by other code)"
+        ) from None
+    if not isinstance(payload, dict):
+        raise ValueError(
+            f"{str(path)!r} is not a torchrl-hvac {what}: it holds a {type(payload).__name__}, "
+            "not a dict"
+        )
+    return payload
+
+
 def write_json(path: str | Path, payload) -> Path:
     """Writes ``payload`` as indented JSON, atomically."""
     import json

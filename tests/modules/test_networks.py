@@ -110,6 +110,21 @@ def test_mismatched_or_foreign_checkpoint_raises(tmp_path):
         load_checkpoint(tmp_path / "junk.pt")
 
 
+@pytest.mark.parametrize("damage", ["truncate", "foreign"])
+def test_a_damaged_checkpoint_says_what_it_is_not_and_gives_no_unsafe_advice(tmp_path, damage):
+    path = save_checkpoint(tmp_path / "p.pt", PredictorNet(PredictorConfig(n_zones=1, k=5)))
+    if damage == "truncate":
+        path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    else:
+        torch.save({"kind": "predictor", "config": {}, "x": torch.nn.Linear(1, 1)}, path)
+    with pytest.raises(ValueError) as info:
+        load_checkpoint(path)
+    message = str(info.value)
+    assert "is not a torchrl-hvac checkpoint" in message and str(path) in message
+    assert "weights_only" not in message and "file an issue" not in message
+    assert info.value.__cause__ is None  # torch's advice is not chained in either
+
+
 @pytest.mark.parametrize("kernel_size, stride", [(3, 2), (3, 1), (5, 2), (1, 1)])
 def test_selector_convolution_as_gemm_equals_torch_conv1d(kernel_size, stride):
     from torchrl_hvac.modules.networks import _conv1d_as_gemm

@@ -8,7 +8,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from torchrl_hvac._io import atomic_write
+from torchrl_hvac._io import atomic_write, read_torch
 from torchrl_hvac.modules.networks import (
     PredictorConfig,
     PredictorNet,
@@ -79,16 +79,16 @@ def load_checkpoint(
             for another n or k.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"checkpoint {str(path)!r} does not exist")
+    payload = read_torch(path, "checkpoint")
     try:
-        payload = torch.load(path, weights_only=True)
         net_type, config_type = _KINDS[payload["kind"]]
         config = payload["config"]
         tuples = {name: tuple(config[name]) for name in _TUPLE_FIELDS if name in config}
         config = config_type(**{**config, **tuples})
-    except Exception as err:
-        raise ValueError(f"{str(path)!r} is not a torchrl-hvac checkpoint: {err}") from err
+    except (KeyError, TypeError) as err:
+        raise ValueError(
+            f"{str(path)!r} is not a torchrl-hvac checkpoint: bad or missing entry {err}"
+        ) from None
     if kind is not None and payload["kind"] != kind:
         raise ValueError(f"checkpoint {str(path)!r} holds a {payload['kind']}, expected a {kind}")
     meta = payload["meta"]

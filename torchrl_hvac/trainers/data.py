@@ -21,7 +21,7 @@ from tensordict import TensorDict, TensorDictBase
 from tqdm.auto import tqdm
 
 from torchrl_hvac import keys
-from torchrl_hvac._io import atomic_write
+from torchrl_hvac._io import atomic_write, read_torch
 from torchrl_hvac.transforms.faults import SensorFault
 from torchrl_hvac.transforms.history import (
     FALLBACK_TEMPERATURE_C,
@@ -215,14 +215,14 @@ def save_data(path: str | Path, data: dict[str, TensorDictBase], meta: dict) -> 
 def load_data(path: str | Path) -> tuple[dict[str, TensorDictBase], dict]:
     """Reads a file written by :func:`save_data`: ``(tensordicts, meta)``."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"data file {str(path)!r} does not exist")
+    payload = read_torch(path, "data file")
     try:
-        payload = torch.load(path, weights_only=True)
         data = {
             name: TensorDict(entry["tensors"], batch_size=entry["batch_size"]).unflatten_keys(".")
             for name, entry in payload["data"].items()
         }
-    except Exception as err:
-        raise ValueError(f"{str(path)!r} is not a torchrl-hvac data file: {err}") from err
+    except (KeyError, TypeError, AttributeError, RuntimeError) as err:
+        raise ValueError(
+            f"{str(path)!r} is not a torchrl-hvac data file: bad or missing entry {err}"
+        ) from None
     return data, payload["meta"]
