@@ -53,12 +53,65 @@ def test_truncated_epw_file_is_a_clear_error(tmp_path, fresno):
         load_weather(short)
     garbled = tmp_path / "garbled.epw"
     garbled.write_text("\n".join(lines[:8] + [line.replace(",", ";") for line in lines[8:]]))
-    with pytest.raises(ValueError, match="a data row is malformed"):
+    with pytest.raises(ValueError, match=r"line 9: dry bulb temperature \(field 7\) should be"):
         load_weather(garbled)
     not_epw = tmp_path / "notes.epw"
     not_epw.write_text("hello")
     with pytest.raises(ValueError, match="is not an EPW file"):
         load_weather(not_epw)
+
+
+def _fresno_with(tmp_path, edit):
+    """A copy of the Fresno EPW with ``edit(fields, hour)`` applied to every data row."""
+    from pyenergyplus.dataset import weather_files
+
+    lines = open(weather_files["usa_ca_fresno"], encoding="latin-1").read().splitlines()
+    rows = [line.split(",") for line in lines[8:]]
+    for hour, fields in enumerate(rows):
+        edit(fields, hour)
+    path = tmp_path / "edited.epw"
+    path.write_text("\n".join(lines[:8] + [",".join(fields) for fields in rows]))
+    return path
+
+
+def test_epw_missing_markers_are_interpolated_with_a_count(tmp_path, fresno):
+    gap = range(5000, 5003)  # three hours of missing dry bulb, one of missing DNI
+
+    def mark(fields, hour):
+        if hour in gap:
+            fields[6] = "99.9"
+        if hour == 100:
+            fields[14] = "9999"
+
+    with pytest.warns(
+        UserWarning,
+        match=r"3 dry bulb temperature \(first on line 5009\).*"
+        r"1 direct normal radiation \(first on line 109\)",
+    ):
+        weather = load_weather(_fresno_with(tmp_path, mark))
+    before, after = fresno.outdoor_temperature_c[4999], fresno.outdoor_temperature_c[5003]
+    assert np.allclose(weather.outdoor_temperature_c[list(gap)], np.linspace(before, after, 5)[1:4])
+    assert weather.outdoor_temperature_c.max() < 50.0  # no 99.9 °C air reaches the env
+    assert weather.dni_w_per_m2[100] == pytest.approx(
+        (fresno.dni_w_per_m2[99] + fresno.dni_w_per_m2[101]) / 2
+    )
+
+
+def test_epw_values_out_of_range_or_all_missing_are_refused_with_the_line(tmp_path):
+    def hot(fields, hour):
+        if hour == 7:
+            fields[6] = "85.0"
+
+    with pytest.raises(ValueError, match=r"line 16: dry bulb temperature 85.0 is outside"):
+        load_weather(_fresno_with(tmp_path, hot))
+
+    def blank(fields, hour):
+        fields[13] = "9999"
+
+    with pytest.raises(
+        ValueError, match="every global horizontal radiation value is EPW's missing"
+    ):
+        load_weather(_fresno_with(tmp_path, blank))
 
 
 def test_wrong_length_arrays_are_rejected():

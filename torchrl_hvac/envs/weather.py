@@ -11,11 +11,16 @@ Conventions:
   wrap around the end of the year.
 * Facade irradiance on a vertical surface uses the sun position of the hour's midpoint and an
   isotropic sky: ``DNI * max(cos(incidence), 0) + DHI / 2 + GHI * albedo / 2``.
+* EPW's missing-data markers (dry bulb ``99.9``, irradiances ``9999``) are missing values: they
+  are filled by linear interpolation between the nearest valid hours (wrapping around the year)
+  and a warning says how many were filled in which field. A field with no valid hour, or a
+  value outside EPW's valid range that is not a marker, is refused with its line number.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,12 +31,27 @@ MINUTES_PER_YEAR = HOURS_PER_YEAR * 60
 DEFAULT_WEATHER = "usa_ca_fresno"
 GROUND_ALBEDO = 0.2
 
-# EPW data columns (0-based) after the 8 header lines.
-_EPW_DRY_BULB = 6
-_EPW_GHI = 13
-_EPW_DNI = 14
-_EPW_DHI = 15
 _EPW_HEADER_LINES = 8
+
+
+@dataclass(frozen=True)
+class _EPWField:
+    """One EPW data column the package reads: where it is, its missing marker, its valid range."""
+
+    name: str
+    column: int  # 0-based, after the header lines
+    missing: float  # EPW's missing-data marker (values at or above it are missing)
+    low: float
+    high: float
+
+
+# The columns and limits of the EnergyPlus Auxiliary Programs guide, "EPW data fields".
+_EPW_FIELDS = (
+    _EPWField("dry bulb temperature", 6, missing=99.9, low=-70.0, high=70.0),
+    _EPWField("global horizontal radiation", 13, missing=9999.0, low=0.0, high=9999.0),
+    _EPWField("direct normal radiation", 14, missing=9999.0, low=0.0, high=9999.0),
+    _EPWField("diffuse horizontal radiation", 15, missing=9999.0, low=0.0, high=9999.0),
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,20 +119,7 @@ class Weather:
                 f"weather file {str(path)!r}: malformed LOCATION line {lines[0]!r}, expected "
                 "latitude, longitude and time zone in fields 7-9"
             ) from err
-        rows = [line.split(",") for line in lines[_EPW_HEADER_LINES:] if line.strip()]
-        if len(rows) != HOURS_PER_YEAR:
-            raise ValueError(
-                f"weather file {str(path)!r} has {len(rows)} hourly rows, expected "
-                f"{HOURS_PER_YEAR} (a full non-leap year)"
-            )
-        columns = (_EPW_DRY_BULB, _EPW_GHI, _EPW_DNI, _EPW_DHI)
-        try:
-            data = np.array([[float(row[c]) for c in columns] for row in rows])
-        except (ValueError, IndexError) as err:
-            raise ValueError(
-                f"weather file {str(path)!r}: a data row is malformed ({err}); expected at "
-                f"least {max(columns) + 1} comma-separated numeric fields"
-            ) from err
+        data = _read_epw_rows(path, lines)
         return cls(
             name=path.name,
             latitude_deg=latitude,
@@ -199,6 +206,60 @@ class Weather:
         cos_incidence = sin_zenith * np.cos(solar_azimuth - surface_azimuth)
         direct = np.where(cos_zenith > 0.0, self.dni_w_per_m2 * np.maximum(cos_incidence, 0.0), 0.0)
         return direct + 0.5 * self.dhi_w_per_m2 + 0.5 * GROUND_ALBEDO * self.ghi_w_per_m2
+
+
+def _read_epw_rows(path: Path, lines: list[str]) -> np.ndarray:
+    """The :data:`_EPW_FIELDS` of every hourly row, ``[8760, 4]``, missing values filled."""
+    numbered = [
+        (number, line.split(","))
+        for number, line in enumerate(lines[_EPW_HEADER_LINES:], start=_EPW_HEADER_LINES + 1)
+        if line.strip()
+    ]
+    if len(numbered) != HOURS_PER_YEAR:
+        raise ValueError(
+            f"weather file {str(path)!r} has {len(numbered)} hourly rows, expected "
+            f"{HOURS_PER_YEAR} (a full non-leap year)"
+        )
+    data = np.empty((HOURS_PER_YEAR, len(_EPW_FIELDS)))
+    for row, (number, fields) in enumerate(numbered):
+        for j, field in enumerate(_EPW_FIELDS):
+            try:
+                value = float(fields[field.column])
+            except (ValueError, IndexError):
+                text = fields[field.column] if field.column < len(fields) else "nothing"
+                raise ValueError(
+                    f"weather file {str(path)!r}, line {number}: {field.name} (field "
+                    f"{field.column + 1}) should be a number, got {text!r}"
+                ) from None
+            if value < field.missing and not field.low <= value <= field.high:
+                raise ValueError(
+                    f"weather file {str(path)!r}, line {number}: {field.name} {value} is outside "
+                    f"EPW's valid range [{field.low}, {field.high}] and is not the missing "
+                    f"marker {field.missing}"
+                )
+            data[row, j] = value
+    filled = []
+    for j, field in enumerate(_EPW_FIELDS):
+        missing = data[:, j] >= field.missing
+        if missing.all():
+            raise ValueError(
+                f"weather file {str(path)!r}: every {field.name} value is EPW's missing marker "
+                f"{field.missing}; the env needs it"
+            )
+        if missing.any():
+            hours = np.arange(HOURS_PER_YEAR)
+            data[missing, j] = np.interp(
+                hours[missing], hours[~missing], data[~missing, j], period=HOURS_PER_YEAR
+            )
+            first = numbered[int(np.argmax(missing))][0]
+            filled.append(f"{int(missing.sum())} {field.name} (first on line {first})")
+    if filled:
+        warnings.warn(
+            f"weather file {str(path)!r}: filled EPW missing-data markers by linear "
+            f"interpolation: {', '.join(filled)}",
+            stacklevel=3,
+        )
+    return data
 
 
 def _interpolate_hourly(hourly: np.ndarray, offset_h: float) -> np.ndarray:
