@@ -77,3 +77,34 @@ def minute_series(key: tuple[str, ...]) -> tuple[str, ...]:
         ('minutes', 'sensor', 'zone_temperature')
     """
     return (MINUTES, *key)
+
+
+class MissingKeyError(KeyError):
+    """A :class:`KeyError` whose message prints as written (not quoted like a bare key)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+def require(tensordict, key: str | tuple[str, ...], owner: object):
+    """``tensordict[key]``, or a :class:`MissingKeyError` naming the key, the owner (a name, or an
+    object whose class is named) and the keys the input has (the first 12): a transform's
+    missing input, said plainly.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> try:
+        ...     require(TensorDict({"a": 1}), ("sensor", "zone_temperature"), "SensorHistory")
+        ... except MissingKeyError as err:
+        ...     print(err)
+        SensorHistory needs ('sensor', 'zone_temperature') in its input, which has a
+    """
+    value = tensordict.get(key, None)
+    if value is None:
+        present = sorted(map(str, tensordict.keys(True, True)))
+        more = f" and {len(present) - 12} more" if len(present) > 12 else ""
+        name = owner if isinstance(owner, str) else type(owner).__name__
+        raise MissingKeyError(
+            f"{name} needs {key!r} in its input, which has {', '.join(present[:12])}{more}"
+        )
+    return value

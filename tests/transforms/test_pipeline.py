@@ -122,3 +122,53 @@ def test_every_minute_of_every_step_reaches_the_history():
     # and the window ends on the minute before the step's last one
     last = td["next", keys.HOUR_OF_DAY][:, 0]
     assert torch.allclose(torch.remainder(last - hours[:, -1], 24.0), torch.full((8,), 1 / 60))
+
+
+def _every_transform():
+    """The transforms with offline inputs (SensorHistory's own test is in test_history)."""
+    from torchrl_hvac.modules import PredictorNet, SelectorNet
+    from torchrl_hvac.transforms import (
+        HampelEstimate,
+        ProposalSelector,
+        SensorEstimate,
+        SensorFault,
+        TemperaturePredictor,
+    )
+
+    return {
+        "SensorFault": SensorFault(IIDFault(0.2), seed=0),
+        "TemperaturePredictor": TemperaturePredictor(PredictorNet()),
+        "ProposalSelector": ProposalSelector(SelectorNet()),
+        "SensorEstimate": SensorEstimate(),
+        "HampelEstimate": HampelEstimate(),
+    }
+
+
+@pytest.mark.parametrize("name", list(_every_transform()))
+@pytest.mark.parametrize("call", ["reset", "step", "forward"])
+def test_every_transform_names_a_missing_input_key(name, call):
+    from tensordict import TensorDict
+
+    transform = _every_transform()[name]
+    td = TensorDict({"unrelated": torch.zeros(4)}, [])
+    with pytest.raises(KeyError, match=rf"{name} needs \(.*\) in its input, which has unrelated$"):
+        if call == "reset":
+            transform._reset(td.clone(), td.clone())
+        elif call == "step":
+            transform._step(td.clone(), td.clone())
+        else:
+            transform(td.clone())
+
+
+def test_selector_and_predictor_work_offline_on_a_stored_observation():
+    """``forward`` (what a replay buffer's transform calls) equals what the env step wrote."""
+    from torchrl_hvac.modules import PredictorNet, SelectorNet
+    from torchrl_hvac.transforms import ProposalSelector, TemperaturePredictor
+
+    torch.manual_seed(0)
+    predictor, selector = TemperaturePredictor(PredictorNet()), ProposalSelector(SelectorNet())
+    env = make_env("four_zone", predictor=predictor, selector=selector, period=DAY, seed=0)
+    td = env.rollout(3)["next"][-1]
+    offline = selector(predictor(td.exclude(keys.PROPOSAL_PREDICTED, keys.ESTIMATE_TEMPERATURE)))
+    assert torch.equal(offline[keys.PROPOSAL_PREDICTED], td[keys.PROPOSAL_PREDICTED])
+    assert torch.equal(offline[keys.ESTIMATE_TEMPERATURE], td[keys.ESTIMATE_TEMPERATURE])

@@ -424,8 +424,8 @@ class SensorFault(Transform):
     def _corrupt(self, tensordict: TensorDictBase) -> TensorDictBase:
         series = tensordict.get(keys.MINUTES, None) is not None
         source = keys.minute_series if series else (lambda key: key)
-        reading = _require(tensordict, source(keys.SENSOR_TEMPERATURE), self)
-        truth = _require(tensordict, source(keys.TRUE_TEMPERATURE), self)
+        reading = keys.require(tensordict, source(keys.SENSOR_TEMPERATURE), self)
+        truth = keys.require(tensordict, source(keys.TRUE_TEMPERATURE), self)
         fault = tensordict.get(source(keys.SENSOR_FAULT), None)
         count, n = self._ensure_bound(reading, series)
         block = (count, -1, n)
@@ -463,7 +463,7 @@ class SensorFault(Transform):
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        reading = tensordict_reset.get(keys.SENSOR_TEMPERATURE)
+        reading = keys.require(tensordict_reset, keys.SENSOR_TEMPERATURE, self)
         count, _ = self._ensure_bound(reading, series=False)
         mask = None
         if tensordict is not None and tensordict.get(keys.RESET, None) is not None:
@@ -502,14 +502,3 @@ class SensorFault(Transform):
 def _model_seed(seed: int, index: int) -> int:
     """The seed of model ``index``'s generator (decorrelated from the transform's seed)."""
     return (seed * 2862933555777941757 + 3037000493 * index) % 2**63
-
-
-def _require(tensordict: TensorDictBase, key, transform: Transform) -> torch.Tensor:
-    """``tensordict[key]``, or an error naming the key and the transform."""
-    value = tensordict.get(key, None)
-    if value is None:
-        raise KeyError(
-            f"{type(transform).__name__} needs {key!r} in its input, which has "
-            f"{sorted(map(str, tensordict.keys(True, True)))[:12]}"
-        )
-    return value

@@ -66,8 +66,8 @@ class HampelEstimate(EstimateTransform):
 
     def estimate(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         return hampel(
-            tensordict.get(keys.HISTORY_STATES),
-            tensordict.get(keys.SENSOR_TEMPERATURE),
+            keys.require(tensordict, keys.HISTORY_STATES, self),
+            keys.require(tensordict, keys.SENSOR_TEMPERATURE, self),
             self.n_sigmas,
             self.floor_k,
         )

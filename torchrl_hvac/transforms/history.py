@@ -55,17 +55,18 @@ def history_row(td: TensorDictBase, max_airflow_kg_per_s: torch.Tensor) -> torch
 
 
 def history_rows(
-    td: TensorDictBase, max_airflow_kg_per_s: torch.Tensor, *, series: bool = True
+    td: TensorDictBase,
+    max_airflow_kg_per_s: torch.Tensor,
+    *,
+    series: bool = True,
+    owner: object = "SensorHistory",
 ) -> torch.Tensor:
     """History rows ``[N, T, 2 + 2n]`` of a step's minutes (``series``) or ``[N, 1, 2 + 2n]``
     of its top-level keys, flat over the batch."""
     parts = []
     for key in HISTORY_KEYS:
         name = keys.minute_series(key) if series else key
-        value = td.get(name, None)
-        if value is None:
-            raise KeyError(f"SensorHistory needs {name!r} in its input; it is missing")
-        parts.append(value)
+        parts.append(keys.require(td, name, owner))
     reading = parts[1]
     n = reading.shape[-1]
     rows = reading.shape[-2] if series else 1

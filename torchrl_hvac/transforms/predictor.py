@@ -36,10 +36,14 @@ class TemperaturePredictor(Transform):
         super().__init__(in_keys=[keys.HISTORY_STATES], out_keys=[keys.PROPOSAL_PREDICTED])
         self.module = module.eval()
 
-    def _apply_transform(self, history: torch.Tensor) -> torch.Tensor:
+    def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        history = keys.require(tensordict, keys.HISTORY_STATES, self)
         self.module.eval()
         with torch.no_grad():
-            return self.module(history)
+            return tensordict.set(keys.PROPOSAL_PREDICTED, self.module(history))
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return self._call(tensordict)
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase

@@ -43,7 +43,7 @@ class SensorEstimate(Transform):
         self.register_buffer("_last", None)  # the last estimate, per building
 
     def _estimate(self, td: TensorDictBase, previous: torch.Tensor) -> TensorDictBase:
-        reading = td.get(keys.SENSOR_TEMPERATURE)
+        reading = keys.require(td, keys.SENSOR_TEMPERATURE, self)
         estimate = torch.where(reading.isnan(), previous, reading)
         self._last = estimate
         return td.set(keys.ESTIMATE_TEMPERATURE, estimate)
@@ -51,7 +51,7 @@ class SensorEstimate(Transform):
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        reading = tensordict_reset.get(keys.SENSOR_TEMPERATURE)
+        reading = keys.require(tensordict_reset, keys.SENSOR_TEMPERATURE, self)
         previous = torch.full_like(reading, self.fallback_c)
         partial = tensordict is not None and tensordict.get(keys.RESET, None) is not None
         if partial and self._last is not None and self._last.shape == reading.shape:
@@ -63,7 +63,7 @@ class SensorEstimate(Transform):
         return self._estimate(next_tensordict, self._last)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        reading = tensordict.get(keys.SENSOR_TEMPERATURE)
+        reading = keys.require(tensordict, keys.SENSOR_TEMPERATURE, self)
         return self._estimate(tensordict, torch.full_like(reading, self.fallback_c))
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
@@ -101,6 +101,9 @@ class EstimateTransform(Transform):
         use_other, estimate = self.estimate(tensordict)
         tensordict.set(keys.PROPOSAL_USE_PREDICTED, use_other)
         return tensordict.set(keys.ESTIMATE_TEMPERATURE, estimate)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return self._call(tensordict)
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
@@ -150,7 +153,7 @@ class ProposalSelector(EstimateTransform):
         self.module.eval()
         return select(
             self.module,
-            tensordict.get(keys.HISTORY_STATES),
-            tensordict.get(keys.SENSOR_TEMPERATURE),
-            tensordict.get(keys.PROPOSAL_PREDICTED),
+            keys.require(tensordict, keys.HISTORY_STATES, self),
+            keys.require(tensordict, keys.SENSOR_TEMPERATURE, self),
+            keys.require(tensordict, keys.PROPOSAL_PREDICTED, self),
         )
