@@ -129,3 +129,12 @@ def test_a_missing_reading_takes_the_prediction():
     predicted = torch.tensor([[25.0, 22.5]])
     use, estimate = select(_Oracle(torch.tensor([[21.0, 30.0]])), None, reading, predicted)
     assert use.tolist() == [[False, True]] and estimate.tolist() == [[21.0, 22.5]]
+
+
+def test_a_selector_run_that_diverges_from_the_first_epoch_is_a_clear_error(small_data):
+    from torchrl_hvac.trainers.fit import TrainingDiverged
+
+    poisoned = small_data.clone()
+    poisoned[keys.HISTORY_STATES][:, :, 0] = float("nan")  # NaN hours: NaN logits everywhere
+    with pytest.raises(TrainingDiverged, match=r"selector training diverged.*lr=0.0001"):
+        train_selector(poisoned[:200], _config(epochs=3))

@@ -16,10 +16,10 @@ from pathlib import Path
 import torch
 from tensordict import TensorDictBase
 from torch import nn
-from tqdm.auto import tqdm
 
 from torchrl_hvac import keys
 from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet, seeded
+from torchrl_hvac.trainers.fit import fit
 from torchrl_hvac.transforms.faults import IIDFault
 
 
@@ -102,8 +102,12 @@ def train_epoch(
     labels: torch.Tensor,
     batch_size: int,
     generator: torch.Generator,
+    advance=None,
 ) -> float:
-    """One shuffled pass of MSE steps over ``(histories, labels)``; returns the mean loss."""
+    """One shuffled pass of MSE steps over ``(histories, labels)``; returns the mean loss.
+
+    ``advance(1)`` is called after every batch (a progress bar's ``update``), if given.
+    """
     net.train()
     order = torch.randperm(len(histories), generator=generator)
     total = 0.0
@@ -113,6 +117,8 @@ def train_epoch(
         loss.backward()
         optimizer.step()
         total += loss.item() * len(batch)
+        if advance is not None:
+            advance(1)
     return total / len(histories)
 
 
@@ -136,15 +142,6 @@ def held_out_split(
     if split < 1 or split >= len(samples):
         raise ValueError(f"{len(samples)} windows are too few to hold out a validation split")
     return histories, samples.get(keys.TRUE_TEMPERATURE), split
-
-
-def make_logger(name: str, log_dir: Path | None):
-    """A TorchRL CSV logger writing under ``log_dir``, or ``None``."""
-    if log_dir is None:
-        return None
-    from torchrl.record.loggers.csv import CSVLogger
-
-    return CSVLogger(exp_name=name, log_dir=str(log_dir))
 
 
 @dataclass
@@ -174,7 +171,12 @@ def train_predictor(
 
     Returns:
         The network with the best held-out RMSE, and metrics: ``train/loss`` per epoch,
-        ``val/rmse_faulty`` and ``val/rmse_clean`` per zone, ``best_epoch``, ``epochs``.
+        ``val/rmse_faulty`` and ``val/rmse_clean`` per zone, ``best_epoch``, ``epochs``,
+        ``diverged_epoch`` (the epoch whose held-out RMSE was not finite, which ended the run
+        early; ``None`` if none).
+
+    Raises:
+        TrainingDiverged: if no epoch gave a finite held-out RMSE.
 
     Examples:
         >>> from torchrl_hvac.envs import Period, make_building
@@ -206,37 +208,36 @@ def train_predictor(
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
     train_x, train_y = histories[:split], labels[:split]
     val = samples[split:]
-    logger = make_logger("predictor", config.log_dir)
-    best, best_epoch, best_state, losses = float("inf"), -1, None, []
-    bar = tqdm(range(config.epochs), desc="predictor", unit="epoch", disable=not config.progress)
-    for epoch in bar:
+
+    def run_epoch(epoch: int, advance) -> dict[str, float]:
         corrupted = corrupt_histories(train_x, config.fault_p, generator)
-        losses.append(train_epoch(net, optimizer, corrupted, train_y, config.batch_size, generator))
-        rmse = predictor_rmse(net, val, fault_p=config.fault_p, seed=config.seed).mean().item()
-        if logger is not None:
-            logger.log_scalar("train/loss", losses[-1], step=epoch)
-            logger.log_scalar("val/rmse_faulty", rmse, step=epoch)
-        bar.set_postfix(loss=f"{losses[-1]:.4f}", val_rmse=f"{rmse:.3f}")
-        if rmse < best:
-            best, best_epoch = rmse, epoch
-            best_state = {name: t.clone() for name, t in net.state_dict().items()}
-        elif config.patience is not None and epoch - best_epoch >= config.patience:
-            break
-    if best_state is None:
-        raise RuntimeError(
-            f"predictor training diverged: held-out RMSE {rmse} after {len(losses)} epochs "
-            f"(lr={config.lr}); lower the learning rate"
+        loss = train_epoch(
+            net, optimizer, corrupted, train_y, config.batch_size, generator, advance
         )
-    net.load_state_dict(best_state)
-    net.eval()
+        rmse = predictor_rmse(net, val, fault_p=config.fault_p, seed=config.seed).mean().item()
+        return {"train/loss": loss, "val/rmse_faulty": rmse}
+
+    fitted = fit(
+        net,
+        run_epoch,
+        name="predictor",
+        epochs=config.epochs,
+        batches_per_epoch=-(-split // config.batch_size),
+        monitor="val/rmse_faulty",
+        patience=config.patience,
+        lr=config.lr,
+        log_dir=config.log_dir,
+        progress=config.progress,
+    )
     metrics = {
-        "train/loss": losses,
+        "train/loss": fitted.history["train/loss"],
         "val/rmse_faulty": predictor_rmse(
             net, val, fault_p=config.fault_p, seed=config.seed
         ).tolist(),
         "val/rmse_clean": predictor_rmse(net, val).tolist(),
-        "best_epoch": best_epoch,
-        "epochs": len(losses),
+        "best_epoch": fitted.best_epoch,
+        "epochs": fitted.epochs,
+        "diverged_epoch": fitted.diverged_epoch,
         "train_windows": split,
         "val_windows": len(samples) - split,
     }

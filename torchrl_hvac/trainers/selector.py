@@ -31,11 +31,11 @@ import torch
 from tensordict import TensorDictBase
 from torch import nn
 from torch.nn import functional as F
-from tqdm.auto import tqdm
 
 from torchrl_hvac import keys
 from torchrl_hvac.modules.networks import SelectorConfig, SelectorNet, seeded
-from torchrl_hvac.trainers.predictor import corrupt_histories, held_out_split, make_logger
+from torchrl_hvac.trainers.fit import fit
+from torchrl_hvac.trainers.predictor import corrupt_histories, held_out_split
 from torchrl_hvac.transforms.selector import select
 
 
@@ -212,7 +212,11 @@ def train_selector(
 
     Returns:
         The network with the best held-out loss, and metrics: ``train/loss`` per epoch,
-        ``val/loss`` and ``val/accuracy`` per epoch, ``best_epoch``, ``epochs``.
+        ``val/loss`` and ``val/accuracy`` per epoch, ``best_epoch``, ``epochs``,
+        ``diverged_epoch`` (as :func:`~torchrl_hvac.trainers.predictor.train_predictor`'s).
+
+    Raises:
+        TrainingDiverged: if no epoch gave a finite held-out loss.
 
     Examples:
         >>> from torchrl_hvac.envs import Period, make_building
@@ -241,11 +245,13 @@ def train_selector(
         torch.Generator().manual_seed(config.seed + 1),
         predictor,
     )
-    logger = make_logger("selector", config.log_dir)
-    best, best_epoch, best_state = float("inf"), -1, None
-    history = {"train/loss": [], "val/loss": [], "val/accuracy": []}
-    bar = tqdm(range(config.epochs), desc="selector", unit="epoch", disable=not config.progress)
-    for epoch in bar:
+    pairs_per_epoch = split * (
+        2 * config.normal_pairs
+        + config.faulty_pairs
+        + (config.predicted_pairs if predictor is not None else 0)
+    )
+
+    def run_epoch(epoch: int, advance) -> dict[str, float]:
         pairs = make_pairs(histories[:split], labels[:split], config, generator, predictor)
         net.train()
         total = 0.0
@@ -257,28 +263,31 @@ def train_selector(
             loss.backward()
             optimizer.step()
             total += loss.item() * len(batch)
+            advance(1)
         val_loss, val_accuracy = _evaluate(net, val_pairs)
-        values = {
+        return {
             "train/loss": total / len(pairs),
             "val/loss": val_loss,
             "val/accuracy": val_accuracy,
         }
-        for name, value in values.items():
-            history[name].append(value)
-            if logger is not None:
-                logger.log_scalar(name, value, step=epoch)
-        bar.set_postfix(loss=f"{values['train/loss']:.4f}", val_acc=f"{val_accuracy:.4f}")
-        if val_loss < best:
-            best, best_epoch = val_loss, epoch
-            best_state = {name: t.clone() for name, t in net.state_dict().items()}
-        elif config.patience is not None and epoch - best_epoch >= config.patience:
-            break
-    net.load_state_dict(best_state)
-    net.eval()
+
+    fitted = fit(
+        net,
+        run_epoch,
+        name="selector",
+        epochs=config.epochs,
+        batches_per_epoch=-(-pairs_per_epoch // config.batch_size),
+        monitor="val/loss",
+        patience=config.patience,
+        lr=config.lr,
+        log_dir=config.log_dir,
+        progress=config.progress,
+    )
     metrics = {
-        **history,
-        "best_epoch": best_epoch,
-        "epochs": len(history["train/loss"]),
+        **fitted.history,
+        "best_epoch": fitted.best_epoch,
+        "epochs": fitted.epochs,
+        "diverged_epoch": fitted.diverged_epoch,
         "train_windows": split,
         "val_windows": len(samples) - split,
         "pairs_per_window": len(val_pairs) // (len(samples) - split),
