@@ -9,7 +9,7 @@ from tensordict.nn import TensorDictModule
 from torchrl_hvac import keys
 from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.evaluation import LearnedParts, evaluate, fault_sensitivity
-from torchrl_hvac.evaluation.sweep import Cell, SweepSettings, grid, sweep
+from torchrl_hvac.evaluation.sweep import Cell, SweepSettings, file_digest, grid, sweep
 from torchrl_hvac.modules import QNet, QNetConfig, save_checkpoint
 from torchrl_hvac.transforms import IIDFault
 
@@ -92,4 +92,28 @@ def test_sweep_runs_in_parallel_saves_cells_and_resumes(tmp_path):
     )
     assert again["theta"] == saved["result"]["theta"]
     # a rerun finds every cell done and starts no worker
-    assert sweep(cells, None, tmp_path, settings, progress=False) == records
+    parts = {"qnet": str(qnet)}
+    assert sweep(cells, lambda preset: parts, tmp_path, settings, progress=False) == records
+    assert saved["key"] == {"checkpoints": {"qnet": file_digest(qnet)}}
+    # new weights in the same file: the cells that use them run again, the ON-OFF cell does not
+    torch.manual_seed(1)
+    save_checkpoint(qnet, QNet(QNetConfig(n_observations=10, n_actions=2)), {"n_zones": 1})
+    rerun = sweep(cells, lambda preset: parts, tmp_path, settings, workers=2, progress=False)
+    assert rerun["single_zone-clean-onoff"] == records["single_zone-clean-onoff"]
+    for name in ("single_zone-iid-0.4-dqn", "single_zone-iid-0.4-filter"):
+        assert rerun[name]["key"]["checkpoints"]["qnet"] == file_digest(qnet)
+        assert rerun[name]["key"] != records[name]["key"]
+
+
+def test_a_cell_saved_by_another_package_version_is_not_reused(tmp_path, monkeypatch):
+    import torchrl_hvac
+
+    cells = [Cell("single_zone", "iid", 0.0, "onoff")]
+    settings = SweepSettings(replicas=1, period_days=1)
+    first = sweep(cells, lambda preset: {}, tmp_path, settings, workers=1, progress=False)
+    record = first["single_zone-clean-onoff"]
+    assert record["version"] == torchrl_hvac.__version__
+    assert sweep(cells, lambda preset: {}, tmp_path, settings, progress=False) == first
+    monkeypatch.setattr(torchrl_hvac, "__version__", "99.0")
+    again = sweep(cells, lambda preset: {}, tmp_path, settings, workers=1, progress=False)
+    assert again["single_zone-clean-onoff"]["version"] == "99.0"

@@ -3,12 +3,15 @@
 A cell is (preset, table, x, controller): table ``"iid"`` sweeps p₁ over
 {0, 0.1, 0.2, 0.4, 0.6, 0.8}, table ``"continuous"`` sweeps the duration ϖ over {0, …, 5}
 at p₂ = 0.1 (ϖ = 0 and p₁ = 0 are the same fault-free run, evaluated once). Each finished
-cell is written atomically to ``out/cells/<name>.json`` with the settings it ran under; a rerun
-skips cells already done under the same settings, so an interrupted sweep resumes.
+cell is written atomically to ``out/cells/<name>.json`` with what it ran under: the sweep
+settings, the package version and the content hash (SHA-256) of every checkpoint it used. A
+rerun skips the cells already done under all three, so an interrupted sweep resumes, and a cell
+whose models, settings or package version changed runs again.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
@@ -123,13 +126,34 @@ def run_cell(cell: Cell, parts: dict[str, str], settings: SweepSettings) -> dict
     }
 
 
-def load_cached(path: Path, settings: dict) -> dict | None:
-    """The record saved at ``path`` if it was made under ``settings``, else ``None``."""
+def file_digest(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes, hex: what a cached record says it was made from."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _version() -> str:
+    import torchrl_hvac
+
+    return torchrl_hvac.__version__
+
+
+def load_cached(path: Path, settings: dict, key: dict | None = None) -> dict | None:
+    """The record saved at ``path`` if it was made under ``settings``, with this package
+    version and the same job ``key`` (e.g. checkpoint hashes); else ``None``."""
     try:
         saved = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    return saved if saved.get("settings") == json.loads(json.dumps(settings)) else None
+    same = (
+        saved.get("settings") == json.loads(json.dumps(settings))
+        and saved.get("version") == _version()
+        and saved.get("key") == json.loads(json.dumps(key or {}))
+    )
+    return saved if same else None
 
 
 class SweepError(RuntimeError):
@@ -137,7 +161,7 @@ class SweepError(RuntimeError):
 
 
 def run_cached(
-    jobs: dict[str, tuple[Callable[..., dict], tuple | Callable[[], tuple]]],
+    jobs: dict[str, tuple],
     folder: str | Path,
     settings: dict,
     *,
@@ -150,17 +174,20 @@ def run_cached(
 ) -> dict[str, dict]:
     """Runs ``{name: (function, args)}`` on an engine, each record saved as it comes back.
 
-    A job whose ``folder/<name>.json`` was written under the same ``settings`` is not rerun;
-    every function must return a record carrying ``"settings": settings``. Records are written
-    atomically by this process (``"attempts"`` added), so an interrupted run resumes where it
+    A job whose ``folder/<name>.json`` was written under the same ``settings``, by the same
+    package version and with the same job key is not rerun; every function must return a record
+    carrying ``"settings": settings``. Records are written atomically by this process
+    (``"attempts"``, ``"version"`` and ``"key"`` added), so an interrupted run resumes where it
     stopped. A job that raises, or whose worker dies, is resubmitted up to ``retries`` times,
     each retry reported on stderr; jobs still failing after that raise a :class:`SweepError`
     once every other job has ended and been saved.
 
     Args:
-        jobs: what to run, by record name: ``(function, args)``, ``args`` a tuple or a
-            function returning it (called only for the jobs that run). Files the function reads
-            should be given as :class:`~torchrl_hvac.distributed.FileArg`.
+        jobs: what to run, by record name: ``(function, args)`` or ``(function, args, key)``;
+            ``args`` a tuple or a function returning it (called only for the jobs that run);
+            ``key`` a JSON-able dict of what else the record depends on (the checkpoints'
+            :func:`file_digest`). Files the function reads should be given as
+            :class:`~torchrl_hvac.distributed.FileArg`.
         folder: where the records live.
         settings: what a saved record must have been made under to be reused.
 
@@ -178,13 +205,14 @@ def run_cached(
     if int(retries) != retries or retries < 0:
         raise ValueError(f"retries must be a non-negative integer, got {retries}")
     folder = Path(folder)
-    records, todo = {}, {}
-    for name, job in jobs.items():
-        saved = load_cached(folder / f"{name}.json", settings)
+    records, todo, keys = {}, {}, {}
+    for name, (fn, args, *key) in jobs.items():
+        keys[name] = key[0] if key else {}
+        saved = load_cached(folder / f"{name}.json", settings, keys[name])
         if saved is not None:
             records[name] = saved
         else:
-            todo[name] = job
+            todo[name] = (fn, args)
     if not todo:
         return records
     runner = make_engine(
@@ -201,7 +229,12 @@ def run_cached(
                 name = running.pop(handle)
                 attempts[name] += 1
                 if error is None:
-                    record = {**record, "attempts": attempts[name]}
+                    record = {
+                        **record,
+                        "attempts": attempts[name],
+                        "version": _version(),
+                        "key": keys[name],
+                    }
                     text = json.dumps(record, indent=1)
                     atomic_write(
                         folder / f"{name}.json", lambda tmp, t=text: Path(tmp).write_text(t)
@@ -234,14 +267,26 @@ def cell_jobs(
     cells: Sequence[Cell], parts: Callable[[str], dict[str, str]], settings: SweepSettings
 ) -> dict[str, tuple]:
     """:func:`run_cached` jobs for ``cells``: each gets the checkpoints its controller needs,
-    as :class:`~torchrl_hvac.distributed.FileArg`."""
+    as :class:`~torchrl_hvac.distributed.FileArg`, and is keyed on their content hashes."""
+    digests: dict[str, str] = {}
+
+    def digest(path: str) -> str:
+        if path not in digests:
+            if not Path(path).is_file():
+                raise ValueError(f"checkpoint {path!r} does not exist")
+            digests[path] = file_digest(path)
+        return digests[path]
 
     def args(cell: Cell) -> tuple:
         paths = parts(cell.preset)
         files = {name: FileArg(str(paths[name])) for name in NEEDS[cell.controller]}
         return cell, files, settings
 
-    return {cell.name: (run_cell, lambda c=cell: args(c)) for cell in cells}
+    def key(cell: Cell) -> dict:
+        paths = parts(cell.preset)
+        return {"checkpoints": {name: digest(str(paths[name])) for name in NEEDS[cell.controller]}}
+
+    return {cell.name: (run_cell, lambda c=cell: args(c), key(cell)) for cell in cells}
 
 
 def sweep(
