@@ -175,3 +175,66 @@ def test_train_mal_writes_a_predictor_checkpoint(tmp_path, capsys):
     assert main(["train-mal", "--data", str(data), "--strategy", "both"]) == 2
     assert "unknown strategy 'both'" in capsys.readouterr().err
     assert main(["train-mal", "--data", str(data), "--samples", "99999"]) == 2
+
+
+def _interrupt_after_first_cell(tmp_path, *cells_flag):
+    """Runs a 4-cell evaluate grid in a subprocess, sends Ctrl-C (SIGINT) once a cell lands
+    (or after 3 s without --cells), and returns ``(returncode, stderr, seconds after SIGINT)``."""
+    import os
+    import signal
+    import time
+
+    command = [
+        sys.executable,
+        "-m",
+        "torchrl_hvac.cli",
+        "evaluate",
+        "--controller",
+        "onoff",
+        "--preset",
+        "single_zone",
+        "--x",
+        "0,0.2,0.4,0.6",
+        "--days",
+        "4",
+        "--replicas",
+        "1",
+        "--workers",
+        "1",
+        *cells_flag,
+    ]
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        if cells_flag and list((tmp_path / "cells").glob("*.json")):
+            break
+        if not cells_flag and time.monotonic() > deadline - 117:
+            break
+        time.sleep(0.1)
+    assert process.poll() is None, "the sweep ended before it could be interrupted"
+    os.kill(process.pid, signal.SIGINT)
+    sent = time.monotonic()
+    _, err = process.communicate(timeout=60)
+    return process.returncode, err, time.monotonic() - sent
+
+
+def test_ctrl_c_during_a_sweep_is_one_line_saying_what_is_kept(tmp_path):
+    cells = tmp_path / "cells"
+    code, err, _ = _interrupt_after_first_cell(tmp_path, "--cells", str(cells))
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == 130 and "Traceback" not in err, err
+    assert len(lines) == 1, err
+    finished = len(list(cells.glob("*.json")))
+    assert 1 <= finished < 4
+    assert lines[0] == (
+        f"torchrl-hvac evaluate: interrupted: {finished} of 4 finished, kept in {str(cells)!r}; "
+        "the same command resumes from there"
+    )
+
+
+def test_ctrl_c_without_cells_says_nothing_is_kept(tmp_path):
+    code, err, _ = _interrupt_after_first_cell(tmp_path)
+    assert code == 130 and "Traceback" not in err, err
+    assert err.strip().endswith(
+        "without --cells nothing is kept: give --cells DIR so that a rerun resumes"
+    ), err

@@ -36,6 +36,24 @@ def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
     return path
 
 
+#: Progress bars anywhere in the package; the CLI's ``--quiet`` turns them off.
+SHOW_PROGRESS = True
+
+
+def progress_bar(iterable=None, *, progress: bool = True, **kwargs):
+    """A tqdm bar that shows only if ``progress``, :data:`SHOW_PROGRESS` and stderr is a
+    terminal (logs and CI stay clean); ``kwargs`` go to tqdm.
+
+    Examples:
+        >>> sum(progress_bar(range(3), progress=False))
+        3
+    """
+    from tqdm.auto import tqdm
+
+    disable = None if progress and SHOW_PROGRESS else True  # None: off when not a TTY
+    return tqdm(iterable, disable=disable, **kwargs)
+
+
 def read_torch(path: str | Path, what: str) -> dict:
     """Reads a weights-only torch file that must hold a dict; ``what`` names it in errors.
 

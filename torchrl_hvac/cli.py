@@ -412,6 +412,7 @@ def evaluate(settings: EvaluateSettings) -> int:
         TABLES,
         Cell,
         SweepError,
+        SweepInterrupted,
         SweepSettings,
         cell_jobs,
         run_cached,
@@ -456,6 +457,13 @@ def evaluate(settings: EvaluateSettings) -> int:
                     f"{err}\n(without --cells the finished cells are not kept: give --cells DIR "
                     "so that a rerun skips them)"
                 ) from err
+            except SweepInterrupted as err:
+                if settings.cells:
+                    raise
+                raise KeyboardInterrupt(
+                    f"interrupted: {err.finished} of {err.total} cells finished; without --cells "
+                    "nothing is kept: give --cells DIR so that a rerun resumes"
+                ) from None
     results = {cell.name: records[cell.name]["result"] for cell in cells}
     for cell in cells:
         result = results[cell.name]
@@ -758,9 +766,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (settings_type, _) in COMMANDS.items():
-        _add_settings(
-            sub.add_parser(name, help=settings_type.__doc__, description=settings_type.__doc__),
-            settings_type,
+        command = sub.add_parser(
+            name, help=settings_type.__doc__, description=settings_type.__doc__
+        )
+        _add_settings(command, settings_type)
+        command.add_argument(
+            "--quiet", action="store_true", help="no progress bars (they show on a terminal only)"
         )
     return parser
 
@@ -774,13 +785,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     settings_type, run = COMMANDS[args.command]
     values = {f.name: getattr(args, f.name) for f in dataclasses.fields(settings_type)}
     from torchrl_hvac.distributed import ClusterError, MissingExtraError
-    from torchrl_hvac.evaluation.sweep import SweepError
+    from torchrl_hvac.evaluation.sweep import SweepError, SweepInterrupted
 
+    if args.quiet:
+        from torchrl_hvac import _io
+
+        _io.SHOW_PROGRESS = False
     try:
         return run(settings_type(**values))
     except (ValueError, MissingExtraError, ClusterError, SweepError) as err:
         print(f"torchrl-hvac {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as err:
+        detail = str(err) if isinstance(err, SweepInterrupted) else (err.args or ["interrupted"])[0]
+        print(f"torchrl-hvac {args.command}: {detail}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import tempfile
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -148,11 +149,24 @@ def _call_shipped(fn: Callable[..., dict], args: tuple) -> dict:
         return fn(*_replace(args, land))
 
 
+def _init_worker() -> None:
+    """Pool workers leave Ctrl-C to the driver, which stops them (no traceback per worker),
+    and make no progress-bar semaphore (a worker ended mid-job would leak it, and the resource
+    tracker would warn about it at exit)."""
+    import threading
+
+    from tqdm import tqdm
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    tqdm.set_lock(threading.RLock())
+
+
 class LocalEngine:
     """Jobs on a spawn process pool of ``workers`` processes on this machine.
 
     A pool whose worker dies (killed, out of memory) breaks every job in flight; the engine
     reports each of them as failed and starts a fresh pool for whatever is submitted next.
+    Workers ignore Ctrl-C: the driver catches it and :meth:`abort` ends them.
     """
 
     def __init__(self, workers: int = 1):
@@ -161,7 +175,9 @@ class LocalEngine:
 
     def submit(self, fn: Callable[..., dict], args: tuple):
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=get_context("spawn"))
+            self._pool = ProcessPoolExecutor(
+                self.workers, mp_context=get_context("spawn"), initializer=_init_worker
+            )
         return self._pool.submit(_call_local, fn, args)
 
     def wait(self, handles) -> list[tuple[Any, dict | None, BaseException | None]]:
@@ -183,6 +199,15 @@ class LocalEngine:
 
     def close(self) -> None:
         if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def abort(self, handles=()) -> None:
+        """Ends the workers now, jobs in flight included (after Ctrl-C)."""
+        if self._pool is not None:
+            processes = list(getattr(self._pool, "_processes", {}).values())
+            for process in processes:
+                process.terminate()
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
@@ -227,6 +252,13 @@ class RayEngine:
     def close(self) -> None:
         self._files.clear()
         self._runtime.__exit__(None, None, None)
+
+    def abort(self, handles=()) -> None:
+        """Cancels the tasks in flight (after Ctrl-C), then closes."""
+        for ref in handles:
+            with contextlib.suppress(Exception):
+                self.ray.cancel(ref, force=True)
+        self.close()  # a local instance started here shuts down with its workers
 
 
 def make_engine(engine: str, *, workers: int | None = None, address: str | None = None):

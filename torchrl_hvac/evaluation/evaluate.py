@@ -29,6 +29,7 @@ from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_hvac import keys
+from torchrl_hvac._io import progress_bar
 from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.transforms import (
     DropMinuteSeries,
@@ -137,6 +138,7 @@ def evaluate(
     period: str | Period = "august",
     backend: str = "rc",
     trajectory: bool = False,
+    progress: bool = True,
 ) -> dict:
     """Runs ``controller`` on ``preset`` over ``period`` with sensor ``faults``.
 
@@ -154,6 +156,7 @@ def evaluate(
         period: ``"august"`` or a :class:`~torchrl_hvac.envs.Period`. Defaults to ``"august"``.
         backend: the simulator. Defaults to ``"rc"``.
         trajectory: also return the rollout under ``"trajectory"``. Defaults to ``False``.
+        progress: show a bar over the control steps (on a terminal only). Defaults to ``True``.
 
     Returns:
         ``theta`` (θ per zone, %), ``theta_std``, ``theta_mean`` (over zones), ``cost`` ($),
@@ -180,14 +183,15 @@ def evaluate(
         period=period,
         backend=backend,
     )
+    name = controller if isinstance(controller, str) else type(controller).__name__
+    bar = progress_bar(
+        total=steps, desc=f"{name} on {preset}", unit="step", leave=False, progress=progress
+    )
     try:
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            if trajectory:
-                rollout = env.rollout(steps, policy, break_when_any_done=False)
-                last = rollout[:, -1].get("next")
-            else:  # only the final KPIs matter: keep no trajectory (a month at T = 1 is GBs)
-                last = _final_step(env, policy, steps)
+            rollout, last = _run(env, policy, steps, keep=trajectory, advance=bar.update)
     finally:
+        bar.close()
         env.close()  # EnergyPlus and FMU buildings hold processes and libraries
     out = summarize(last)
     if trajectory:
@@ -195,12 +199,25 @@ def evaluate(
     return out
 
 
-def _final_step(env, policy, steps: int):
-    """The ``"next"`` tensordict of the last of ``steps`` steps of ``policy`` on ``env``."""
-    td = env.reset()
-    for _ in range(steps - 1):
-        _, td = env.step_and_maybe_reset(policy(td))
-    return env.step(policy(td)).get("next")  # no reset after the last step
+def _run(env, policy, steps: int, *, keep: bool, advance=None):
+    """``steps`` steps of ``policy`` on ``env``: ``(rollout or None, the last step's "next")``.
+
+    The rollout is what ``env.rollout(steps, policy, break_when_any_done=False)`` returns;
+    without ``keep`` nothing is stored, since only the final KPIs matter (a month at T = 1 is
+    GBs). ``advance(1)`` is called after each step (a progress bar's ``update``), if given.
+    """
+    td, kept = env.reset(), []
+    for i in range(steps):
+        if i < steps - 1:
+            out, td = env.step_and_maybe_reset(policy(td))
+        else:
+            out = env.step(policy(td))  # no reset after the last step
+        if keep:
+            kept.append(out.clone(False))
+        if advance is not None:
+            advance(1)
+    rollout = torch.stack(kept, env.batch_dims) if keep else None
+    return rollout, out.get("next")
 
 
 def summarize(last) -> dict:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from torchrl_hvac._io import atomic_write
+from torchrl_hvac._io import atomic_write, progress_bar
 from torchrl_hvac.distributed import FileArg, make_engine, short_error
 from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation.evaluate import CONTROLLERS, NEEDS, LearnedParts, evaluate
@@ -116,6 +116,7 @@ def run_cell(cell: Cell, parts: dict[str, str], settings: SweepSettings) -> dict
         seed=settings.seed,
         period=Period(settings.period_start, settings.period_days),
         backend=settings.backend,
+        progress=False,  # cells run in worker processes: the sweep's own bar counts them
     )
     seconds = time.perf_counter() - started
     return {
@@ -158,6 +159,21 @@ def load_cached(path: Path, settings: dict, key: dict | None = None) -> dict | N
 
 class SweepError(RuntimeError):
     """Some jobs of a sweep failed after every retry; the others' records are saved."""
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep: the workers are stopped, the ``finished`` of ``total`` records
+    are saved in ``folder``, and the message says so and that the same call resumes."""
+
+    def __init__(self, finished: int, total: int, folder: str | Path):
+        super().__init__(finished, total, str(folder))
+        self.finished, self.total, self.folder = finished, total, str(folder)
+
+    def __str__(self) -> str:
+        return (
+            f"interrupted: {self.finished} of {self.total} finished, kept in {self.folder!r}; "
+            "the same command resumes from there"
+        )
 
 
 def run_cached(
@@ -218,12 +234,16 @@ def run_cached(
     runner = make_engine(
         engine, workers=max(1, min(workers or os.cpu_count() or 1, len(todo))), address=address
     )
-    bar = tqdm(total=len(jobs), initial=len(records), desc=desc, unit="cell", disable=not progress)
+    bar = progress_bar(
+        total=len(jobs), initial=len(records), desc=desc, unit="cell", progress=progress
+    )
     calls = {name: (fn, args() if callable(args) else args) for name, (fn, args) in todo.items()}
     attempts = dict.fromkeys(calls, 0)
     failed: dict[str, str] = {}
+    running: dict = {}
+    interrupted = False
     try:
-        running = {runner.submit(*call): name for name, call in calls.items()}
+        running.update({runner.submit(*call): name for name, call in calls.items()})
         while running:
             for handle, record, error in runner.wait(list(running)):
                 name = running.pop(handle)
@@ -250,9 +270,15 @@ def run_cached(
                     running[runner.submit(*calls[name])] = name
                 else:
                     failed[name] = short_error(error)
+    except KeyboardInterrupt:
+        interrupted = True
+        raise SweepInterrupted(len(records), len(jobs), folder) from None
     finally:
         bar.close()
-        runner.close()
+        if interrupted:
+            runner.abort(list(running))  # end the jobs in flight now, not when they finish
+        else:
+            runner.close()
     if failed:
         lines = "\n".join(f"  {name}: {error}" for name, error in sorted(failed.items()))
         raise SweepError(

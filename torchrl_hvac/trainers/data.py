@@ -18,10 +18,9 @@ from pathlib import Path
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from tqdm.auto import tqdm
 
 from torchrl_hvac import keys
-from torchrl_hvac._io import atomic_write, read_torch
+from torchrl_hvac._io import atomic_write, progress_bar, read_torch
 from torchrl_hvac.transforms.faults import SensorFault
 from torchrl_hvac.transforms.history import (
     FALLBACK_TEMPERATURE_C,
@@ -89,7 +88,7 @@ def collect(env, policy, minutes: int, *, progress: bool = True) -> TensorDictBa
     td = env.reset()
     td.set(keys.ACTION, torch.zeros(env.full_action_spec[keys.ACTION].shape, dtype=torch.int64))
     rows = [td.select(*TRAJECTORY_KEYS).clone()]
-    for _ in tqdm(range(int(minutes)), desc="collect", unit="min", disable=not progress):
+    for _ in progress_bar(range(int(minutes)), desc="collect", unit="min", progress=progress):
         td = policy(td)
         out = env.step(td)
         nxt = out.get("next").set(keys.ACTION, out.get(keys.ACTION))

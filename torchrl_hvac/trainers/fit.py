@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from torch import nn
-from tqdm.auto import tqdm
+
+from torchrl_hvac._io import progress_bar
 
 
 def make_logger(name: str, log_dir: Path | None):
@@ -84,7 +85,7 @@ def fit(
     logger = make_logger(name, log_dir)
     result = FitResult()
     best, best_state = math.inf, None
-    bar = tqdm(total=epochs * batches_per_epoch, desc=name, unit="batch", disable=not progress)
+    bar = progress_bar(total=epochs * batches_per_epoch, desc=name, unit="batch", progress=progress)
     try:
         for epoch in range(epochs):
             values = run_epoch(epoch, bar.update)

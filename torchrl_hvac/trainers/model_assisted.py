@@ -36,9 +36,9 @@ from dataclasses import dataclass, field
 import torch
 from tensordict import TensorDictBase
 from torch import nn
-from tqdm.auto import tqdm
 
 from torchrl_hvac import keys
+from torchrl_hvac._io import progress_bar
 from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet, seeded
 from torchrl_hvac.trainers.abstract_model import ARXModel, HistorySpace
 from torchrl_hvac.trainers.predictor import (
@@ -340,7 +340,7 @@ class ModelAssistedTrainer:
         n, k = c.network.n_zones, c.network.k
         losses = []
         passes = [(r, i) for r in range(c.ssl_rounds) for i in range(k)]
-        bar = tqdm(passes, desc="model-assisted SSL", unit="task", disable=not c.progress)
+        bar = progress_bar(passes, desc="model-assisted SSL", unit="task", progress=c.progress)
         for _, task in bar:
             total, count = 0.0, 0
             for _ in range(c.ssl_task_epochs):
@@ -370,8 +370,8 @@ class ModelAssistedTrainer:
         c = self.config
         generator = self._generator(2)
         synthetic_losses, distances = [], []
-        bar = tqdm(
-            range(c.iterations), desc="redirected updating", unit="it", disable=not c.progress
+        bar = progress_bar(
+            range(c.iterations), desc="redirected updating", unit="it", progress=c.progress
         )
         for _ in bar:
             batch = self._synthetic(c.synthetic_batch_size, generator)
@@ -421,8 +421,8 @@ class ModelAssistedTrainer:
         optimizer = torch.optim.Adam(net.parameters(), lr=c.distill_lr)
         net.train()
         losses = []
-        bar = tqdm(
-            range(c.distill_steps), desc="distillation", unit="batch", disable=not c.progress
+        bar = progress_bar(
+            range(c.distill_steps), desc="distillation", unit="batch", progress=c.progress
         )
         for _ in bar:
             batch = self._synthetic(c.synthetic_batch_size, generator)
