@@ -22,6 +22,7 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from torchrl_hvac._io import atomic_write, progress_bar
+from torchrl_hvac.configs import SweepSettings  # noqa: F401  (re-exported)
 from torchrl_hvac.distributed import FileArg, make_engine, short_error
 from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation.evaluate import CONTROLLERS, NEEDS, LearnedParts, evaluate
@@ -86,17 +87,6 @@ def grid(
                         seen.add(cell.name)
                         cells.append(cell)
     return cells
-
-
-@dataclass(frozen=True)
-class SweepSettings:
-    """How every cell runs (stored with each cell, so a rerun knows what it may reuse)."""
-
-    replicas: int = 3
-    seed: int = 0
-    period_start: str = "08-01"
-    period_days: int = 31
-    backend: str = "rc"
 
 
 def run_cell(cell: Cell, parts: dict[str, str], settings: SweepSettings) -> dict:

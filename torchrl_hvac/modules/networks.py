@@ -14,12 +14,16 @@ behind this default.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from torch import nn
 
-REFERENCES = ("median", "fixed")
+from torchrl_hvac.configs import (  # noqa: F401  (re-exported: their historical home)
+    REFERENCES,
+    PredictorConfig,
+    QNetConfig,
+    SelectorConfig,
+    _check_reference,
+)
 
 
 def seeded(make, seed: int):
@@ -31,11 +35,6 @@ def seeded(make, seed: int):
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         return make()
-
-
-def _check_reference(reference: str) -> None:
-    if reference not in REFERENCES:
-        raise ValueError(f"reference must be one of {REFERENCES}, got {reference!r}")
 
 
 def _check_history(history: torch.Tensor, k: int, features: int, name: str) -> None:
@@ -73,46 +72,6 @@ class _HistoryScaling(nn.Module):
             readings = history[..., 1 : 1 + self.n_zones] - reference.unsqueeze(-2)
             x = torch.cat([x[..., :1], squash(readings), x[..., 1 + self.n_zones :]], -1)
         return x
-
-
-@dataclass(frozen=True)
-class PredictorConfig:
-    """Shape of a :class:`PredictorNet`; the defaults are the paper's table.
-
-    Keyword Args:
-        n_zones: n, zones predicted. Defaults to ``4``.
-        k: history length in minutes. Defaults to ``20``.
-        hidden: hidden layer widths. Defaults to ``(512, 256, 256, 256, 256)``.
-        offset_c: T_ofs, the paper's fixed reference (used when ``reference="fixed"``, and
-            to scale absolute temperatures). Defaults to ``22.0``.
-        reference: what the network predicts the deviation from: ``"median"`` (the window's
-            median reading per zone) or ``"fixed"`` (T_ofs, the paper). Defaults to
-            ``"median"``.
-        clip_k: relative readings are clipped to ±``clip_k`` K. Defaults to ``3.0``.
-    """
-
-    n_zones: int = 4
-    k: int = 20
-    hidden: tuple[int, ...] = (512, 256, 256, 256, 256)
-    offset_c: float = 22.0
-    reference: str = "median"
-    clip_k: float = 3.0
-
-    def __post_init__(self):
-        if self.n_zones < 1 or self.k < 1 or not self.hidden or min(self.hidden) < 1:
-            raise ValueError(
-                f"PredictorConfig needs n_zones >= 1, k >= 1 and positive hidden widths, got "
-                f"n_zones={self.n_zones}, k={self.k}, hidden={self.hidden}"
-            )
-        _check_reference(self.reference)
-        if not self.clip_k > 0:
-            raise ValueError(f"clip_k must be > 0 K, got {self.clip_k}")
-        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
-
-    @property
-    def features(self) -> int:
-        """2 + 2n values per history row."""
-        return 2 + 2 * self.n_zones
 
 
 def _mlp(widths: list[int]) -> nn.Sequential:
@@ -160,58 +119,6 @@ class PredictorNet(nn.Module):
 
 def _signed_log1p(x: torch.Tensor) -> torch.Tensor:
     return torch.sign(x) * torch.log1p(x.abs())
-
-
-@dataclass(frozen=True)
-class SelectorConfig:
-    """Shape of a :class:`SelectorNet`; the widths are the paper's table.
-
-    Keyword Args:
-        n_zones: n. Defaults to ``4``.
-        k: history length in minutes. Defaults to ``20``.
-        channels: Conv1d output channels (the input has 2 + 2n). Defaults to
-            ``(512, 256, 256, 128)``.
-        hidden: fully connected widths after the 2n proposals are concatenated.
-            Defaults to ``(256, 256, 256)``.
-        kernel_size: Conv1d kernel, minutes (the paper does not say). Defaults to ``3``.
-        stride: Conv1d stride: 2 halves the sequence at every layer, which keeps training
-            on 2 CPU cores to minutes (the paper does not say). Defaults to ``2``.
-        offset_c: T_ofs, used to scale absolute temperatures. Defaults to ``22.0``.
-        reference: ``"median"`` or ``"fixed"``, as in :class:`PredictorConfig`; proposals are
-            measured from the same reference. Defaults to ``"median"``.
-    """
-
-    n_zones: int = 4
-    k: int = 20
-    channels: tuple[int, ...] = (512, 256, 256, 128)
-    hidden: tuple[int, ...] = (256, 256, 256)
-    kernel_size: int = 3
-    stride: int = 2
-    offset_c: float = 22.0
-    reference: str = "median"
-
-    def __post_init__(self):
-        widths = (*self.channels, *self.hidden)
-        if self.n_zones < 1 or self.k < 1 or not self.channels or not self.hidden:
-            raise ValueError(
-                f"SelectorConfig needs n_zones >= 1, k >= 1, conv channels and hidden widths, "
-                f"got n_zones={self.n_zones}, k={self.k}, channels={self.channels}, "
-                f"hidden={self.hidden}"
-            )
-        if min(widths) < 1 or self.kernel_size < 1 or self.stride < 1:
-            raise ValueError(
-                f"widths, kernel_size and stride must be positive, got channels="
-                f"{self.channels}, hidden={self.hidden}, kernel_size={self.kernel_size}, "
-                f"stride={self.stride}"
-            )
-        _check_reference(self.reference)
-        object.__setattr__(self, "channels", tuple(int(c) for c in self.channels))
-        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
-
-    @property
-    def features(self) -> int:
-        """2 + 2n values per history row (the first layer's input channels)."""
-        return 2 + 2 * self.n_zones
 
 
 class SelectorNet(nn.Module):
@@ -288,29 +195,6 @@ def _conv1d_as_gemm(layer: nn.Conv1d, x: torch.Tensor) -> torch.Tensor:
     weight = layer.weight.view(layer.out_channels, channels * k)
     out = columns @ weight.T if layer.bias is None else torch.addmm(layer.bias, columns, weight.T)
     return out.view(batch, length, layer.out_channels).transpose(1, 2)
-
-
-@dataclass(frozen=True)
-class QNetConfig:
-    """Shape of a :class:`QNet`; the defaults are the paper's four-zone table.
-
-    Keyword Args:
-        n_observations: inputs, 9 + n for the paper's state. Defaults to ``13``.
-        n_actions: outputs, mⁿ joint airflow settings. Defaults to ``16``.
-        hidden: hidden widths. Defaults to ``(50, 100, 200, 400)``.
-    """
-
-    n_observations: int = 13
-    n_actions: int = 16
-    hidden: tuple[int, ...] = (50, 100, 200, 400)
-
-    def __post_init__(self):
-        if self.n_observations < 1 or self.n_actions < 2 or min(self.hidden, default=1) < 1:
-            raise ValueError(
-                f"QNetConfig needs n_observations >= 1, n_actions >= 2 and positive widths, "
-                f"got {self.n_observations}, {self.n_actions}, {self.hidden}"
-            )
-        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
 
 
 class QNet(nn.Module):

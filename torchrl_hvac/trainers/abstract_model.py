@@ -20,49 +20,11 @@ layout of :func:`~torchrl_hvac.trainers.data.windows`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from tensordict import TensorDict, TensorDictBase
 
 from torchrl_hvac import keys
-
-
-@dataclass(frozen=True)
-class HistorySpace:
-    """The physical ranges synthetic histories start from (the paper's space H).
-
-    Keyword Args:
-        zone_temperature_c: ``(low, high)`` of a first zone temperature, °C.
-            Defaults to ``(16.0, 32.0)``.
-        outdoor_temperature_c: ``(low, high)`` of the outdoor temperature, °C; it then random
-            walks inside this range. Defaults to ``(10.0, 40.0)``.
-        outdoor_step_k: standard deviation of the outdoor temperature's change per minute, K.
-            Defaults to ``0.02``.
-        airflow_levels: how many evenly spaced airflow fractions from 0 to 1 a zone can take
-            (the env's ``airflow_levels``). Defaults to ``2``.
-        switch_p: probability per minute that a zone draws a new airflow level; the rest of
-            the time it holds the last one, as a thermostat or a held control step does.
-            Defaults to ``0.1``.
-    """
-
-    zone_temperature_c: tuple[float, float] = (16.0, 32.0)
-    outdoor_temperature_c: tuple[float, float] = (10.0, 40.0)
-    outdoor_step_k: float = 0.02
-    airflow_levels: int = 2
-    switch_p: float = 0.1
-
-    def __post_init__(self):
-        for name in ("zone_temperature_c", "outdoor_temperature_c"):
-            low, high = getattr(self, name)
-            if not low < high:
-                raise ValueError(f"{name} must be (low, high) with low < high, got {(low, high)}")
-        if self.airflow_levels < 2:
-            raise ValueError(f"airflow_levels must be >= 2, got {self.airflow_levels}")
-        if not 0.0 <= self.switch_p <= 1.0:
-            raise ValueError(f"switch_p must be in [0, 1], got {self.switch_p}")
-        if self.outdoor_step_k < 0:
-            raise ValueError(f"outdoor_step_k must be >= 0 K, got {self.outdoor_step_k}")
+from torchrl_hvac.configs import HistorySpace  # noqa: F401  (re-exported)
 
 
 def _uniform(shape, low, high, generator) -> torch.Tensor:

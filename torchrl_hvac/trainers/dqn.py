@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
@@ -30,158 +30,11 @@ from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from torchrl_hvac import keys
+from torchrl_hvac.configs import COLLECTORS, LOGGERS, DQNConfig  # noqa: F401  (re-exported)
 from torchrl_hvac.envs import Period
 from torchrl_hvac.modules.checkpoint import load_checkpoint, save_checkpoint
 from torchrl_hvac.modules.networks import QNet, QNetConfig, seeded
 from torchrl_hvac.transforms.pipeline import make_env
-
-LOGGERS = ("csv", "tensorboard", "none")
-#: How frames are collected: one ``Collector`` on a batched env in this process, a
-#: ``MultiSyncCollector`` of local worker processes, or TorchRL's ``RayCollector``.
-COLLECTORS = ("single", "multi", "ray")
-
-
-@dataclass
-class DQNConfig:
-    """Everything :func:`make_dqn_trainer` builds; the defaults are the paper's where it gives them.
-
-    The reward weights are the building's (``BuildingConfig``: α = 1e-3 on cost, β = 6.25e-4
-    on degree-minutes outside the band, the paper's), overridable here.
-
-    Keyword Args:
-        preset: building preset. Defaults to ``"four_zone"``.
-        backend: simulator. Defaults to ``"rc"``.
-        num_envs: buildings simulated together, each on its own random day (collection cost
-            hardly grows with it). Defaults to ``64``.
-        total_frames: control steps to train for, over all buildings. Defaults to ``200_000``.
-        frames_per_batch: control steps per collection. Defaults to ``384``.
-        optim_steps_per_batch: gradient steps per collection (one per 8 frames: the
-            trainer's gradient step, not the env, bounds the speed). Defaults to ``48``.
-        init_random_frames: uniformly random steps before learning. Defaults to ``2_000``.
-        buffer_size: replay capacity, transitions. Defaults to ``100_000``.
-        batch_size: transitions per gradient step (the paper: 32; see docs/controllers.md).
-            Defaults to ``128``.
-        gamma: discount per control step. Defaults to ``0.99``.
-        lr: Adam learning rate. Defaults to ``2.5e-4``.
-        hidden: Q-network hidden widths. Defaults to ``(50, 100, 200, 400)``.
-        eps_init: initial exploration rate. Defaults to ``1.0``.
-        eps_end: final exploration rate. Defaults to ``0.05``.
-        eps_frames: frames over which epsilon anneals. Defaults to ``100_000``.
-        target_update: ``"hard"`` (``HardUpdate``) or ``"soft"`` (Polyak, ``SoftUpdate``).
-            Defaults to ``"hard"``.
-        target_tau: soft-update rate per gradient step. Defaults to ``0.005``.
-        target_update_interval: gradient steps between hard target updates. Defaults to
-            ``2000``.
-        double_dqn: double DQN targets (``DQNLoss(double_dqn=True)``). Defaults to ``True``.
-        cost_weight: α, or ``None`` for the building's. Defaults to ``None``.
-        violation_weight: β, or ``None`` for the building's. Defaults to ``None``.
-        eval_interval: frames between greedy evaluations; ``0`` never. Defaults to ``10_000``.
-        eval_start: first day of the validation period the greedy policy is scored on (a
-            July week: August is the test month). Defaults to ``"07-18"``.
-        eval_days: days of the validation period. Defaults to ``7``.
-        keep_best: keep the Q-network with the best validation return rather than the last
-            one (DQN's greedy policy swings between evaluations). Defaults to ``True``.
-        seed: seeds the env, the networks and exploration. Defaults to ``0``.
-        init_qnet: start from the Q-network in this checkpoint (e.g. one trained on the RC
-            building, to fine-tune on EnergyPlus) instead of a fresh one; ``hidden`` is then
-            the checkpoint's. Defaults to ``None``.
-        collector: ``"single"`` (one ``Collector`` stepping all ``num_envs`` buildings in this
-            process), ``"multi"`` (``MultiSyncCollector``: ``num_collectors`` local processes)
-            or ``"ray"`` (``RayCollector``: ``num_collectors`` Ray actors, local or on the
-            cluster at ``ray_address``); each worker simulates ``num_envs / num_collectors``
-            buildings, seeded ``seed + i``. Defaults to ``"single"``.
-        num_collectors: workers of the ``"multi"`` and ``"ray"`` collectors. Defaults to ``1``.
-        ray_address: the Ray cluster of ``collector="ray"``; ``None`` starts a local Ray
-            instance (loopback, one CPU per collector). Defaults to ``None``.
-        log_dir: folder for logs and checkpoints. Defaults to ``Path("runs/dqn")``.
-        logger: ``"csv"``, ``"tensorboard"`` or ``"none"``. Defaults to ``"csv"``.
-        progress: show a progress bar. Defaults to ``True``.
-    """
-
-    preset: str = "four_zone"
-    backend: str = "rc"
-    num_envs: int = 64
-    total_frames: int = 200_000
-    frames_per_batch: int = 384
-    optim_steps_per_batch: int = 48
-    init_random_frames: int = 2_000
-    buffer_size: int = 100_000
-    batch_size: int = 128
-    gamma: float = 0.99
-    lr: float = 2.5e-4
-    hidden: tuple[int, ...] = (50, 100, 200, 400)
-    eps_init: float = 1.0
-    eps_end: float = 0.05
-    eps_frames: int = 100_000
-    target_update: str = "hard"
-    target_tau: float = 0.005
-    target_update_interval: int = 2000
-    double_dqn: bool = True
-    cost_weight: float | None = None
-    violation_weight: float | None = None
-    eval_interval: int = 10_000
-    eval_start: str = "07-18"
-    eval_days: int = 7
-    keep_best: bool = True
-    seed: int = 0
-    init_qnet: Path | None = None
-    collector: str = "single"
-    num_collectors: int = 1
-    ray_address: str | None = None
-    log_dir: Path = field(default_factory=lambda: Path("runs/dqn"))
-    logger: str = "csv"
-    progress: bool = True
-
-    def __post_init__(self):
-        positive = {
-            "num_envs": self.num_envs,
-            "total_frames": self.total_frames,
-            "frames_per_batch": self.frames_per_batch,
-            "optim_steps_per_batch": self.optim_steps_per_batch,
-            "buffer_size": self.buffer_size,
-            "batch_size": self.batch_size,
-            "eps_frames": self.eps_frames,
-            "target_update_interval": self.target_update_interval,
-            "eval_days": self.eval_days,
-            "num_collectors": self.num_collectors,
-        }
-        bad = {name: value for name, value in positive.items() if int(value) < 1}
-        if bad:
-            raise ValueError(f"these DQN settings must be >= 1: {bad}")
-        if self.frames_per_batch % self.num_envs:
-            raise ValueError(
-                f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs "
-                f"({self.num_envs})"
-            )
-        if not 0.0 < self.gamma <= 1.0 or not self.lr > 0:
-            raise ValueError(f"gamma must be in (0, 1] and lr > 0, got {self.gamma}, {self.lr}")
-        if not 0.0 <= self.eps_end <= self.eps_init <= 1.0:
-            raise ValueError(
-                f"need 0 <= eps_end <= eps_init <= 1, got {self.eps_end}, {self.eps_init}"
-            )
-        if self.target_update not in ("soft", "hard") or not 0.0 < self.target_tau <= 1.0:
-            raise ValueError(
-                f"target_update must be 'soft' or 'hard' and target_tau in (0, 1], got "
-                f"{self.target_update!r}, {self.target_tau}"
-            )
-        if self.collector not in COLLECTORS:
-            raise ValueError(f"collector must be one of {COLLECTORS}, got {self.collector!r}")
-        if self.collector != "single" and (
-            self.num_envs % self.num_collectors or self.frames_per_batch % self.num_collectors
-        ):
-            raise ValueError(
-                f"num_envs ({self.num_envs}) and frames_per_batch ({self.frames_per_batch}) must "
-                f"be multiples of num_collectors ({self.num_collectors})"
-            )
-        if self.logger not in LOGGERS:
-            raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
-        self.hidden = tuple(int(h) for h in self.hidden)
-        self.log_dir = Path(self.log_dir)
-
-    def reward_overrides(self) -> dict:
-        """The reward weights to pass to the building, where set."""
-        weights = {"cost_weight": self.cost_weight, "violation_weight": self.violation_weight}
-        return {name: value for name, value in weights.items() if value is not None}
 
 
 def make_actor(env, hidden=(50, 100, 200, 400)) -> QValueActor:

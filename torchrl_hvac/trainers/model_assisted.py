@@ -31,7 +31,7 @@ gives the measurements behind the tuned values.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
@@ -39,8 +39,9 @@ from torch import nn
 
 from torchrl_hvac import keys
 from torchrl_hvac._io import progress_bar
-from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet, seeded
-from torchrl_hvac.trainers.abstract_model import ARXModel, HistorySpace
+from torchrl_hvac.configs import ModelAssistedConfig  # noqa: F401  (re-exported)
+from torchrl_hvac.modules.networks import PredictorNet, seeded
+from torchrl_hvac.trainers.abstract_model import ARXModel
 from torchrl_hvac.trainers.predictor import (
     PredictorTrainingConfig,
     corrupt_histories,
@@ -72,137 +73,6 @@ STAGES = {
     "ru": ("ru",),
     "mal": ("ssl", "ru"),
 }
-
-
-@dataclass
-class ModelAssistedConfig:
-    """How :class:`ModelAssistedTrainer` trains; every stage's settings in one place.
-
-    Keyword Args:
-        network: the predictor's shape. Defaults to :class:`PredictorConfig` ``()``.
-        space: where synthetic histories start (space H). Defaults to :class:`HistorySpace`
-            ``()`` (the paper's outdoor range, 10–40 °C).
-        error_window: L_e of the ARX correction term, minutes. Defaults to ``10``.
-        fault_p: IID fault probability in every history the predictor trains on (synthetic and
-            labelled); the paper's data-efficiency table is fault-free (``0``). Defaults to
-            ``0.1`` (P_pre, so the result is ready for :class:`TemperaturePredictor`).
-        shared_layers: predictor layers shared by the auxiliary tasks. Defaults to ``3``.
-        mask_value_c: what a masked temperature reads. Defaults to ``-1.0``.
-        ssl_lr: η₀. Defaults to ``1e-3``.
-        ssl_batch_size: b_MS. Defaults to ``40``.
-        ssl_rounds: l_MS, passes over the k tasks. Defaults to ``2``.
-        ssl_task_epochs: l_MSᵢ, epochs per task and pass. Defaults to ``3``.
-        ssl_samples: synthetic histories per epoch of stage 1 (the paper does not say).
-            Defaults to ``1024``.
-        iterations: n_iter of redirected updating (the paper does not say).
-            Defaults to ``2000``.
-        outer_lr: η₁, the step of Φ toward Θ′ (paper 1e-4). Defaults to ``0.5``.
-        inner_lr: η₂, the plain gradient step on a synthetic batch (paper 1e-6).
-            Defaults to ``0.3``.
-        inner_clip_norm: the synthetic gradient is scaled down to at most this global norm
-            before the step (a plain step this large on an untrained network can diverge);
-            ``None`` never clips. Defaults to ``1.0``.
-        sign: ``+1`` moves Φ toward Θ′ (corrected); ``-1`` is the paper's printed equation.
-            Defaults to ``1``.
-        synthetic_batch_size: b, synthetic histories per batch of stages 2 and distillation.
-            Defaults to ``32``.
-        finetune_lr: η₃, Adam's rate on labelled data (steps 2 and 3). Defaults to ``1e-3``.
-        finetune_epochs: l_ft, labelled epochs inside each redirected update (paper 3).
-            Defaults to ``1``.
-        finetune_batches: how much labelled data those epochs cover: ``None`` is all of it
-            (the paper's wording; one iteration then costs l_ft full epochs), an integer that
-            many fresh random minibatches per iteration (a Reptile-style task, so thousands
-            of iterations stay affordable). Defaults to ``1``.
-        distill_lr: Adam's rate on M's labels (the paper reads as η₂). Defaults to ``1e-3``.
-        distill_steps: synthetic batches of distillation (the paper reads as n_iter).
-            Defaults to ``2000``.
-        final_epochs: most epochs of the final fine-tuning (the labelled-only baseline
-            trains as :func:`train_predictor` does by default). Defaults to ``100``.
-        patience: final fine-tuning stops after this many epochs without a better held-out
-            RMSE; ``None`` never stops early. Defaults to ``15``.
-        batch_size: labelled windows per step. Defaults to ``32``.
-        validation_fraction: the labelled time-ordered tail held out. Defaults to ``0.2``.
-        seed: seeds every stage. Defaults to ``0``.
-        progress: show progress bars. Defaults to ``True``.
-    """
-
-    network: PredictorConfig = field(default_factory=PredictorConfig)
-    space: HistorySpace = field(default_factory=HistorySpace)
-    error_window: int = 10
-    fault_p: float = 0.1
-    shared_layers: int = 3
-    mask_value_c: float = -1.0
-    ssl_lr: float = 1e-3
-    ssl_batch_size: int = 40
-    ssl_rounds: int = 2
-    ssl_task_epochs: int = 3
-    ssl_samples: int = 1024
-    iterations: int = 2000
-    outer_lr: float = 0.5
-    inner_lr: float = 0.3
-    inner_clip_norm: float | None = 1.0
-    sign: int = 1
-    synthetic_batch_size: int = 32
-    finetune_lr: float = 1e-3
-    finetune_epochs: int = 1
-    finetune_batches: int | None = 1
-    distill_lr: float = 1e-3
-    distill_steps: int = 2000
-    final_epochs: int = 100
-    patience: int | None = 15
-    batch_size: int = 32
-    validation_fraction: float = 0.2
-    seed: int = 0
-    progress: bool = True
-
-    def __post_init__(self):
-        if self.sign not in (1, -1):
-            raise ValueError(f"sign must be +1 or -1, got {self.sign}")
-        if not 0.0 <= self.fault_p <= 1.0:
-            raise ValueError(f"fault_p must be in [0, 1], got {self.fault_p}")
-        if not 1 <= self.shared_layers < len(self.network.hidden) + 1:
-            raise ValueError(
-                f"shared_layers must be in [1, {len(self.network.hidden)}] for hidden widths "
-                f"{self.network.hidden}, got {self.shared_layers}"
-            )
-        counts = (
-            "ssl_batch_size",
-            "ssl_samples",
-            "synthetic_batch_size",
-            "batch_size",
-            "final_epochs",
-        )
-        for name in counts:
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.finetune_batches is not None and self.finetune_batches < 1:
-            raise ValueError(f"finetune_batches must be None or >= 1, got {self.finetune_batches}")
-        for name in ("ssl_rounds", "ssl_task_epochs", "iterations", "finetune_epochs"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("ssl_lr", "outer_lr", "inner_lr", "finetune_lr", "distill_lr"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-
-    @classmethod
-    def paper(cls, **overrides) -> ModelAssistedConfig:
-        """The paper's settings for stage 2 and distillation, read literally.
-
-        η₁ = 1e-4, η₂ = 1e-6, l_ft = 3 epochs over all labelled data per iteration,
-        distillation at η₂ for n_iter batches; n_iter, which the paper does not give, is 20
-        (the literal reading costs l_ft full epochs per iteration).
-        """
-        settings = {
-            "outer_lr": 1e-4,
-            "inner_lr": 1e-6,
-            "distill_lr": 1e-6,
-            "iterations": 20,
-            "finetune_epochs": 3,
-            "finetune_batches": None,
-            **overrides,
-        }
-        settings.setdefault("distill_steps", settings.get("iterations", cls.iterations))
-        return cls(**settings)
 
 
 class MaskedTemperatureTasks(nn.Module):

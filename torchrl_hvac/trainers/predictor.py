@@ -10,59 +10,17 @@ watches the held-out RMSE under the training faults.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
 from torch import nn
 
 from torchrl_hvac import keys
-from torchrl_hvac.modules.networks import PredictorConfig, PredictorNet, seeded
+from torchrl_hvac.configs import PredictorTrainingConfig  # noqa: F401  (re-exported)
+from torchrl_hvac.modules.networks import PredictorNet, seeded
 from torchrl_hvac.trainers.fit import fit
 from torchrl_hvac.transforms.faults import IIDFault
-
-
-@dataclass
-class PredictorTrainingConfig:
-    """How :func:`train_predictor` trains; the defaults are the paper's where it gives them.
-
-    Keyword Args:
-        network: the predictor's shape (n and k are checked against the data).
-            Defaults to :class:`PredictorConfig` ``()``.
-        fault_p: P_pre, IID fault probability in the training histories. Defaults to ``0.1``.
-        epochs: maximum passes over the training windows. Defaults to ``100``.
-        batch_size: windows per step. Defaults to ``32``.
-        lr: Adam learning rate. Defaults to ``1e-3``.
-        validation_fraction: the time-ordered tail held out. Defaults to ``0.2``.
-        patience: epochs without a better held-out RMSE before stopping; ``None`` never stops
-            early. Defaults to ``15``.
-        seed: seeds initialisation, shuffling and faults. Defaults to ``0``.
-        log_dir: folder for a TorchRL CSV log; ``None`` logs nothing. Defaults to ``None``.
-        progress: show a progress bar. Defaults to ``True``.
-    """
-
-    network: PredictorConfig = field(default_factory=PredictorConfig)
-    fault_p: float = 0.1
-    epochs: int = 100
-    batch_size: int = 32
-    lr: float = 1e-3
-    validation_fraction: float = 0.2
-    patience: int | None = 15
-    seed: int = 0
-    log_dir: Path | None = None
-    progress: bool = True
-
-    def __post_init__(self):
-        if not 0.0 < self.validation_fraction < 1.0:
-            raise ValueError(
-                f"validation_fraction must be in (0, 1), got {self.validation_fraction}"
-            )
-        if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
-            raise ValueError(
-                f"epochs and batch_size must be >= 1 and lr > 0, got {self.epochs}, "
-                f"{self.batch_size}, {self.lr}"
-            )
 
 
 def corrupt_histories(

@@ -24,8 +24,7 @@ pairs only; docs/predictor.md measures both.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
@@ -33,73 +32,11 @@ from torch import nn
 from torch.nn import functional as F
 
 from torchrl_hvac import keys
-from torchrl_hvac.modules.networks import SelectorConfig, SelectorNet, seeded
+from torchrl_hvac.configs import SelectorTrainingConfig  # noqa: F401  (re-exported)
+from torchrl_hvac.modules.networks import SelectorNet, seeded
 from torchrl_hvac.trainers.fit import fit
 from torchrl_hvac.trainers.predictor import corrupt_histories, held_out_split
 from torchrl_hvac.transforms.selector import select
-
-
-@dataclass
-class SelectorTrainingConfig:
-    """How :func:`train_selector` trains; the defaults are the paper's where it gives them.
-
-    Keyword Args:
-        network: the selector's shape. Defaults to :class:`SelectorConfig` ``()``.
-        fault_p: P_sel, IID fault probability in the histories (and of a faulty raw reading
-            in the run-time pairs). Defaults to ``0.3``.
-        normal_pairs: faulty draws per normal value, for each of the two orders.
-            Defaults to ``3``.
-        faulty_pairs: (faulty, faulty) draws per history. Defaults to ``4``.
-        predicted_pairs: run-time (raw, predicted) pairs per history, used when a predictor
-            is given. Defaults to ``4``.
-        fault_low_c: lowest faulty value, °C. Defaults to ``10.0``.
-        fault_high_c: highest faulty value, °C. Defaults to ``40.0``.
-        epochs: maximum passes. Defaults to ``50``.
-        batch_size: pairs per step (the paper does not say). Defaults to ``128``.
-        lr: Adam learning rate. Defaults to ``1e-4``.
-        validation_fraction: the time-ordered tail held out. Defaults to ``0.2``.
-        patience: epochs without a better held-out loss before stopping; ``None`` never stops
-            early. Defaults to ``None``.
-        seed: seeds initialisation, shuffling, pairs and faults. Defaults to ``0``.
-        log_dir: folder for a TorchRL CSV log; ``None`` logs nothing. Defaults to ``None``.
-        progress: show a progress bar. Defaults to ``True``.
-    """
-
-    network: SelectorConfig = field(default_factory=SelectorConfig)
-    fault_p: float = 0.3
-    normal_pairs: int = 3
-    faulty_pairs: int = 4
-    predicted_pairs: int = 4
-    fault_low_c: float = 10.0
-    fault_high_c: float = 40.0
-    epochs: int = 50
-    batch_size: int = 128
-    lr: float = 1e-4
-    validation_fraction: float = 0.2
-    patience: int | None = None
-    seed: int = 0
-    log_dir: Path | None = None
-    progress: bool = True
-
-    def __post_init__(self):
-        if not 0.0 <= self.fault_p <= 1.0:
-            raise ValueError(f"fault probability must be in [0, 1], got {self.fault_p}")
-        counts = (self.normal_pairs, self.faulty_pairs, self.predicted_pairs)
-        if min(counts) < 0 or 2 * self.normal_pairs + self.faulty_pairs < 1:
-            raise ValueError(
-                f"pair counts must be >= 0 with at least one paper pair, got normal_pairs="
-                f"{self.normal_pairs}, faulty_pairs={self.faulty_pairs}, predicted_pairs="
-                f"{self.predicted_pairs}"
-            )
-        if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
-            raise ValueError(
-                f"epochs and batch_size must be >= 1 and lr > 0, got {self.epochs}, "
-                f"{self.batch_size}, {self.lr}"
-            )
-        if not self.fault_low_c <= self.fault_high_c:
-            raise ValueError(
-                f"fault value range needs low <= high, got {self.fault_low_c}, {self.fault_high_c}"
-            )
 
 
 @dataclass

@@ -1,0 +1,589 @@
+"""Every trainer's and network's settings, in one torch-free module.
+
+These dataclasses are the one home of each default: the trainers and networks take them, and
+the command line builds its flags from their fields (``torchrl-hvac COMMAND --help`` shows
+these defaults), so the two cannot drift. Nothing here imports torch, which keeps
+``torchrl-hvac --help`` and argument errors fast. Each class is also importable from the
+module that uses it (``torchrl_hvac.trainers.dqn.DQNConfig``...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+#: What the networks predict relative to: the window's median reading, or the paper's T_ofs.
+REFERENCES = ("median", "fixed")
+#: Loggers of the DQN trainer.
+LOGGERS = ("csv", "tensorboard", "none")
+#: How frames are collected: one ``Collector`` on a batched env in this process, a
+#: ``MultiSyncCollector`` of local worker processes, or TorchRL's ``RayCollector``.
+COLLECTORS = ("single", "multi", "ray")
+
+
+def _check_reference(reference: str) -> None:
+    if reference not in REFERENCES:
+        raise ValueError(f"reference must be one of {REFERENCES}, got {reference!r}")
+
+
+# Network shapes.
+
+
+@dataclass(frozen=True)
+class PredictorConfig:
+    """Shape of a :class:`~torchrl_hvac.modules.PredictorNet`; the defaults are the paper's table.
+
+    Keyword Args:
+        n_zones: n, zones predicted. Defaults to ``4``.
+        k: history length in minutes. Defaults to ``20``.
+        hidden: hidden layer widths. Defaults to ``(512, 256, 256, 256, 256)``.
+        offset_c: T_ofs, the paper's fixed reference (used when ``reference="fixed"``, and
+            to scale absolute temperatures). Defaults to ``22.0``.
+        reference: what the network predicts the deviation from: ``"median"`` (the window's
+            median reading per zone) or ``"fixed"`` (T_ofs, the paper). Defaults to
+            ``"median"``.
+        clip_k: relative readings are clipped to ±``clip_k`` K. Defaults to ``3.0``.
+    """
+
+    n_zones: int = 4
+    k: int = 20
+    hidden: tuple[int, ...] = (512, 256, 256, 256, 256)
+    offset_c: float = 22.0
+    reference: str = "median"
+    clip_k: float = 3.0
+
+    def __post_init__(self):
+        if self.n_zones < 1 or self.k < 1 or not self.hidden or min(self.hidden) < 1:
+            raise ValueError(
+                f"PredictorConfig needs n_zones >= 1, k >= 1 and positive hidden widths, got "
+                f"n_zones={self.n_zones}, k={self.k}, hidden={self.hidden}"
+            )
+        _check_reference(self.reference)
+        if not self.clip_k > 0:
+            raise ValueError(f"clip_k must be > 0 K, got {self.clip_k}")
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+
+    @property
+    def features(self) -> int:
+        """2 + 2n values per history row."""
+        return 2 + 2 * self.n_zones
+
+
+@dataclass(frozen=True)
+class SelectorConfig:
+    """Shape of a :class:`~torchrl_hvac.modules.SelectorNet`; the widths are the paper's table.
+
+    Keyword Args:
+        n_zones: n. Defaults to ``4``.
+        k: history length in minutes. Defaults to ``20``.
+        channels: Conv1d output channels (the input has 2 + 2n). Defaults to
+            ``(512, 256, 256, 128)``.
+        hidden: fully connected widths after the 2n proposals are concatenated.
+            Defaults to ``(256, 256, 256)``.
+        kernel_size: Conv1d kernel, minutes (the paper does not say). Defaults to ``3``.
+        stride: Conv1d stride: 2 halves the sequence at every layer, which keeps training
+            on 2 CPU cores to minutes (the paper does not say). Defaults to ``2``.
+        offset_c: T_ofs, used to scale absolute temperatures. Defaults to ``22.0``.
+        reference: ``"median"`` or ``"fixed"``, as in :class:`PredictorConfig`; proposals are
+            measured from the same reference. Defaults to ``"median"``.
+    """
+
+    n_zones: int = 4
+    k: int = 20
+    channels: tuple[int, ...] = (512, 256, 256, 128)
+    hidden: tuple[int, ...] = (256, 256, 256)
+    kernel_size: int = 3
+    stride: int = 2
+    offset_c: float = 22.0
+    reference: str = "median"
+
+    def __post_init__(self):
+        widths = (*self.channels, *self.hidden)
+        if self.n_zones < 1 or self.k < 1 or not self.channels or not self.hidden:
+            raise ValueError(
+                f"SelectorConfig needs n_zones >= 1, k >= 1, conv channels and hidden widths, "
+                f"got n_zones={self.n_zones}, k={self.k}, channels={self.channels}, "
+                f"hidden={self.hidden}"
+            )
+        if min(widths) < 1 or self.kernel_size < 1 or self.stride < 1:
+            raise ValueError(
+                f"widths, kernel_size and stride must be positive, got channels="
+                f"{self.channels}, hidden={self.hidden}, kernel_size={self.kernel_size}, "
+                f"stride={self.stride}"
+            )
+        _check_reference(self.reference)
+        object.__setattr__(self, "channels", tuple(int(c) for c in self.channels))
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+
+    @property
+    def features(self) -> int:
+        """2 + 2n values per history row (the first layer's input channels)."""
+        return 2 + 2 * self.n_zones
+
+
+@dataclass(frozen=True)
+class QNetConfig:
+    """Shape of a :class:`~torchrl_hvac.modules.QNet`; the defaults are the paper's four-zone table.
+
+    Keyword Args:
+        n_observations: inputs, 9 + n for the paper's state. Defaults to ``13``.
+        n_actions: outputs, mⁿ joint airflow settings. Defaults to ``16``.
+        hidden: hidden widths. Defaults to ``(50, 100, 200, 400)``.
+    """
+
+    n_observations: int = 13
+    n_actions: int = 16
+    hidden: tuple[int, ...] = (50, 100, 200, 400)
+
+    def __post_init__(self):
+        if self.n_observations < 1 or self.n_actions < 2 or min(self.hidden, default=1) < 1:
+            raise ValueError(
+                f"QNetConfig needs n_observations >= 1, n_actions >= 2 and positive widths, "
+                f"got {self.n_observations}, {self.n_actions}, {self.hidden}"
+            )
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+
+
+# Supervised training of the predictor and the selector.
+
+
+@dataclass
+class PredictorTrainingConfig:
+    """How :func:`~torchrl_hvac.trainers.predictor.train_predictor` trains; the defaults are the
+    paper's where it gives them.
+
+    Keyword Args:
+        network: the predictor's shape (n and k are checked against the data).
+            Defaults to :class:`PredictorConfig` ``()``.
+        fault_p: P_pre, IID fault probability in the training histories. Defaults to ``0.1``.
+        epochs: maximum passes over the training windows. Defaults to ``100``.
+        batch_size: windows per step. Defaults to ``32``.
+        lr: Adam learning rate. Defaults to ``1e-3``.
+        validation_fraction: the time-ordered tail held out. Defaults to ``0.2``.
+        patience: epochs without a better held-out RMSE before stopping; ``None`` never stops
+            early. Defaults to ``15``.
+        seed: seeds initialisation, shuffling and faults. Defaults to ``0``.
+        log_dir: folder for a TorchRL CSV log; ``None`` logs nothing. Defaults to ``None``.
+        progress: show a progress bar. Defaults to ``True``.
+    """
+
+    network: PredictorConfig = field(default_factory=PredictorConfig)
+    fault_p: float = 0.1
+    epochs: int = 100
+    batch_size: int = 32
+    lr: float = 1e-3
+    validation_fraction: float = 0.2
+    patience: int | None = 15
+    seed: int = 0
+    log_dir: Path | None = None
+    progress: bool = True
+
+    def __post_init__(self):
+        if not 0.0 < self.validation_fraction < 1.0:
+            raise ValueError(
+                f"validation_fraction must be in (0, 1), got {self.validation_fraction}"
+            )
+        if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
+            raise ValueError(
+                f"epochs and batch_size must be >= 1 and lr > 0, got {self.epochs}, "
+                f"{self.batch_size}, {self.lr}"
+            )
+
+
+@dataclass
+class SelectorTrainingConfig:
+    """How :func:`~torchrl_hvac.trainers.selector.train_selector` trains; the defaults are the
+    paper's where it gives them.
+
+    Keyword Args:
+        network: the selector's shape. Defaults to :class:`SelectorConfig` ``()``.
+        fault_p: P_sel, IID fault probability in the histories (and of a faulty raw reading
+            in the run-time pairs). Defaults to ``0.3``.
+        normal_pairs: faulty draws per normal value, for each of the two orders.
+            Defaults to ``3``.
+        faulty_pairs: (faulty, faulty) draws per history. Defaults to ``4``.
+        predicted_pairs: run-time (raw, predicted) pairs per history, used when a predictor
+            is given. Defaults to ``4``.
+        fault_low_c: lowest faulty value, °C. Defaults to ``10.0``.
+        fault_high_c: highest faulty value, °C. Defaults to ``40.0``.
+        epochs: maximum passes. Defaults to ``50``.
+        batch_size: pairs per step (the paper does not say). Defaults to ``128``.
+        lr: Adam learning rate. Defaults to ``1e-4``.
+        validation_fraction: the time-ordered tail held out. Defaults to ``0.2``.
+        patience: epochs without a better held-out loss before stopping; ``None`` never stops
+            early. Defaults to ``None``.
+        seed: seeds initialisation, shuffling, pairs and faults. Defaults to ``0``.
+        log_dir: folder for a TorchRL CSV log; ``None`` logs nothing. Defaults to ``None``.
+        progress: show a progress bar. Defaults to ``True``.
+    """
+
+    network: SelectorConfig = field(default_factory=SelectorConfig)
+    fault_p: float = 0.3
+    normal_pairs: int = 3
+    faulty_pairs: int = 4
+    predicted_pairs: int = 4
+    fault_low_c: float = 10.0
+    fault_high_c: float = 40.0
+    epochs: int = 50
+    batch_size: int = 128
+    lr: float = 1e-4
+    validation_fraction: float = 0.2
+    patience: int | None = None
+    seed: int = 0
+    log_dir: Path | None = None
+    progress: bool = True
+
+    def __post_init__(self):
+        if not 0.0 <= self.fault_p <= 1.0:
+            raise ValueError(f"fault probability must be in [0, 1], got {self.fault_p}")
+        counts = (self.normal_pairs, self.faulty_pairs, self.predicted_pairs)
+        if min(counts) < 0 or 2 * self.normal_pairs + self.faulty_pairs < 1:
+            raise ValueError(
+                f"pair counts must be >= 0 with at least one paper pair, got normal_pairs="
+                f"{self.normal_pairs}, faulty_pairs={self.faulty_pairs}, predicted_pairs="
+                f"{self.predicted_pairs}"
+            )
+        if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
+            raise ValueError(
+                f"epochs and batch_size must be >= 1 and lr > 0, got {self.epochs}, "
+                f"{self.batch_size}, {self.lr}"
+            )
+        if not self.fault_low_c <= self.fault_high_c:
+            raise ValueError(
+                f"fault value range needs low <= high, got {self.fault_low_c}, {self.fault_high_c}"
+            )
+
+
+# The DQN controller.
+
+
+@dataclass
+class DQNConfig:
+    """Everything :func:`~torchrl_hvac.trainers.dqn.make_dqn_trainer` builds; the defaults are
+    the paper's where it gives them.
+
+    The reward weights are the building's (``BuildingConfig``: α = 1e-3 on cost, β = 6.25e-4
+    on degree-minutes outside the band, the paper's), overridable here.
+
+    Keyword Args:
+        preset: building preset. Defaults to ``"four_zone"``.
+        backend: simulator. Defaults to ``"rc"``.
+        num_envs: buildings simulated together, each on its own random day (collection cost
+            hardly grows with it). Defaults to ``64``.
+        total_frames: control steps to train for, over all buildings. Defaults to ``200_000``.
+        frames_per_batch: control steps per collection. Defaults to ``384``.
+        optim_steps_per_batch: gradient steps per collection (one per 8 frames: the
+            trainer's gradient step, not the env, bounds the speed). Defaults to ``48``.
+        init_random_frames: uniformly random steps before learning. Defaults to ``2_000``.
+        buffer_size: replay capacity, transitions. Defaults to ``100_000``.
+        batch_size: transitions per gradient step (the paper: 32; see docs/controllers.md).
+            Defaults to ``128``.
+        gamma: discount per control step. Defaults to ``0.99``.
+        lr: Adam learning rate. Defaults to ``2.5e-4``.
+        hidden: Q-network hidden widths. Defaults to ``(50, 100, 200, 400)``.
+        eps_init: initial exploration rate. Defaults to ``1.0``.
+        eps_end: final exploration rate. Defaults to ``0.05``.
+        eps_frames: frames over which epsilon anneals. Defaults to ``100_000``.
+        target_update: ``"hard"`` (``HardUpdate``) or ``"soft"`` (Polyak, ``SoftUpdate``).
+            Defaults to ``"hard"``.
+        target_tau: soft-update rate per gradient step. Defaults to ``0.005``.
+        target_update_interval: gradient steps between hard target updates. Defaults to
+            ``2000``.
+        double_dqn: double DQN targets (``DQNLoss(double_dqn=True)``). Defaults to ``True``.
+        cost_weight: α, or ``None`` for the building's. Defaults to ``None``.
+        violation_weight: β, or ``None`` for the building's. Defaults to ``None``.
+        eval_interval: frames between greedy evaluations; ``0`` never. Defaults to ``10_000``.
+        eval_start: first day of the validation period the greedy policy is scored on (a
+            July week: August is the test month). Defaults to ``"07-18"``.
+        eval_days: days of the validation period. Defaults to ``7``.
+        keep_best: keep the Q-network with the best validation return rather than the last
+            one (DQN's greedy policy swings between evaluations). Defaults to ``True``.
+        seed: seeds the env, the networks and exploration. Defaults to ``0``.
+        init_qnet: start from the Q-network in this checkpoint (e.g. one trained on the RC
+            building, to fine-tune on EnergyPlus) instead of a fresh one; ``hidden`` is then
+            the checkpoint's. Defaults to ``None``.
+        collector: ``"single"`` (one ``Collector`` stepping all ``num_envs`` buildings in this
+            process), ``"multi"`` (``MultiSyncCollector``: ``num_collectors`` local processes)
+            or ``"ray"`` (``RayCollector``: ``num_collectors`` Ray actors, local or on the
+            cluster at ``ray_address``); each worker simulates ``num_envs / num_collectors``
+            buildings, seeded ``seed + i``. Defaults to ``"single"``.
+        num_collectors: workers of the ``"multi"`` and ``"ray"`` collectors. Defaults to ``1``.
+        ray_address: the Ray cluster of ``collector="ray"``; ``None`` starts a local Ray
+            instance (loopback, one CPU per collector). Defaults to ``None``.
+        log_dir: folder for logs and checkpoints. Defaults to ``Path("runs/dqn")``.
+        logger: ``"csv"``, ``"tensorboard"`` or ``"none"``. Defaults to ``"csv"``.
+        progress: show a progress bar. Defaults to ``True``.
+    """
+
+    preset: str = "four_zone"
+    backend: str = "rc"
+    num_envs: int = 64
+    total_frames: int = 200_000
+    frames_per_batch: int = 384
+    optim_steps_per_batch: int = 48
+    init_random_frames: int = 2_000
+    buffer_size: int = 100_000
+    batch_size: int = 128
+    gamma: float = 0.99
+    lr: float = 2.5e-4
+    hidden: tuple[int, ...] = (50, 100, 200, 400)
+    eps_init: float = 1.0
+    eps_end: float = 0.05
+    eps_frames: int = 100_000
+    target_update: str = "hard"
+    target_tau: float = 0.005
+    target_update_interval: int = 2000
+    double_dqn: bool = True
+    cost_weight: float | None = None
+    violation_weight: float | None = None
+    eval_interval: int = 10_000
+    eval_start: str = "07-18"
+    eval_days: int = 7
+    keep_best: bool = True
+    seed: int = 0
+    init_qnet: Path | None = None
+    collector: str = "single"
+    num_collectors: int = 1
+    ray_address: str | None = None
+    log_dir: Path = field(default_factory=lambda: Path("runs/dqn"))
+    logger: str = "csv"
+    progress: bool = True
+
+    def __post_init__(self):
+        positive = {
+            "num_envs": self.num_envs,
+            "total_frames": self.total_frames,
+            "frames_per_batch": self.frames_per_batch,
+            "optim_steps_per_batch": self.optim_steps_per_batch,
+            "buffer_size": self.buffer_size,
+            "batch_size": self.batch_size,
+            "eps_frames": self.eps_frames,
+            "target_update_interval": self.target_update_interval,
+            "eval_days": self.eval_days,
+            "num_collectors": self.num_collectors,
+        }
+        bad = {name: value for name, value in positive.items() if int(value) < 1}
+        if bad:
+            raise ValueError(f"these DQN settings must be >= 1: {bad}")
+        if self.frames_per_batch % self.num_envs:
+            raise ValueError(
+                f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs "
+                f"({self.num_envs})"
+            )
+        if not 0.0 < self.gamma <= 1.0 or not self.lr > 0:
+            raise ValueError(f"gamma must be in (0, 1] and lr > 0, got {self.gamma}, {self.lr}")
+        if not 0.0 <= self.eps_end <= self.eps_init <= 1.0:
+            raise ValueError(
+                f"need 0 <= eps_end <= eps_init <= 1, got {self.eps_end}, {self.eps_init}"
+            )
+        if self.target_update not in ("soft", "hard") or not 0.0 < self.target_tau <= 1.0:
+            raise ValueError(
+                f"target_update must be 'soft' or 'hard' and target_tau in (0, 1], got "
+                f"{self.target_update!r}, {self.target_tau}"
+            )
+        if self.collector not in COLLECTORS:
+            raise ValueError(f"collector must be one of {COLLECTORS}, got {self.collector!r}")
+        if self.collector != "single" and (
+            self.num_envs % self.num_collectors or self.frames_per_batch % self.num_collectors
+        ):
+            raise ValueError(
+                f"num_envs ({self.num_envs}) and frames_per_batch ({self.frames_per_batch}) must "
+                f"be multiples of num_collectors ({self.num_collectors})"
+            )
+        if self.logger not in LOGGERS:
+            raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
+        self.hidden = tuple(int(h) for h in self.hidden)
+        self.log_dir = Path(self.log_dir)
+
+    def reward_overrides(self) -> dict:
+        """The reward weights to pass to the building, where set."""
+        weights = {"cost_weight": self.cost_weight, "violation_weight": self.violation_weight}
+        return {name: value for name, value in weights.items() if value is not None}
+
+
+# Model-assisted learning.
+
+
+@dataclass(frozen=True)
+class HistorySpace:
+    """The physical ranges synthetic histories start from (the paper's space H).
+
+    Keyword Args:
+        zone_temperature_c: ``(low, high)`` of a first zone temperature, °C.
+            Defaults to ``(16.0, 32.0)``.
+        outdoor_temperature_c: ``(low, high)`` of the outdoor temperature, °C; it then random
+            walks inside this range. Defaults to ``(10.0, 40.0)``.
+        outdoor_step_k: standard deviation of the outdoor temperature's change per minute, K.
+            Defaults to ``0.02``.
+        airflow_levels: how many evenly spaced airflow fractions from 0 to 1 a zone can take
+            (the env's ``airflow_levels``). Defaults to ``2``.
+        switch_p: probability per minute that a zone draws a new airflow level; the rest of
+            the time it holds the last one, as a thermostat or a held control step does.
+            Defaults to ``0.1``.
+    """
+
+    zone_temperature_c: tuple[float, float] = (16.0, 32.0)
+    outdoor_temperature_c: tuple[float, float] = (10.0, 40.0)
+    outdoor_step_k: float = 0.02
+    airflow_levels: int = 2
+    switch_p: float = 0.1
+
+    def __post_init__(self):
+        for name in ("zone_temperature_c", "outdoor_temperature_c"):
+            low, high = getattr(self, name)
+            if not low < high:
+                raise ValueError(f"{name} must be (low, high) with low < high, got {(low, high)}")
+        if self.airflow_levels < 2:
+            raise ValueError(f"airflow_levels must be >= 2, got {self.airflow_levels}")
+        if not 0.0 <= self.switch_p <= 1.0:
+            raise ValueError(f"switch_p must be in [0, 1], got {self.switch_p}")
+        if self.outdoor_step_k < 0:
+            raise ValueError(f"outdoor_step_k must be >= 0 K, got {self.outdoor_step_k}")
+
+
+@dataclass
+class ModelAssistedConfig:
+    """How :class:`~torchrl_hvac.trainers.model_assisted.ModelAssistedTrainer` trains; every
+    stage's settings in one place.
+
+    Keyword Args:
+        network: the predictor's shape. Defaults to :class:`PredictorConfig` ``()``.
+        space: where synthetic histories start (space H). Defaults to :class:`HistorySpace`
+            ``()`` (the paper's outdoor range, 10–40 °C).
+        error_window: L_e of the ARX correction term, minutes. Defaults to ``10``.
+        fault_p: IID fault probability in every history the predictor trains on (synthetic and
+            labelled); the paper's data-efficiency table is fault-free (``0``). Defaults to
+            ``0.1`` (P_pre, so the result is ready for
+            :class:`~torchrl_hvac.transforms.TemperaturePredictor`).
+        shared_layers: predictor layers shared by the auxiliary tasks. Defaults to ``3``.
+        mask_value_c: what a masked temperature reads. Defaults to ``-1.0``.
+        ssl_lr: η₀. Defaults to ``1e-3``.
+        ssl_batch_size: b_MS. Defaults to ``40``.
+        ssl_rounds: l_MS, passes over the k tasks. Defaults to ``2``.
+        ssl_task_epochs: l_MSᵢ, epochs per task and pass. Defaults to ``3``.
+        ssl_samples: synthetic histories per epoch of stage 1 (the paper does not say).
+            Defaults to ``1024``.
+        iterations: n_iter of redirected updating (the paper does not say).
+            Defaults to ``2000``.
+        outer_lr: η₁, the step of Φ toward Θ′ (paper 1e-4). Defaults to ``0.5``.
+        inner_lr: η₂, the plain gradient step on a synthetic batch (paper 1e-6).
+            Defaults to ``0.3``.
+        inner_clip_norm: the synthetic gradient is scaled down to at most this global norm
+            before the step (a plain step this large on an untrained network can diverge);
+            ``None`` never clips. Defaults to ``1.0``.
+        sign: ``+1`` moves Φ toward Θ′ (corrected); ``-1`` is the paper's printed equation.
+            Defaults to ``1``.
+        synthetic_batch_size: b, synthetic histories per batch of stages 2 and distillation.
+            Defaults to ``32``.
+        finetune_lr: η₃, Adam's rate on labelled data (steps 2 and 3). Defaults to ``1e-3``.
+        finetune_epochs: l_ft, labelled epochs inside each redirected update (paper 3).
+            Defaults to ``1``.
+        finetune_batches: how much labelled data those epochs cover: ``None`` is all of it
+            (the paper's wording; one iteration then costs l_ft full epochs), an integer that
+            many fresh random minibatches per iteration (a Reptile-style task, so thousands
+            of iterations stay affordable). Defaults to ``1``.
+        distill_lr: Adam's rate on M's labels (the paper reads as η₂). Defaults to ``1e-3``.
+        distill_steps: synthetic batches of distillation (the paper reads as n_iter).
+            Defaults to ``2000``.
+        final_epochs: most epochs of the final fine-tuning (the labelled-only baseline
+            trains as :func:`~torchrl_hvac.trainers.predictor.train_predictor` does by
+            default). Defaults to ``100``.
+        patience: final fine-tuning stops after this many epochs without a better held-out
+            RMSE; ``None`` never stops early. Defaults to ``15``.
+        batch_size: labelled windows per step. Defaults to ``32``.
+        validation_fraction: the labelled time-ordered tail held out. Defaults to ``0.2``.
+        seed: seeds every stage. Defaults to ``0``.
+        progress: show progress bars. Defaults to ``True``.
+    """
+
+    network: PredictorConfig = field(default_factory=PredictorConfig)
+    space: HistorySpace = field(default_factory=HistorySpace)
+    error_window: int = 10
+    fault_p: float = 0.1
+    shared_layers: int = 3
+    mask_value_c: float = -1.0
+    ssl_lr: float = 1e-3
+    ssl_batch_size: int = 40
+    ssl_rounds: int = 2
+    ssl_task_epochs: int = 3
+    ssl_samples: int = 1024
+    iterations: int = 2000
+    outer_lr: float = 0.5
+    inner_lr: float = 0.3
+    inner_clip_norm: float | None = 1.0
+    sign: int = 1
+    synthetic_batch_size: int = 32
+    finetune_lr: float = 1e-3
+    finetune_epochs: int = 1
+    finetune_batches: int | None = 1
+    distill_lr: float = 1e-3
+    distill_steps: int = 2000
+    final_epochs: int = 100
+    patience: int | None = 15
+    batch_size: int = 32
+    validation_fraction: float = 0.2
+    seed: int = 0
+    progress: bool = True
+
+    def __post_init__(self):
+        if self.sign not in (1, -1):
+            raise ValueError(f"sign must be +1 or -1, got {self.sign}")
+        if not 0.0 <= self.fault_p <= 1.0:
+            raise ValueError(f"fault_p must be in [0, 1], got {self.fault_p}")
+        if not 1 <= self.shared_layers < len(self.network.hidden) + 1:
+            raise ValueError(
+                f"shared_layers must be in [1, {len(self.network.hidden)}] for hidden widths "
+                f"{self.network.hidden}, got {self.shared_layers}"
+            )
+        counts = (
+            "ssl_batch_size",
+            "ssl_samples",
+            "synthetic_batch_size",
+            "batch_size",
+            "final_epochs",
+        )
+        for name in counts:
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.finetune_batches is not None and self.finetune_batches < 1:
+            raise ValueError(f"finetune_batches must be None or >= 1, got {self.finetune_batches}")
+        for name in ("ssl_rounds", "ssl_task_epochs", "iterations", "finetune_epochs"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("ssl_lr", "outer_lr", "inner_lr", "finetune_lr", "distill_lr"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+
+    @classmethod
+    def paper(cls, **overrides) -> ModelAssistedConfig:
+        """The paper's settings for stage 2 and distillation, read literally.
+
+        η₁ = 1e-4, η₂ = 1e-6, l_ft = 3 epochs over all labelled data per iteration,
+        distillation at η₂ for n_iter batches; n_iter, which the paper does not give, is 20
+        (the literal reading costs l_ft full epochs per iteration).
+        """
+        settings = {
+            "outer_lr": 1e-4,
+            "inner_lr": 1e-6,
+            "distill_lr": 1e-6,
+            "iterations": 20,
+            "finetune_epochs": 3,
+            "finetune_batches": None,
+            **overrides,
+        }
+        settings.setdefault("distill_steps", settings.get("iterations", cls.iterations))
+        return cls(**settings)
+
+
+# Evaluation.
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """How every cell runs (stored with each cell, so a rerun knows what it may reuse)."""
+
+    replicas: int = 3
+    seed: int = 0
+    period_start: str = "08-01"
+    period_days: int = 31
+    backend: str = "rc"
