@@ -37,7 +37,7 @@ bench: $(STAMP)
 # The shipped predictor/selector weights and their reports (about 11 min on 2 cores; 15 selector epochs, not the paper's 50, see docs/predictor.md).
 pretrained: $(STAMP)
 	for preset in single_zone four_zone; do \
-		$(VENV)/bin/torchrl-hvac pretrain --preset $$preset --selector-epochs 15 --out torchrl_hvac/pretrained || exit 1; \
+		$(VENV)/bin/torchrl-hvac pretrain --preset $$preset --selector-epochs 15 --out torchrl_hvac/pretrained --overwrite-shipped || exit 1; \
 	done
 
 # The shipped DQN weights (about 5 min per preset on 2 cores), one training after the other.

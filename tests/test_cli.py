@@ -94,6 +94,10 @@ def test_collect_train_predictor_train_selector_chain(tmp_path, capsys):
     assert set(metrics["eval"]) == {"iid_p0.3", "continuous_p0.1_d5"}
     assert len(metrics["eval"]["iid_p0.3"]["closer_pick"]) == 1 and metrics["epochs"] == 1
     assert "closer pick" in capsys.readouterr().out
+    # each trainer logs beside its checkpoint, none in the working directory
+    for name in ("predictor", "selector"):
+        assert list((tmp_path / f"{name}_logs").rglob("*.csv")), name
+    assert not (tmp_path / "logs").exists()
 
 
 def test_train_selector_bad_inputs_are_clear_errors(tmp_path, capsys):
@@ -238,3 +242,50 @@ def test_ctrl_c_without_cells_says_nothing_is_kept(tmp_path):
     assert err.strip().endswith(
         "without --cells nothing is kept: give --cells DIR so that a rerun resumes"
     ), err
+
+
+#: CLI flags named like a field of a config their command builds that do not take its default,
+#: and why: the CLI spells "unset" as '' where the config says None.
+NOT_FROM_A_CONFIG = {
+    ("train-dqn", "init_qnet"): "'' for None",
+    ("train-dqn", "ray_address"): "'' for None",
+    ("pretrain", "seed"): "one seed for both trainers and the data",
+}
+
+
+def test_every_cli_default_comes_from_the_library_config_it_sets():
+    import dataclasses
+
+    from torchrl_hvac import cli, configs
+
+    parser = cli.build_parser()
+    for name, (settings_type, _) in cli.COMMANDS.items():
+        parsed = vars(parser.parse_args([name]))
+        used = {f.metadata.get("config") for f in dataclasses.fields(settings_type)} - {None}
+        for f in dataclasses.fields(settings_type):
+            config = f.metadata.get("config")
+            if config is None:
+                clash = [c.__name__ for c in used if f.name in c.__dataclass_fields__]
+                assert not clash or (name, f.name) in NOT_FROM_A_CONFIG, (name, f.name, clash)
+                continue
+            assert config.__module__ == configs.__name__
+            library = getattr(config(), f.metadata["name"])
+            assert parsed[f.name] == library, (name, f.name, parsed[f.name], library)
+    # the two drifts the issue found
+    assert parsed_default("train-dqn", "num_collectors") == configs.DQNConfig().num_collectors
+    for command in ("train-dqn", "evaluate", "reproduce"):
+        assert parsed_default(command, "ray_address") == ""  # one name: --ray-address
+
+
+def parsed_default(command, flag):
+    from torchrl_hvac.cli import build_parser
+
+    return getattr(build_parser().parse_args([command]), flag)
+
+
+def test_pretrain_will_not_overwrite_the_shipped_weights_unasked(tmp_path, capsys):
+    from torchrl_hvac.trainers.pretrain import SHIPPED
+
+    assert main(["pretrain", "--out", str(SHIPPED), "--days", "1"]) == 2
+    assert "holds the package's shipped weights" in capsys.readouterr().err
+    assert parsed_default("pretrain", "out").parts[0] == "runs"

@@ -1,7 +1,10 @@
 """The ``torchrl-hvac`` command line.
 
 Each subcommand's settings are one documented dataclass; its fields are the flags (``--days``),
-their ``help`` metadata the help text, and their defaults the defaults.
+their ``help`` metadata the help text, and their defaults the defaults. A flag that sets a
+library setting is declared with :func:`_flag`, which takes its default from the config
+dataclass in :mod:`torchrl_hvac.configs` (the one home of every default), and the command
+builds that config from those flags with :func:`_options`.
 """
 
 from __future__ import annotations
@@ -18,10 +21,38 @@ from pathlib import Path
 import torchrl_hvac
 from torchrl_hvac import keys
 from torchrl_hvac._io import versions, write_json
+from torchrl_hvac.configs import (
+    DQNConfig,
+    ModelAssistedConfig,
+    PredictorConfig,
+    PredictorTrainingConfig,
+    ReproduceBudgets,
+    SelectorTrainingConfig,
+    SweepSettings,
+    TrainingData,
+)
+
+
+def _flag(config: type, name: str, help: str):
+    """A settings field whose default is field ``name`` of the ``config`` dataclass; the
+    command passes it on to that config under that name (:func:`_options`)."""
+    f = config.__dataclass_fields__[name]
+    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+    return field(default=default, metadata={"help": help, "config": config, "name": name})
+
+
+def _options(settings, config: type) -> dict:
+    """The values of ``settings``' flags that belong to ``config``, under its field names."""
+    return {
+        f.metadata["name"]: getattr(settings, f.name)
+        for f in dataclasses.fields(settings)
+        if f.metadata.get("config") is config
+    }
 
 
 def _ray_address():
-    """The ``--address`` flag every Ray-capable command shares."""
+    """The ``--ray-address`` flag every Ray-capable command shares (``DQNConfig.ray_address``
+    and the ``address`` of the sweeps; '' is None)."""
     return field(
         default="", metadata={"help": "Ray cluster address ('' = start a local Ray instance)"}
     )
@@ -99,10 +130,10 @@ class CollectSettings:
     """Collect ON-OFF training data (the paper's 8 days) and its (history, label) windows."""
 
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
-    start: str = field(default="07-01", metadata={"help": "first day, MM-DD (before August)"})
-    days: int = field(default=8, metadata={"help": "number of simulated days"})
-    k: int = field(default=20, metadata={"help": "history window, minutes"})
-    stride: int = field(default=2, metadata={"help": "minutes between samples"})
+    start: str = _flag(TrainingData, "start", "first day, MM-DD (before August)")
+    days: int = _flag(TrainingData, "days", "number of simulated days")
+    k: int = _flag(TrainingData, "k", "history window, minutes")
+    stride: int = _flag(TrainingData, "stride", "minutes between samples")
     seed: int = field(default=0, metadata={"help": "seed of the env"})
     out: Path = field(default=Path("data.pt"), metadata={"help": "output file"})
 
@@ -139,16 +170,17 @@ class TrainPredictorSettings:
     eval_data: str = field(
         default="", metadata={"help": "optional second collect file to report RMSE on"}
     )
-    epochs: int = field(default=100, metadata={"help": "maximum epochs"})
-    fault_p: float = field(default=0.1, metadata={"help": "P_pre, IID faults in training"})
-    reference: str = field(
-        default="median",
-        metadata={"help": "predict the deviation from the window 'median' or the 'fixed' T_ofs"},
+    epochs: int = _flag(PredictorTrainingConfig, "epochs", "maximum epochs")
+    fault_p: float = _flag(PredictorTrainingConfig, "fault_p", "P_pre, IID faults in training")
+    reference: str = _flag(
+        PredictorConfig,
+        "reference",
+        "predict the deviation from the window 'median' or the 'fixed' T_ofs",
     )
-    lr: float = field(default=1e-3, metadata={"help": "Adam learning rate"})
-    batch_size: int = field(default=32, metadata={"help": "windows per step"})
-    patience: int = field(default=15, metadata={"help": "early-stopping patience, epochs"})
-    seed: int = field(default=0, metadata={"help": "seed"})
+    lr: float = _flag(PredictorTrainingConfig, "lr", "Adam learning rate")
+    batch_size: int = _flag(PredictorTrainingConfig, "batch_size", "windows per step")
+    patience: int = _flag(PredictorTrainingConfig, "patience", "early-stopping patience, epochs")
+    seed: int = _flag(PredictorTrainingConfig, "seed", "seed")
 
 
 #: IID fault probabilities in the evaluation histories that train-predictor reports RMSE for.
@@ -157,26 +189,18 @@ EVAL_FAULT_KEYS = tuple(f"eval/rmse_iid_p{p:g}" for p in EVAL_FAULT_PROBABILITIE
 
 
 def train_predictor(settings: TrainPredictorSettings) -> int:
-    from torchrl_hvac.modules import PredictorConfig, save_checkpoint
+    from torchrl_hvac.modules import save_checkpoint
     from torchrl_hvac.trainers.data import load_data
-    from torchrl_hvac.trainers.predictor import (
-        PredictorTrainingConfig,
-        predictor_rmse,
-    )
+    from torchrl_hvac.trainers.predictor import predictor_rmse
     from torchrl_hvac.trainers.predictor import train_predictor as train
 
     data, meta = load_data(settings.data)
     samples = data["windows"]
     n_zones, k = _window_shape(samples)
     config = PredictorTrainingConfig(
-        network=PredictorConfig(n_zones=n_zones, k=k, reference=settings.reference),
-        epochs=settings.epochs,
-        fault_p=settings.fault_p,
-        lr=settings.lr,
-        batch_size=settings.batch_size,
-        patience=settings.patience,
-        seed=settings.seed,
-        log_dir=settings.out.parent / "logs",
+        network=PredictorConfig(n_zones=n_zones, k=k, **_options(settings, PredictorConfig)),
+        **_options(settings, PredictorTrainingConfig),
+        log_dir=_log_dir(settings.out),
     )
     started = time.perf_counter()
     result = train(samples, config)
@@ -218,20 +242,20 @@ class TrainSelectorSettings:
         default="",
         metadata={"help": "optional collect file to measure the choices on (needs --predictor)"},
     )
-    epochs: int = field(default=50, metadata={"help": "epochs"})
-    fault_p: float = field(default=0.3, metadata={"help": "P_sel, IID faults in the histories"})
-    predicted_pairs: int = field(
-        default=4, metadata={"help": "run-time (raw, predicted) pairs per window"}
+    epochs: int = _flag(SelectorTrainingConfig, "epochs", "epochs")
+    fault_p: float = _flag(SelectorTrainingConfig, "fault_p", "P_sel, IID faults in the histories")
+    predicted_pairs: int = _flag(
+        SelectorTrainingConfig, "predicted_pairs", "run-time (raw, predicted) pairs per window"
     )
-    lr: float = field(default=1e-4, metadata={"help": "Adam learning rate"})
-    batch_size: int = field(default=128, metadata={"help": "pairs per step"})
-    seed: int = field(default=0, metadata={"help": "seed"})
+    lr: float = _flag(SelectorTrainingConfig, "lr", "Adam learning rate")
+    batch_size: int = _flag(SelectorTrainingConfig, "batch_size", "pairs per step")
+    seed: int = _flag(SelectorTrainingConfig, "seed", "seed")
 
 
 def train_selector(settings: TrainSelectorSettings) -> int:
     from torchrl_hvac.modules import SelectorConfig, load_checkpoint, save_checkpoint
     from torchrl_hvac.trainers.data import load_data
-    from torchrl_hvac.trainers.selector import SelectorTrainingConfig, selection_report
+    from torchrl_hvac.trainers.selector import selection_report
     from torchrl_hvac.trainers.selector import train_selector as train
 
     data, meta = load_data(settings.data)
@@ -244,13 +268,8 @@ def train_selector(settings: TrainSelectorSettings) -> int:
         raise ValueError("--eval-data measures predictor + selector: give --predictor too")
     config = SelectorTrainingConfig(
         network=SelectorConfig(n_zones=n_zones, k=k),
-        epochs=settings.epochs,
-        fault_p=settings.fault_p,
-        predicted_pairs=settings.predicted_pairs,
-        lr=settings.lr,
-        batch_size=settings.batch_size,
-        seed=settings.seed,
-        log_dir=settings.out.parent / "logs",
+        **_options(settings, SelectorTrainingConfig),
+        log_dir=_log_dir(settings.out),
     )
     started = time.perf_counter()
     result = train(samples, config, predictor=predictor)
@@ -284,60 +303,46 @@ class TrainDQNSettings:
     """Train the DQN controller with TorchRL's stock DQNTrainer on fault-free buildings (one
     random June-September day per episode); writes OUT/qnet.pt and OUT/metrics.json."""
 
-    preset: str = field(default="four_zone", metadata={"help": "building preset"})
-    backend: str = field(default="rc", metadata={"help": "simulator: rc, energyplus or fmu"})
+    preset: str = _flag(DQNConfig, "preset", "building preset")
+    backend: str = _flag(DQNConfig, "backend", "simulator: rc, energyplus or fmu")
     init_qnet: str = field(
         default="",
         metadata={"help": "start from this Q-network checkpoint (fine-tuning; no random frames)"},
     )
-    eps_init: float = field(default=1.0, metadata={"help": "initial exploration rate"})
-    eval_days: int = field(default=7, metadata={"help": "days of the July validation period"})
-    frames: int = field(default=200_000, metadata={"help": "control steps to train for"})
-    num_envs: int = field(default=64, metadata={"help": "buildings simulated together"})
-    collector: str = field(
-        default="single",
-        metadata={
-            "help": "single (this process), multi (MultiSyncCollector, local processes) or ray "
-            "(RayCollector)"
-        },
+    eps_init: float = _flag(DQNConfig, "eps_init", "initial exploration rate")
+    eval_days: int = _flag(DQNConfig, "eval_days", "days of the July validation period")
+    frames: int = _flag(
+        DQNConfig, "total_frames", "control steps to train for (epsilon anneals over half)"
     )
-    num_collectors: int = field(
-        default=2, metadata={"help": "workers of the multi and ray collectors"}
+    num_envs: int = _flag(DQNConfig, "num_envs", "buildings simulated together")
+    collector: str = _flag(
+        DQNConfig,
+        "collector",
+        "single (this process), multi (MultiSyncCollector, local processes) or ray (RayCollector)",
     )
-    address: str = _ray_address()
-    lr: float = field(default=2.5e-4, metadata={"help": "Adam learning rate"})
-    batch_size: int = field(default=128, metadata={"help": "transitions per gradient step"})
-    eval_interval: int = field(
-        default=10_000, metadata={"help": "frames between greedy validation-week evaluations"}
+    num_collectors: int = _flag(
+        DQNConfig, "num_collectors", "workers of the multi and ray collectors"
     )
-    logger: str = field(default="csv", metadata={"help": "csv, tensorboard or none"})
-    seed: int = field(default=0, metadata={"help": "seed"})
-    out: Path = field(default=Path("runs/dqn"), metadata={"help": "folder for logs + weights"})
+    ray_address: str = _ray_address()
+    lr: float = _flag(DQNConfig, "lr", "Adam learning rate")
+    batch_size: int = _flag(DQNConfig, "batch_size", "transitions per gradient step")
+    eval_interval: int = _flag(
+        DQNConfig, "eval_interval", "frames between greedy validation-week evaluations"
+    )
+    logger: str = _flag(DQNConfig, "logger", "csv, tensorboard or none")
+    seed: int = _flag(DQNConfig, "seed", "seed")
+    out: Path = _flag(DQNConfig, "log_dir", "folder for logs + weights")
 
 
 def train_dqn(settings: TrainDQNSettings) -> int:
-    from torchrl_hvac.trainers.dqn import DQNConfig
     from torchrl_hvac.trainers.dqn import train_dqn as train
 
     config = DQNConfig(
-        preset=settings.preset,
-        backend=settings.backend,
+        **_options(settings, DQNConfig),
         init_qnet=Path(settings.init_qnet) if settings.init_qnet else None,
-        eps_init=settings.eps_init,
-        eval_days=settings.eval_days,
         init_random_frames=0 if settings.init_qnet else DQNConfig.init_random_frames,
-        total_frames=settings.frames,
-        num_envs=settings.num_envs,
-        collector=settings.collector,
-        num_collectors=settings.num_collectors if settings.collector != "single" else 1,
-        ray_address=settings.address or None,
-        lr=settings.lr,
-        batch_size=settings.batch_size,
-        eval_interval=settings.eval_interval,
+        ray_address=settings.ray_address or None,
         eps_frames=max(1, settings.frames // 2),
-        logger=settings.logger,
-        seed=settings.seed,
-        log_dir=settings.out,
     )
     result = train(config)
     metrics = {
@@ -366,15 +371,15 @@ class EvaluateSettings:
         default="ftf", metadata={"help": "onoff, dqn, ftf or filter; a comma list for several"}
     )
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
-    backend: str = field(default="rc", metadata={"help": "simulator: rc, energyplus or fmu"})
+    backend: str = _flag(SweepSettings, "backend", "simulator: rc, energyplus or fmu")
     faults: str = field(default="iid", metadata={"help": "iid or continuous"})
     x: str = field(
         default="0.2",
         metadata={"help": "p1 (iid) or duration in minutes (continuous); a comma list for several"},
     )
-    replicas: int = field(default=3, metadata={"help": "buildings run at once"})
-    days: int = field(default=31, metadata={"help": "days from 08-01"})
-    seed: int = field(default=0, metadata={"help": "seed"})
+    replicas: int = _flag(SweepSettings, "replicas", "buildings run at once")
+    days: int = _flag(SweepSettings, "period_days", "days from 08-01")
+    seed: int = _flag(SweepSettings, "seed", "seed")
     models: Path = field(
         default=Path(__file__).parent / "pretrained",
         metadata={"help": "folder with <preset>_{qnet,predictor,selector}.pt"},
@@ -383,7 +388,7 @@ class EvaluateSettings:
         default="",
         metadata={"help": "where cells run: local (process pool) or ray; '' = in this process"},
     )
-    address: str = _ray_address()
+    ray_address: str = _ray_address()
     workers: int = field(default=0, metadata={"help": "processes / local Ray CPUs (0 = all)"})
     cells: str = field(
         default="",
@@ -413,7 +418,6 @@ def evaluate(settings: EvaluateSettings) -> int:
         Cell,
         SweepError,
         SweepInterrupted,
-        SweepSettings,
         cell_jobs,
         run_cached,
         run_cell,
@@ -429,12 +433,7 @@ def evaluate(settings: EvaluateSettings) -> int:
             raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
     xs = _parse_list(settings.x, "x", float)
     cells = [Cell(settings.preset, settings.faults, x, c) for x in xs for c in controllers]
-    sweep_settings = SweepSettings(
-        replicas=settings.replicas,
-        seed=settings.seed,
-        period_days=settings.days,
-        backend=settings.backend,
-    )
+    sweep_settings = SweepSettings(**_options(settings, SweepSettings))
     models = model_paths(settings.models, settings.preset)
     if len(cells) == 1 and not settings.engine and not settings.cells:
         records = {cells[0].name: run_cell(cells[0], models, sweep_settings)}
@@ -447,7 +446,7 @@ def evaluate(settings: EvaluateSettings) -> int:
                     dataclasses.asdict(sweep_settings),
                     workers=settings.workers or None,
                     engine=settings.engine or "local",
-                    address=settings.address or None,
+                    address=settings.ray_address or None,
                     desc="evaluate",
                 )
             except SweepError as err:
@@ -497,7 +496,7 @@ class ReproduceSettings:
         default="", metadata={"help": "folder of trained parts, reused or filled ('' = OUT/models)"}
     )
     quick: bool = field(default=False, metadata={"help": "tiny budgets, for tests"})
-    replicas: int = field(default=3, metadata={"help": "buildings per cell"})
+    replicas: int = _flag(ReproduceBudgets, "replicas", "buildings per cell")
     seed: int = field(default=0, metadata={"help": "seed"})
     workers: int = field(
         default=0, metadata={"help": "sweep processes / local Ray CPUs (0 = every core)"}
@@ -505,16 +504,17 @@ class ReproduceSettings:
     engine: str = field(
         default="local", metadata={"help": "where sweep cells run: local (process pool) or ray"}
     )
-    address: str = _ray_address()
-    dqn_frames: int = field(
-        default=200_000, metadata={"help": "DQN budget per preset on the RC building"}
+    ray_address: str = _ray_address()
+    dqn_frames: int = _flag(
+        ReproduceBudgets, "dqn_frames", "DQN budget per preset on the RC building"
     )
-    finetune_frames: int = field(
-        default=100_000,
-        metadata={"help": "other backends: fine-tuning of the RC DQN on them (0 = use as is)"},
+    finetune_frames: int = _flag(
+        ReproduceBudgets,
+        "finetune_frames",
+        "other backends: fine-tuning of the RC DQN on them (0 = use as is)",
     )
-    mal_seeds: int = field(
-        default=3, metadata={"help": "seeds of the model-assisted table (SEED, SEED + 1, ...)"}
+    mal_seeds: int = _flag(
+        ReproduceBudgets, "mal_seeds", "seeds of the model-assisted table (SEED, SEED + 1, ...)"
     )
 
 
@@ -532,14 +532,7 @@ def reproduce(settings: ReproduceSettings) -> int:
         raise ValueError(f"--engine must be one of {ENGINES}, got {settings.engine!r}")
     if settings.mal_seeds < 1:
         raise ValueError(f"--mal-seeds must be >= 1, got {settings.mal_seeds}")
-    always = ("table", "backend", "out")
-    argv = " ".join(
-        f"--{f.name.replace('_', '-')}"
-        + ("" if isinstance(getattr(settings, f.name), bool) else f" {getattr(settings, f.name)}")
-        for f in dataclasses.fields(settings)
-        if f.name in always or getattr(settings, f.name) != f.default
-    )
-    command = f"torchrl-hvac reproduce {argv}".strip()
+    command = _command_line("reproduce", settings, always=("table", "backend", "out"))
     reports = []
     if settings.table in ("faults", "all"):
         results = run(
@@ -551,7 +544,7 @@ def reproduce(settings: ReproduceSettings) -> int:
             seed=settings.seed,
             workers=settings.workers or None,
             engine=settings.engine,
-            address=settings.address or None,
+            address=settings.ray_address or None,
             dqn_frames=settings.dqn_frames,
             finetune_frames=settings.finetune_frames,
             command=command,
@@ -564,7 +557,7 @@ def reproduce(settings: ReproduceSettings) -> int:
             seeds=range(settings.seed, settings.seed + settings.mal_seeds),
             workers=settings.workers or None,
             engine=settings.engine,
-            address=settings.address or None,
+            address=settings.ray_address or None,
             quick=settings.quick,
             command=command,
         )
@@ -595,23 +588,29 @@ class TrainMALSettings:
         metadata={"help": "mal, ssl, ru, distillation or labelled_only"},
     )
     samples: int = field(default=0, metadata={"help": "use only the first N windows (0 = all)"})
-    fault_p: float = field(default=0.1, metadata={"help": "IID faults in training histories"})
-    iterations: int = field(default=2000, metadata={"help": "redirected-updating iterations"})
-    outer_lr: float = field(default=0.5, metadata={"help": "eta_1, step of Phi toward Theta'"})
-    inner_lr: float = field(default=0.3, metadata={"help": "eta_2, synthetic gradient step"})
-    sign: int = field(default=1, metadata={"help": "+1 corrected, -1 the paper's printed sign"})
+    fault_p: float = _flag(ModelAssistedConfig, "fault_p", "IID faults in training histories")
+    ssl_rounds: int = _flag(
+        ModelAssistedConfig, "ssl_rounds", "stage 1: passes over the k masked-reading tasks"
+    )
+    ssl_task_epochs: int = _flag(
+        ModelAssistedConfig, "ssl_task_epochs", "stage 1: epochs per task and pass"
+    )
+    iterations: int = _flag(ModelAssistedConfig, "iterations", "redirected-updating iterations")
+    outer_lr: float = _flag(ModelAssistedConfig, "outer_lr", "eta_1, step of Phi toward Theta'")
+    inner_lr: float = _flag(ModelAssistedConfig, "inner_lr", "eta_2, synthetic gradient step")
+    sign: int = _flag(ModelAssistedConfig, "sign", "+1 corrected, -1 the paper's printed sign")
     paper_rates: bool = field(
         default=False,
         metadata={"help": "the paper's stage-2 settings (eta_1 1e-4, eta_2 1e-6, l_ft 3 epochs)"},
     )
-    final_epochs: int = field(default=100, metadata={"help": "most fine-tuning epochs"})
-    seed: int = field(default=0, metadata={"help": "seed"})
+    final_epochs: int = _flag(ModelAssistedConfig, "final_epochs", "most fine-tuning epochs")
+    seed: int = _flag(ModelAssistedConfig, "seed", "seed")
 
 
 def train_mal(settings: TrainMALSettings) -> int:
-    from torchrl_hvac.modules import PredictorConfig, save_checkpoint
+    from torchrl_hvac.modules import save_checkpoint
     from torchrl_hvac.trainers.data import load_data
-    from torchrl_hvac.trainers.model_assisted import ModelAssistedConfig, ModelAssistedTrainer
+    from torchrl_hvac.trainers.model_assisted import ModelAssistedTrainer
     from torchrl_hvac.trainers.predictor import predictor_rmse
 
     data, meta = load_data(settings.data)
@@ -623,22 +622,17 @@ def train_mal(settings: TrainMALSettings) -> int:
     if settings.samples:
         samples = samples[: settings.samples]
     n_zones, k = _window_shape(samples)
-    options = dict(
-        network=PredictorConfig(n_zones=n_zones, k=k),
-        fault_p=settings.fault_p,
-        final_epochs=settings.final_epochs,
-        sign=settings.sign,
-        seed=settings.seed,
-    )
-    if settings.paper_rates:
-        config = ModelAssistedConfig.paper(**options)
-    else:
-        config = ModelAssistedConfig(
-            iterations=settings.iterations,
-            outer_lr=settings.outer_lr,
-            inner_lr=settings.inner_lr,
-            **options,
+    options = {
+        **_options(settings, ModelAssistedConfig),
+        "network": PredictorConfig(n_zones=n_zones, k=k),
+    }
+    if settings.paper_rates:  # the paper's stage-2 rates replace the flags' (their defaults)
+        stage_2 = ("iterations", "outer_lr", "inner_lr")
+        config = ModelAssistedConfig.paper(
+            **{name: value for name, value in options.items() if name not in stage_2}
         )
+    else:
+        config = ModelAssistedConfig(**options)
     started = time.perf_counter()
     result = ModelAssistedTrainer(samples, config).train(settings.strategy)
     metrics = {
@@ -670,6 +664,25 @@ def train_mal(settings: TrainMALSettings) -> int:
     return 0
 
 
+def _command_line(name: str, settings, always: Sequence[str] = ()) -> str:
+    """The command that reruns ``settings``: the flags in ``always`` and those not at their
+    default (a ``store_true`` flag only when set), recorded in reports."""
+    words = [f"torchrl-hvac {name}"]
+    for f in dataclasses.fields(settings):
+        value = getattr(settings, f.name)
+        if isinstance(value, bool):
+            if value:
+                words.append(f"--{f.name.replace('_', '-')}")
+        elif f.name in always or value != f.default:
+            words.append(f"--{f.name.replace('_', '-')} {value}")
+    return " ".join(words)
+
+
+def _log_dir(out: Path) -> Path:
+    """Where a trainer writing checkpoint ``out`` logs: ``<out's folder>/<out's stem>_logs``."""
+    return out.parent / f"{out.stem}_logs"
+
+
 def _window_shape(samples) -> tuple[int, int]:
     """``(n_zones, k)`` of collected windows."""
     k, features = samples.get(keys.HISTORY_STATES).shape[-2:]
@@ -684,21 +697,26 @@ class PretrainSettings:
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
     backend: str = field(default="rc", metadata={"help": "simulator the ON-OFF data come from"})
     out: Path = field(
-        default=Path("torchrl_hvac/pretrained"), metadata={"help": "folder for weights + report"}
+        default=Path("runs/pretrained"), metadata={"help": "folder for weights + report"}
     )
-    start: str = field(default="07-01", metadata={"help": "first training day, MM-DD"})
-    days: int = field(default=8, metadata={"help": "training days"})
-    eval_days: int = field(default=7, metadata={"help": "evaluation days from 08-01"})
-    selector_epochs: int = field(default=50, metadata={"help": "selector epochs"})
+    overwrite_shipped: bool = field(
+        default=False,
+        metadata={
+            "help": "allow --out to be the package's own pretrained folder (make pretrained)"
+        },
+    )
+    start: str = _flag(TrainingData, "start", "first training day, MM-DD")
+    days: int = _flag(TrainingData, "days", "training days")
+    eval_days: int = _flag(TrainingData, "eval_days", "evaluation days from 08-01")
+    selector_epochs: int = _flag(SelectorTrainingConfig, "epochs", "selector epochs")
     seed: int = field(default=0, metadata={"help": "seed of training (evaluation: seed + 1)"})
 
 
 def pretrain(settings: PretrainSettings) -> int:
     from torchrl_hvac.trainers.pretrain import pretrain as run
 
-    command = "torchrl-hvac pretrain " + " ".join(
-        f"--{f.name.replace('_', '-')} {getattr(settings, f.name)}"
-        for f in dataclasses.fields(settings)
+    command = _command_line(
+        "pretrain", settings, always=[f.name for f in dataclasses.fields(settings)]
     )
     report = run(
         settings.preset,
@@ -710,6 +728,7 @@ def pretrain(settings: PretrainSettings) -> int:
         seed=settings.seed,
         backend=settings.backend,
         command=command,
+        overwrite_shipped=settings.overwrite_shipped,
     )
     print(
         f"{settings.preset}: predictor RMSE clean (K) "

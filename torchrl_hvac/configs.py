@@ -147,6 +147,29 @@ class QNetConfig:
 # Supervised training of the predictor and the selector.
 
 
+@dataclass(frozen=True)
+class TrainingData:
+    """The ON-OFF data the predictor and the selector learn from, and the week they are
+    measured on.
+
+    Keyword Args:
+        start: first training day, MM-DD (before August, the test month). Defaults to
+            ``"07-01"``.
+        days: training days (the paper's 8). Defaults to ``8``.
+        k: history window, minutes. Defaults to ``PredictorConfig.k`` (``20``).
+        stride: minutes between windows. Defaults to ``2``.
+        eval_start: first day of the measurement week. Defaults to ``"08-01"``.
+        eval_days: days measured. Defaults to ``7``.
+    """
+
+    start: str = "07-01"
+    days: int = 8
+    k: int = PredictorConfig.k
+    stride: int = 2
+    eval_start: str = "08-01"
+    eval_days: int = 7
+
+
 @dataclass
 class PredictorTrainingConfig:
     """How :func:`~torchrl_hvac.trainers.predictor.train_predictor` trains; the defaults are the
@@ -307,7 +330,8 @@ class DQNConfig:
             or ``"ray"`` (``RayCollector``: ``num_collectors`` Ray actors, local or on the
             cluster at ``ray_address``); each worker simulates ``num_envs / num_collectors``
             buildings, seeded ``seed + i``. Defaults to ``"single"``.
-        num_collectors: workers of the ``"multi"`` and ``"ray"`` collectors. Defaults to ``1``.
+        num_collectors: workers of the ``"multi"`` and ``"ray"`` collectors (``"single"``
+            ignores it). Defaults to ``2``.
         ray_address: the Ray cluster of ``collector="ray"``; ``None`` starts a local Ray
             instance (loopback, one CPU per collector). Defaults to ``None``.
         log_dir: folder for logs and checkpoints. Defaults to ``Path("runs/dqn")``.
@@ -343,7 +367,7 @@ class DQNConfig:
     seed: int = 0
     init_qnet: Path | None = None
     collector: str = "single"
-    num_collectors: int = 1
+    num_collectors: int = 2
     ray_address: str | None = None
     log_dir: Path = field(default_factory=lambda: Path("runs/dqn"))
     logger: str = "csv"
@@ -587,3 +611,22 @@ class SweepSettings:
     period_start: str = "08-01"
     period_days: int = 31
     backend: str = "rc"
+
+
+@dataclass(frozen=True)
+class ReproduceBudgets:
+    """What ``torchrl-hvac reproduce`` spends where the paper's tables need training.
+
+    Keyword Args:
+        dqn_frames: DQN frames per preset on the RC building. Defaults to
+            ``DQNConfig.total_frames`` (``200_000``).
+        finetune_frames: other backends fine-tune the RC DQN for this many frames (``0`` uses
+            it as is). Defaults to ``100_000``.
+        replicas: buildings per sweep cell. Defaults to ``SweepSettings.replicas`` (``3``).
+        mal_seeds: seeds of the model-assisted table. Defaults to ``3``.
+    """
+
+    dqn_frames: int = DQNConfig.total_frames
+    finetune_frames: int = 100_000
+    replicas: int = SweepSettings.replicas
+    mal_seeds: int = 3

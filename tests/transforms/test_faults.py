@@ -225,3 +225,42 @@ def test_fault_zone_outside_the_building():
     env = TransformedEnv(building(), SensorFault(IIDFault(0.1, zones=(7,))))
     with pytest.raises(ValueError, match=r"fault zones \(7,\) must lie in \[0, 4\)"):
         env.reset()
+
+
+def test_fault_state_lives_in_registered_buffers():
+    from torchrl.envs import TransformedEnv
+
+    from torchrl_hvac.transforms import DriftFault, StuckFault
+
+    transform = SensorFault(
+        ContinuousFault(0.2, 5, hold=True), StuckFault(0.2, 3), DriftFault(1.0), seed=0
+    )
+    env = TransformedEnv(building((2,)), transform)
+    env.rollout(2)
+    state = transform.state_dict()
+    assert {
+        "models.0._remaining",
+        "models.0._value",
+        "models.1._last_good",
+        "models.2._minutes",
+    } <= set(state)
+    assert state["models.2._minutes"].shape == (2, 1) and (state["models.2._minutes"] == 31).all()
+    # .to() moves them with the transform (to another dtype here: there is no GPU to move to)
+    transform.models[2].to(torch.float64)
+    assert transform.models[2]._minutes.dtype == torch.float64
+
+
+def test_fault_model_and_estimate_hooks_are_abstract():
+    from torchrl_hvac.transforms import FaultModel
+    from torchrl_hvac.transforms.selector import EstimateTransform
+
+    class NoApply(FaultModel):
+        pass
+
+    class NoEstimate(EstimateTransform):
+        pass
+
+    with pytest.raises(TypeError, match="abstract method apply"):
+        NoApply()
+    with pytest.raises(TypeError, match="abstract method estimate"):
+        NoEstimate(in_keys=[], out_keys=[])

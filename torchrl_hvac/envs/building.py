@@ -20,6 +20,7 @@ partial resets. A backend implements:
 
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass
 
@@ -286,8 +287,10 @@ class BuildingEnv(EnvBase):
 
     # -- backend hooks -----------------------------------------------------------------------
 
+    @abc.abstractmethod
     def _physics_reset(self, index: torch.Tensor, temperature_c: torch.Tensor) -> None:
-        raise NotImplementedError(f"{type(self).__name__} must implement _physics_reset")
+        """Restarts the buildings at flat positions ``index`` with every thermal node at
+        ``temperature_c`` ``[len(index), n]``."""
 
     def _physics_block(
         self, levels: torch.Tensor, airflow_kg_per_s: torch.Tensor, minute: torch.Tensor
@@ -311,8 +314,9 @@ class BuildingEnv(EnvBase):
             f"{type(self).__name__} must implement _physics_block or _physics_step"
         )
 
+    @abc.abstractmethod
     def _physics_temperature(self) -> torch.Tensor:
-        raise NotImplementedError(f"{type(self).__name__} must implement _physics_temperature")
+        """The zone temperatures now, ``[N, n]`` °C."""
 
     def _release(self) -> None:
         """Frees what the backend holds outside Python (processes, libraries, files); a no-op

@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from torchrl_hvac._io import atomic_write, versions, write_json
+from torchrl_hvac.configs import ReproduceBudgets
 from torchrl_hvac.distributed import FileArg
 from torchrl_hvac.evaluation.paper import PAPER_MAL
 from torchrl_hvac.evaluation.plots import pyplot, save_figure
@@ -334,7 +335,7 @@ def reproduce_mal(
     out: str | Path,
     *,
     backend: str = "rc",
-    seeds=(0, 1, 2),
+    seeds=tuple(range(ReproduceBudgets.mal_seeds)),
     workers: int | None = None,
     engine: str = "local",
     address: str | None = None,

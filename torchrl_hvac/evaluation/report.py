@@ -20,6 +20,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from torchrl_hvac._io import atomic_write, versions, write_json
+from torchrl_hvac.configs import ReproduceBudgets
 from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation.evaluate import CONTROLLERS, LearnedParts, evaluate
 from torchrl_hvac.evaluation.paper import PAPER_TABLES
@@ -297,8 +298,8 @@ def train_controller(
     *,
     backend: str = "rc",
     seed: int = 0,
-    dqn_frames: int = 200_000,
-    finetune_frames: int = 100_000,
+    dqn_frames: int = ReproduceBudgets.dqn_frames,
+    finetune_frames: int = ReproduceBudgets.finetune_frames,
     quick: bool = False,
     progress: bool = True,
 ) -> Path:
@@ -324,10 +325,10 @@ def train_controller(
                     preset=preset,
                     backend="rc",
                     total_frames=2 * 384 if quick else dqn_frames,
-                    init_random_frames=0 if quick else 2_000,
+                    init_random_frames=0 if quick else DQNConfig.init_random_frames,
                     eps_frames=384 if quick else dqn_frames // 2,
-                    eval_interval=384 if quick else 10_000,
-                    eval_days=1 if quick else 7,
+                    eval_interval=384 if quick else DQNConfig.eval_interval,
+                    eval_days=1 if quick else DQNConfig.eval_days,
                     seed=seed,
                 ),
             )
@@ -344,7 +345,7 @@ def train_controller(
                 init_random_frames=0,
                 eps_init=0.2,
                 eps_frames=max(1, frames // 2),
-                eval_interval=384 if quick else 10_000,
+                eval_interval=384 if quick else DQNConfig.eval_interval,
                 eval_days=1 if quick else 3,
                 seed=seed,
             )
@@ -366,13 +367,13 @@ def reproduce(
     backend: str = "rc",
     models: str | Path | None = None,
     quick: bool = False,
-    replicas: int = 3,
+    replicas: int = ReproduceBudgets.replicas,
     seed: int = 0,
     workers: int | None = None,
     engine: str = "local",
     address: str | None = None,
-    dqn_frames: int = 200_000,
-    finetune_frames: int = 100_000,
+    dqn_frames: int = ReproduceBudgets.dqn_frames,
+    finetune_frames: int = ReproduceBudgets.finetune_frames,
     command: str = "",
     progress: bool = True,
 ) -> dict:

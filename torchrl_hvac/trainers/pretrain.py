@@ -14,6 +14,7 @@ from pathlib import Path
 
 from torchrl_hvac import keys
 from torchrl_hvac._io import versions, write_json
+from torchrl_hvac.configs import TrainingData
 from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.modules import (
     OnOffController,
@@ -34,22 +35,25 @@ from torchrl_hvac.trainers.selector import (
     train_selector,
 )
 
-EVAL_START = "08-01"
+EVAL_START = TrainingData.eval_start
+#: The shipped weights' folder; :func:`pretrain` writes there only when told to.
+SHIPPED = Path(__file__).resolve().parent.parent / "pretrained"
 
 
 def pretrain(
     preset: str,
     out: str | Path,
     *,
-    start: str = "07-01",
-    days: int = 8,
-    eval_days: int = 7,
-    selector_epochs: int = 50,
-    predictor_epochs: int = 100,
+    start: str = TrainingData.start,
+    days: int = TrainingData.days,
+    eval_days: int = TrainingData.eval_days,
+    selector_epochs: int = SelectorTrainingConfig.epochs,
+    predictor_epochs: int = PredictorTrainingConfig.epochs,
     seed: int = 0,
     backend: str = "rc",
     command: str = "",
     progress: bool = True,
+    overwrite_shipped: bool = False,
 ) -> dict:
     """Trains and measures ``preset``'s predictor and selector; writes them under ``out``.
 
@@ -70,8 +74,19 @@ def pretrain(
         backend: the simulator the ON-OFF data come from. Defaults to ``"rc"``.
         command: the command line to record. Defaults to ``""``.
         progress: show progress bars. Defaults to ``True``.
+        overwrite_shipped: allow ``out`` to be the package's own ``pretrained`` folder
+            (``make pretrained`` does). Defaults to ``False``.
+
+    Raises:
+        ValueError: if ``out`` is the shipped weights' folder and ``overwrite_shipped`` is not
+            set.
     """
     out = Path(out)
+    if out.resolve() == SHIPPED and not overwrite_shipped:
+        raise ValueError(
+            f"{str(out)!r} holds the package's shipped weights; write elsewhere, or pass "
+            "overwrite_shipped=True (--overwrite-shipped) to replace them"
+        )
     started = time.perf_counter()
     runs = {}
     for name, period, run_seed in (

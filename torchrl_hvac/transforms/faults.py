@@ -39,8 +39,11 @@ state while its reading is NaN.
 
 from __future__ import annotations
 
+import abc
+
 import torch
 from tensordict import TensorDictBase
+from torch import nn
 from torchrl.data import Binary, Composite
 from torchrl.envs import Transform
 from torchrl.envs.transforms.utils import _get_reset
@@ -68,39 +71,48 @@ def _check_range(low: float, high: float) -> tuple[float, float]:
     return float(low), float(high)
 
 
-class FaultModel:
+class FaultModel(nn.Module, abc.ABC):
     """Base of the fault models: per-(building, zone) state and one ``apply`` per minute.
 
-    Subclasses implement ``apply(reading, truth, generator) -> (reading, faulty)``, where
-    ``reading`` is what the sensors say so far this minute (other models may already have
-    corrupted it) and ``truth`` the true temperatures, both ``[N, n]``. State tensors are
-    ``[N, n]`` and reset with :meth:`reset`.
+    Subclasses implement :meth:`apply`. A model is an ``nn.Module`` whose state tensors are
+    registered buffers (``[N, ...]``, first dimension the buildings, made in
+    :meth:`_allocate` with :meth:`_state`), so ``state_dict()``, ``.to()`` and copies into
+    ``ParallelEnv`` workers carry them; :meth:`reset` clears them per building.
 
     Keyword Args:
         zones: zone indices this model may corrupt, or ``None`` for all. Defaults to ``None``.
     """
 
     def __init__(self, *, zones: tuple[int, ...] | None = None):
+        super().__init__()
         self.zones = None if zones is None else tuple(int(z) for z in zones)
-        self._mask = None
+        self.register_buffer("_mask", None, persistent=False)
+        self._state_names: list[str] = []
 
     def bind(self, n_buildings: int, n_zones: int) -> None:
         """Allocates state for ``n_buildings × n_zones`` sensors."""
         if self.zones is not None and any(not 0 <= z < n_zones for z in self.zones):
             raise ValueError(f"fault zones {self.zones} must lie in [0, {n_zones})")
-        self._mask = torch.zeros(n_zones, dtype=torch.bool)
-        self._mask[list(range(n_zones)) if self.zones is None else list(self.zones)] = True
+        mask = torch.zeros(n_zones, dtype=torch.bool)
+        mask[list(range(n_zones)) if self.zones is None else list(self.zones)] = True
+        self._mask = mask
         self._allocate(n_buildings, n_zones)
 
     def _allocate(self, n_buildings: int, n_zones: int) -> None:
-        """Creates the state tensors."""
+        """Creates the state buffers with :meth:`_state` (stateless models have none)."""
+
+    def _state(self, name: str, value: torch.Tensor) -> None:
+        """Registers (or replaces) the state buffer ``name``."""
+        if name not in self._state_names:
+            self._state_names.append(name)
+        self.register_buffer(name, value)
 
     def reset(self, index: torch.Tensor) -> None:
         """Clears the state of the buildings at flat positions ``index``."""
 
     def state(self) -> dict[str, torch.Tensor]:
         """The per-building state tensors (first dimension: buildings)."""
-        return {k: v for k, v in vars(self).items() if k != "_mask" and torch.is_tensor(v)}
+        return {name: getattr(self, name) for name in self._state_names}
 
     def restore(self, state: dict[str, torch.Tensor], keep: torch.Tensor) -> None:
         """Puts back ``state`` for the buildings where ``keep`` ``[N]`` is True."""
@@ -108,8 +120,18 @@ class FaultModel:
             new = getattr(self, name)
             setattr(self, name, torch.where(keep.view(-1, *[1] * (old.dim() - 1)), old, new))
 
-    def apply(self, reading, truth, generator):
-        raise NotImplementedError
+    @abc.abstractmethod
+    def apply(
+        self, reading: torch.Tensor, truth: torch.Tensor, generator: torch.Generator
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """One minute: ``(reading, faulty)``, both ``[N, n]``.
+
+        ``reading`` is what the sensors say so far this minute (other models may already have
+        corrupted it), ``truth`` the true temperatures; draws come from ``generator``.
+        """
+
+    def forward(self, reading, truth, generator):
+        return self.apply(reading, truth, generator)
 
     def apply_block(self, reading, truth, generator):
         """``apply`` over a block of minutes: ``reading``, ``truth`` ``[N, T, n]``, in time
@@ -121,7 +143,9 @@ class FaultModel:
         return faulty & self._mask
 
     def __repr__(self) -> str:
-        settings = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_"))
+        settings = ", ".join(
+            f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_") and k != "training"
+        )
         return f"{type(self).__name__}({settings})"
 
 
@@ -170,7 +194,7 @@ class _EpisodicFault(FaultModel):
         self.duration = _check_duration(duration)
 
     def _allocate(self, n_buildings, n_zones):
-        self._remaining = torch.zeros(n_buildings, n_zones, dtype=torch.int64)
+        self._state("_remaining", torch.zeros(n_buildings, n_zones, dtype=torch.int64))
 
     def reset(self, index):
         self._remaining = self._remaining.index_fill(0, index, 0)
@@ -209,7 +233,7 @@ class ContinuousFault(_EpisodicFault):
 
     def _allocate(self, n_buildings, n_zones):
         super()._allocate(n_buildings, n_zones)
-        self._value = torch.zeros(n_buildings, n_zones)
+        self._state("_value", torch.zeros(n_buildings, n_zones))
 
     def apply(self, reading, truth, generator):
         draw = torch.rand(2, *reading.shape, generator=generator)
@@ -234,7 +258,7 @@ class StuckFault(_EpisodicFault):
 
     def _allocate(self, n_buildings, n_zones):
         super()._allocate(n_buildings, n_zones)
-        self._last_good = torch.full((n_buildings, n_zones), float("nan"))
+        self._state("_last_good", torch.full((n_buildings, n_zones), float("nan")))
 
     def reset(self, index):
         super().reset(index)
@@ -333,7 +357,7 @@ class DriftFault(FaultModel):
         self.rate_per_hour = float(rate_per_hour)
 
     def _allocate(self, n_buildings, n_zones):
-        self._minutes = torch.zeros(n_buildings, 1)
+        self._state("_minutes", torch.zeros(n_buildings, 1))
 
     def reset(self, index):
         self._minutes = self._minutes.index_fill(0, index, 0.0)
@@ -386,7 +410,7 @@ class SensorFault(Transform):
         for model in models:
             if not isinstance(model, FaultModel):
                 raise TypeError(f"SensorFault takes FaultModel instances, got {model!r}")
-        self.models = list(models)
+        self.models = nn.ModuleList(models)  # their state buffers travel with the transform
         self.generator = torch.Generator()
         # One stream per model, so that the order in which a block is corrupted (model by
         # model over T minutes) cannot change what each model draws.

@@ -8,6 +8,8 @@ between the raw reading and the predictor's ``("proposal","predicted")``.
 
 from __future__ import annotations
 
+import abc
+
 import torch
 from tensordict import TensorDictBase
 from torch import nn
@@ -86,7 +88,7 @@ def select(
     return use_predicted, torch.where(use_predicted, predicted, reading)
 
 
-class EstimateTransform(Transform):
+class EstimateTransform(Transform, metaclass=abc.ABCMeta):
     """Base of the transforms that choose the controller's estimate per zone.
 
     Subclasses implement :meth:`estimate` ``(tensordict) -> (use_other [*B, n] bool,
@@ -94,8 +96,9 @@ class EstimateTransform(Transform):
     ``("estimate","zone_temperature")`` on every step and reset, and declares their specs.
     """
 
+    @abc.abstractmethod
     def estimate(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
-        raise NotImplementedError
+        """``(use_other [*B, n] bool, estimate [*B, n])`` for one observation."""
 
     def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
         use_other, estimate = self.estimate(tensordict)
