@@ -60,3 +60,34 @@ def test_periods():
         Period(start="12-30", days=5)
     with pytest.raises(ValueError, match="positive integer"):
         Period(days=0)
+
+
+def test_the_presets_data_layer_imports_no_backend_and_nothing_imports_inside_functions():
+    """The data (presets.py) is imported by the backends; the factory imports the backends.
+    Nothing in envs/ needs a function-local import of the package to break a circle."""
+    import ast
+    from pathlib import Path
+
+    import torchrl_hvac.envs as envs
+
+    folder = Path(envs.__file__).parent
+    top_level = {}
+    for path in folder.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        top_level[path.stem] = {
+            node.module for node in tree.body if isinstance(node, ast.ImportFrom) and node.module
+        }
+        for function in ast.walk(tree):
+            if isinstance(function, ast.FunctionDef | ast.AsyncFunctionDef):
+                for node in ast.walk(function):
+                    if isinstance(node, ast.ImportFrom) and (node.module or "").startswith(
+                        "torchrl_hvac"
+                    ):
+                        raise AssertionError(f"{path.name}:{node.lineno} imports {node.module}")
+    backends = {
+        "torchrl_hvac.envs.energyplus",
+        "torchrl_hvac.envs.fmu",
+        "torchrl_hvac.envs.factory",
+    }
+    assert not top_level["presets"] & backends
+    assert backends - {"torchrl_hvac.envs.factory"} <= top_level["factory"]

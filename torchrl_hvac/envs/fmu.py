@@ -29,9 +29,11 @@ import numpy as np
 import torch
 
 from torchrl_hvac.envs.building import BuildingConfig, BuildingEnv
+from torchrl_hvac.envs.fmu_export import build_rc_fmu
 from torchrl_hvac.envs.period import Period
+from torchrl_hvac.envs.rc import gain_tables
 from torchrl_hvac.envs.tariff import TimeOfUseTariff
-from torchrl_hvac.envs.weather import MINUTES_PER_YEAR, Weather
+from torchrl_hvac.envs.weather import MINUTES_PER_YEAR, Weather, load_weather
 
 #: Signals the env can feed to FMU inputs: name -> what it is.
 WEATHER_SIGNALS = {
@@ -449,15 +451,10 @@ def rc_fmu_env(
             :func:`~torchrl_hvac.envs.fmu_export.build_rc_fmu`. Defaults to ``None``.
         **kwargs: the rest of :class:`FMUBuildingEnv`'s options (weather, period, ...).
     """
-    from torchrl_hvac.envs.fmu_export import build_rc_fmu
-    from torchrl_hvac.envs.period import Period as PeriodType
-    from torchrl_hvac.envs.rc import gain_tables
-    from torchrl_hvac.envs.weather import load_weather
-
     n = parameters.n_zones
     path = Path(fmu) if fmu is not None else build_rc_fmu(parameters, name)
     weather = load_weather(kwargs.pop("weather", None))
-    period = PeriodType.parse(kwargs.get("period", "train"))
+    period = Period.parse(kwargs.get("period", "train"))
     solar, internal = gain_tables(parameters, weather, period)
     boundary = {}
     for i in range(n):

@@ -40,6 +40,7 @@ from xml.sax.saxutils import quoteattr
 
 import torchrl_hvac
 from torchrl_hvac._io import atomic_write
+from torchrl_hvac.envs.presets import PRESETS, preset_parameters
 from torchrl_hvac.envs.rc import AIR_HEAT_CAPACITY_J_PER_KG_K, RCParameters
 
 MODEL_IDENTIFIER = "rc_building"
@@ -392,8 +393,6 @@ def _compile(unpacked: Path, build: Path) -> None:
 
 def export_presets(folder: str | Path = ASSETS) -> list[Path]:
     """Writes the source FMU of every preset into ``folder/<preset>/`` (what is committed)."""
-    from torchrl_hvac.envs.presets import PRESETS, preset_parameters
-
     written = []
     for preset in PRESETS:
         target = Path(folder) / preset

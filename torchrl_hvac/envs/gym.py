@@ -15,6 +15,7 @@ import torch
 from tensordict import TensorDict
 
 from torchrl_hvac import keys
+from torchrl_hvac.envs.factory import make_building
 from torchrl_hvac.gym_ids import GYM_IDS, register_gym_envs  # noqa: F401  (re-exported)
 
 #: The observation vector, in order, with the physical bounds of each entry.
@@ -57,8 +58,6 @@ class GymBuildingEnv(gymnasium.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, preset: str = "four_zone", **kwargs: Any):
-        from torchrl_hvac.envs.presets import make_building
-
         if kwargs.get("batch_size", ()) not in ((), torch.Size()):
             raise ValueError(
                 f"the gymnasium adapter is unbatched, got batch_size={kwargs['batch_size']}"

@@ -1,4 +1,8 @@
-"""Named buildings and :func:`make_building`, the one entry point to every backend.
+"""Named buildings: their geometry, constructions and RC parameters (the data layer).
+
+The backends read these (the EnergyPlus models and the FMU are generated from the same
+geometry); :func:`~torchrl_hvac.envs.make_building` in :mod:`torchrl_hvac.envs.factory` builds
+a named building on a backend. This module imports no backend.
 
 Both presets are a 10 m × 10 m, 3 m high single-storey office with 20 % glazing on every
 facade, built from the same constructions (:class:`Constructions`):
@@ -14,25 +18,17 @@ The RC parameters are derived from the geometry by :func:`zone_from_geometry`; s
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 
-import torch
-
-from torchrl_hvac.envs.building import BuildingConfig, BuildingEnv
-from torchrl_hvac.envs.period import Period
 from torchrl_hvac.envs.rc import (
     AIR_HEAT_CAPACITY_J_PER_KG_K,
-    RCBuildingEnv,
     RCParameters,
     Window,
     ZoneParameters,
 )
-from torchrl_hvac.envs.tariff import TimeOfUseTariff
-from torchrl_hvac.envs.weather import Weather
 
 AIR_DENSITY_KG_PER_M3 = 1.2
 PRESETS = ("single_zone", "four_zone")
-BACKENDS = ("rc", "fmu", "energyplus")
 
 
 @dataclass(frozen=True)
@@ -125,103 +121,3 @@ def preset_parameters(preset: str, constructions: Constructions | None = None) -
         ring = tuple((i, (i + 1) % 4, partition) for i in range(4))
         return RCParameters(zones=zones, adjacency=ring)
     raise ValueError(f"unknown building preset {preset!r}: expected one of {list(PRESETS)}")
-
-
-def make_building(
-    preset: str = "four_zone",
-    backend: str = "rc",
-    batch_size: tuple[int, ...] | torch.Size = (),
-    period: str | Period = "train",
-    weather: str | Weather | None = None,
-    seed: int | None = None,
-    *,
-    tariff: TimeOfUseTariff | None = None,
-    step_minutes: int | None = None,
-    **overrides,
-) -> BuildingEnv:
-    """Builds a named building on a simulation backend.
-
-    Args:
-        preset: ``"single_zone"`` or ``"four_zone"``. Defaults to ``"four_zone"``.
-        backend: the simulator. Defaults to ``"rc"``.
-        batch_size: the batch of buildings simulated together. Defaults to ``()``.
-        period: ``"train"`` (one day from a random start in June-September), ``"august"``
-            (August 1-31) or a :class:`~torchrl_hvac.envs.Period`. Defaults to ``"train"``.
-        weather: a name from :func:`~torchrl_hvac.envs.weather.weather_names`, an EPW path or a
-            :class:`~torchrl_hvac.envs.weather.Weather`. Defaults to Fresno, CA TMY3.
-        seed: seed of the env's own generator. Defaults to ``None``.
-
-    Keyword Args:
-        tariff: the electricity price. Defaults to :class:`TimeOfUseTariff` ``()``.
-        step_minutes: T, the simulated minutes of one step (its per-minute series under
-            ``"minutes"``); ``1`` for per-minute policies such as the ON-OFF thermostat.
-            Defaults to ``None``: the control step, ``control_step_minutes`` (15).
-        **overrides: fields of :class:`~torchrl_hvac.envs.building.BuildingConfig` (e.g.
-            ``comfort_low_c=20.0``) or of :class:`~torchrl_hvac.envs.rc.RCParameters` (e.g.
-            ``cooling_cop=4.0``).
-
-    Raises:
-        ValueError: for an unknown preset, backend, weather or override; messages list the
-            valid values.
-
-    Examples:
-        >>> env = make_building("single_zone", period="august", seed=0)
-        >>> env.reset()["time", "hour_of_day"]
-        tensor([0.])
-    """
-    if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}: expected one of {list(BACKENDS)}")
-    parameters = preset_parameters(preset)
-    config_fields = {f.name for f in fields(BuildingConfig)}
-    parameter_fields = {f.name for f in fields(RCParameters)} - {"zones"}
-    unknown = set(overrides) - config_fields - parameter_fields
-    if unknown:
-        raise ValueError(
-            f"unknown building option(s) {sorted(unknown)}: expected fields of BuildingConfig "
-            f"{sorted(config_fields)} or RCParameters {sorted(parameter_fields)}"
-        )
-    config = BuildingConfig(**{k: v for k, v in overrides.items() if k in config_fields})
-    parameters = replace(
-        parameters, **{k: v for k, v in overrides.items() if k in parameter_fields}
-    )
-    common = dict(
-        weather=weather,
-        tariff=tariff,
-        period=period,
-        config=config,
-        batch_size=batch_size,
-        seed=seed,
-        step_minutes=step_minutes,
-    )
-    if backend == "energyplus":
-        return _energyplus_building(preset, parameters, overrides, common)
-    if backend == "fmu":
-        from torchrl_hvac.envs.fmu import rc_fmu_env
-
-        return rc_fmu_env(parameters, name=f"torchrl_hvac_{preset}", **common)
-    return RCBuildingEnv(parameters, **common)
-
-
-#: RCParameters fields the EnergyPlus backend takes (its physics is EnergyPlus's own).
-ENERGYPLUS_PARAMETERS = ("cooling_cop", "fan_power_w_per_kg_per_s")
-
-
-def _energyplus_building(preset, parameters, overrides, common):
-    from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv
-    from torchrl_hvac.envs.energyplus_model import ASSETS, zone_names
-
-    physics = {f.name for f in fields(RCParameters)} - {"zones"} - set(ENERGYPLUS_PARAMETERS)
-    unsupported = sorted(set(overrides) & physics)
-    if unsupported:
-        raise ValueError(
-            f"{unsupported} are RC-model parameters; the energyplus backend takes only "
-            f"{list(ENERGYPLUS_PARAMETERS)} (edit the epJSON model for the rest)"
-        )
-    return EnergyPlusBuildingEnv(
-        ASSETS / f"{preset}.epJSON",
-        zones=zone_names(preset),
-        max_airflow_kg_per_s=[z.max_airflow_kg_per_s for z in parameters.zones],
-        cooling_cop=parameters.cooling_cop,
-        fan_power_w_per_kg_per_s=parameters.fan_power_w_per_kg_per_s,
-        **common,
-    )
