@@ -190,7 +190,7 @@ def test_the_airflow_reaches_the_fmu_in_the_unit_asked(single_zone_fmu, signal):
     env = FMUBuildingEnv(single_zone_fmu, **_mapping(airflow_signal=signal))
     td = env.reset()
     env.step(td.set("action", torch.ones(1, dtype=torch.int64)))
-    written = env._instances[0].fmu.getReal([env._airflow_vr[0]])[0]
+    written = env._instances[0].fmu.getReal([env._vr.airflow[0]])[0]
     top = preset_parameters("single_zone").zones[0].max_airflow_kg_per_s
     assert written == pytest.approx(1.0 if signal == "fraction" else top, rel=1e-6)
     env.close()
@@ -223,3 +223,18 @@ def test_the_fault_tolerant_stack_passes_check_env_specs(step_minutes):
         check_env_specs(env, seed=0)
     finally:
         env.close()
+
+
+def test_the_mapping_is_checked_on_its_own_before_any_fmu_is_opened(tmp_path):
+    from torchrl_hvac.envs.fmu import FMUMapping
+
+    missing = tmp_path / "no_such.fmu"  # never opened: the mapping fails first
+    with pytest.raises(ValueError, match="one airflow input per zone temperature"):
+        FMUBuildingEnv(
+            missing, zone_temperatures=["a"], airflow_inputs=[], max_airflow_kg_per_s=[1]
+        )
+    with pytest.raises(ValueError, match=r"max_airflow_kg_per_s needs one value per zone \(2\)"):
+        FMUMapping(("a", "b"), ("u", "v"), (0.5,))
+    with pytest.raises(ValueError, match="needs one value per minute of the year"):
+        FMUMapping(("a",), ("u",), (0.5,), boundary_inputs={"q": [0.0] * 10})
+    assert FMUMapping(("a",), ("u",), (0.5,), initial_temperatures=["T0"]).initial == [["T0"]]

@@ -23,6 +23,7 @@ import difflib
 import shutil
 import zipfile
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -148,6 +149,165 @@ class _Instance:
                 self.fmu.freeInstance()
 
 
+@dataclass(frozen=True)
+class FMUMapping:
+    """How the env contract maps onto an FMU's variables, checked on its own (lengths, signal
+    names, units, boundary series) before any FMU is opened; :meth:`resolve` then checks the
+    names against an FMU and gives their value references. The keyword arguments of
+    :class:`FMUBuildingEnv` of the same names.
+    """
+
+    zone_temperatures: tuple[str, ...]
+    airflow_inputs: tuple[str, ...]
+    max_airflow_kg_per_s: tuple[float, ...]
+    airflow_signal: str = "kg_per_s"
+    supply_temperature_input: str | None = None
+    weather_inputs: Mapping[str, str] = field(default_factory=dict)
+    boundary_inputs: Mapping[str, np.ndarray | torch.Tensor] = field(default_factory=dict)
+    power_outputs: tuple[str, ...] = ()
+    initial_temperatures: Sequence[str | Sequence[str]] | None = None
+    start_values: Mapping[str, float | bool] = field(default_factory=dict)
+    temperature_unit: str = "degC"
+
+    def __post_init__(self):
+        n = len(self.zone_temperatures)
+        if n < 1 or len(self.airflow_inputs) != n:
+            raise ValueError(
+                f"give one airflow input per zone temperature, got {n} temperatures and "
+                f"{len(self.airflow_inputs)} airflow inputs"
+            )
+        if len(self.max_airflow_kg_per_s) != n:
+            raise ValueError(
+                f"max_airflow_kg_per_s needs one value per zone ({n}), got "
+                f"{len(self.max_airflow_kg_per_s)}"
+            )
+        if self.airflow_signal not in AIRFLOW_SIGNALS:
+            raise ValueError(
+                f"airflow_signal must be one of {AIRFLOW_SIGNALS}, got {self.airflow_signal!r}"
+            )
+        if self.temperature_unit not in TEMPERATURE_UNITS:
+            raise ValueError(
+                f"temperature_unit must be one of {list(TEMPERATURE_UNITS)}, "
+                f"got {self.temperature_unit!r}"
+            )
+        bad = {k: v for k, v in self.weather_inputs.items() if v not in WEATHER_SIGNALS}
+        if bad:
+            raise ValueError(
+                f"unknown weather signal(s) {bad}: expected one of {list(WEATHER_SIGNALS)}"
+            )
+        if self.initial_temperatures is not None and len(self.initial_temperatures) != n:
+            raise ValueError(
+                f"initial_temperatures needs one entry per zone ({n}), "
+                f"got {len(self.initial_temperatures)}"
+            )
+        for name, values in self.boundary_inputs.items():
+            if np.asarray(values).size != MINUTES_PER_YEAR:
+                raise ValueError(
+                    f"boundary input {name!r} needs one value per minute of the year "
+                    f"({MINUTES_PER_YEAR}), got {np.asarray(values).size}"
+                )
+
+    @property
+    def n_zones(self) -> int:
+        return len(self.zone_temperatures)
+
+    @property
+    def initial(self) -> list[list[str]]:
+        """Per zone, the parameter names set to its reset temperature."""
+        return [
+            [names] if isinstance(names, str) else list(names)
+            for names in (self.initial_temperatures or [])
+        ]
+
+    def boundary_table(self) -> torch.Tensor:
+        """The boundary series as one ``[525600, inputs]`` float64 table."""
+        columns = [
+            torch.as_tensor(np.asarray(values), dtype=torch.float64).reshape(-1)
+            for values in self.boundary_inputs.values()
+        ]
+        return torch.stack(columns, -1) if columns else torch.zeros(MINUTES_PER_YEAR, 0)
+
+    def resolve(self, description) -> _ValueReferences:
+        """The value references of every mapped name in the FMU ``description``.
+
+        Raises:
+            ValueError: for names the FMU does not have (close matches first).
+        """
+        variables = {v.name: v for v in description.modelVariables}
+        by_causality: dict[str, list[str]] = {}
+        for v in description.modelVariables:
+            by_causality.setdefault(v.causality, []).append(v.name)
+        settable = [name for name, v in variables.items() if v.causality in ("input", "parameter")]
+        supply = [self.supply_temperature_input] if self.supply_temperature_input else []
+        wanted = (
+            (list(self.zone_temperatures) + list(self.power_outputs), "outputs", "output"),
+            (
+                list(self.airflow_inputs)
+                + list(self.weather_inputs)
+                + list(self.boundary_inputs)
+                + supply,
+                "inputs",
+                "input",
+            ),
+        )
+        for names, kind, causality in wanted:
+            _require(names, by_causality.get(causality, []), kind)
+        initial = self.initial
+        _require(
+            [name for names in initial for name in names] + list(self.start_values),
+            settable,
+            "inputs and parameters",
+        )
+        vr = {name: v.valueReference for name, v in variables.items()}
+        refs = _ValueReferences(
+            temperature=[vr[name] for name in self.zone_temperatures],
+            power=[vr[name] for name in self.power_outputs],
+            airflow=[vr[name] for name in self.airflow_inputs],
+            weather=[vr[name] for name in self.weather_inputs],
+            boundary=[vr[name] for name in self.boundary_inputs],
+            supply=vr[self.supply_temperature_input] if self.supply_temperature_input else None,
+            initial=[[vr[name] for name in names] for names in initial],
+        )
+        for name, value in self.start_values.items():
+            if variables[name].type == "Boolean":
+                refs.start_booleans[vr[name]] = bool(value)
+            else:
+                refs.start_reals[vr[name]] = float(value)
+        return refs
+
+
+@dataclass
+class _ValueReferences:
+    """An :class:`FMUMapping` resolved against one FMU: value references and start values."""
+
+    temperature: list[int]
+    power: list[int]
+    airflow: list[int]
+    weather: list[int]
+    boundary: list[int]
+    supply: int | None
+    initial: list[list[int]]
+    start_reals: dict[int, float] = field(default_factory=dict)
+    start_booleans: dict[int, bool] = field(default_factory=dict)
+
+    @property
+    def inputs(self) -> list[int]:
+        """Written every minute, in this order: airflow, weather, boundary, supply."""
+        supply = [self.supply] if self.supply is not None else []
+        return self.airflow + self.weather + self.boundary + supply
+
+    @property
+    def outputs(self) -> list[int]:
+        """Read every minute: the zone temperatures, then the power terms."""
+        return self.temperature + self.power
+
+
+def _require(names: Sequence[str], available: Sequence[str], kind: str) -> None:
+    missing = [name for name in names if name not in available]
+    if missing:
+        raise _unknown(kind, missing, list(available))
+
+
 class FMUBuildingEnv(BuildingEnv):
     """A co-simulation FMU as a building: the env contract mapped onto named FMU variables.
 
@@ -228,62 +388,28 @@ class FMUBuildingEnv(BuildingEnv):
     ):
         self._instances: list[_Instance] = []
         self._unpacked: str | None = None
+        mapping = FMUMapping(
+            zone_temperatures=tuple(zone_temperatures),
+            airflow_inputs=tuple(airflow_inputs),
+            max_airflow_kg_per_s=tuple(float(v) for v in max_airflow_kg_per_s),
+            airflow_signal=airflow_signal,
+            supply_temperature_input=supply_temperature_input,
+            weather_inputs=dict(weather_inputs or {}),
+            boundary_inputs=dict(boundary_inputs or {}),
+            power_outputs=tuple(power_outputs),
+            initial_temperatures=initial_temperatures,
+            start_values=dict(start_values or {}),
+            temperature_unit=temperature_unit,
+        )
         description = self._read(Path(fmu))
-        zone_temperatures, airflow_inputs = list(zone_temperatures), list(airflow_inputs)
-        if len(zone_temperatures) < 1 or len(airflow_inputs) != len(zone_temperatures):
-            raise ValueError(
-                f"give one airflow input per zone temperature, got {len(zone_temperatures)} "
-                f"temperatures and {len(airflow_inputs)} airflow inputs"
-            )
-        if airflow_signal not in AIRFLOW_SIGNALS:
-            raise ValueError(
-                f"airflow_signal must be one of {AIRFLOW_SIGNALS}, got {airflow_signal!r}"
-            )
-        if temperature_unit not in TEMPERATURE_UNITS:
-            raise ValueError(
-                f"temperature_unit must be one of {list(TEMPERATURE_UNITS)}, "
-                f"got {temperature_unit!r}"
-            )
-        weather_inputs = dict(weather_inputs or {})
-        bad = {k: v for k, v in weather_inputs.items() if v not in WEATHER_SIGNALS}
-        if bad:
-            raise ValueError(
-                f"unknown weather signal(s) {bad}: expected one of {list(WEATHER_SIGNALS)}"
-            )
-        n = len(zone_temperatures)
-        if initial_temperatures is not None and len(initial_temperatures) != n:
-            raise ValueError(
-                f"initial_temperatures needs one entry per zone ({n}), "
-                f"got {len(initial_temperatures)}"
-            )
-        variables = {v.name: v for v in description.modelVariables}
-        by_causality: dict[str, list[str]] = {}
-        for v in description.modelVariables:
-            by_causality.setdefault(v.causality, []).append(v.name)
-        inputs = by_causality.get("input", [])
-        outputs = by_causality.get("output", [])
-        settable = [name for name, v in variables.items() if v.causality in ("input", "parameter")]
-        self._check(zone_temperatures + list(power_outputs), outputs, "outputs")
-        self._check(
-            airflow_inputs
-            + list(weather_inputs)
-            + list(boundary_inputs or {})
-            + ([supply_temperature_input] if supply_temperature_input else []),
-            inputs,
-            "inputs",
-        )
-        initial = [
-            [names] if isinstance(names, str) else list(names)
-            for names in (initial_temperatures or [])
-        ]
-        self._check(
-            [name for names in initial for name in names] + list(start_values or {}),
-            settable,
-            "inputs and parameters",
-        )
+        try:
+            resolved = mapping.resolve(description)
+        except ValueError:
+            self._release()
+            raise
         super().__init__(
-            n,
-            torch.as_tensor(list(max_airflow_kg_per_s), dtype=torch.float32),
+            mapping.n_zones,
+            torch.as_tensor(mapping.max_airflow_kg_per_s, dtype=torch.float32),
             weather=weather,
             tariff=tariff,
             period=period,
@@ -292,52 +418,32 @@ class FMUBuildingEnv(BuildingEnv):
             seed=seed,
             step_minutes=step_minutes,
         )
-        vr = {name: v.valueReference for name, v in variables.items()}
+        self.mapping, self._vr = mapping, resolved
         self._offset = TEMPERATURE_UNITS[temperature_unit]
-        self._temperature_vr = [vr[name] for name in zone_temperatures]
-        self._power_vr = [vr[name] for name in power_outputs]
-        self._airflow_vr = [vr[name] for name in airflow_inputs]
         self._airflow_scale = (
-            torch.ones(n)
+            torch.ones(mapping.n_zones)
             if airflow_signal == "kg_per_s"
             else 1.0 / self.airflow_levels_kg_per_s[:, -1]
         ).double()
-        self._supply_vr = vr[supply_temperature_input] if supply_temperature_input else None
         signal_columns = {"outdoor_temperature": 0, "solar_irradiance": 1}
-        self._weather_vr = [vr[name] for name in weather_inputs]
-        self._weather_columns = [signal_columns[s] for s in weather_inputs.values()]
+        signals = list(mapping.weather_inputs.values())
+        self._weather_columns = [signal_columns[signal] for signal in signals]
         self._weather_offsets = torch.tensor(
-            [self._offset if s == "outdoor_temperature" else 0.0 for s in weather_inputs.values()],
+            [self._offset if signal == "outdoor_temperature" else 0.0 for signal in signals],
             dtype=torch.float64,
         )
-        self.boundary_names = list(boundary_inputs or {})
-        self._boundary_vr = [vr[name] for name in self.boundary_names]
-        columns = []
-        for name, values in (boundary_inputs or {}).items():
-            values = torch.as_tensor(np.asarray(values), dtype=torch.float64).reshape(-1)
-            if values.numel() != MINUTES_PER_YEAR:
-                raise ValueError(
-                    f"boundary input {name!r} needs one value per minute of the year "
-                    f"({MINUTES_PER_YEAR}), got {values.numel()}"
-                )
-            columns.append(values)
-        self._boundary = torch.stack(columns, -1) if columns else torch.zeros(MINUTES_PER_YEAR, 0)
-        self._initial_vr = [[vr[name] for name in names] for names in initial]
-        self._start_reals, self._start_booleans = {}, {}
-        for name, value in (start_values or {}).items():
-            if variables[name].type == "Boolean":
-                self._start_booleans[vr[name]] = bool(value)
-            else:
-                self._start_reals[vr[name]] = float(value)
-        self._description = description
-        self._temperature = torch.zeros(self._n, n)
+        self.boundary_names = list(mapping.boundary_inputs)
+        self._boundary = mapping.boundary_table()
+        self._temperature = torch.zeros(self._n, mapping.n_zones)
         self._power_kw = torch.zeros(self._n, 1)
-        inputs = self._airflow_vr + self._weather_vr + self._boundary_vr
-        inputs += [self._supply_vr] if self._supply_vr is not None else []
-        outputs = self._temperature_vr + self._power_vr
         self._instances = [
             _Instance(
-                description, self._unpacked, f"building{i}", inputs, outputs, self.step_minutes
+                description,
+                self._unpacked,
+                f"building{i}",
+                resolved.inputs,
+                resolved.outputs,
+                self.step_minutes,
             )
             for i in range(self._n)
         ]
@@ -369,26 +475,21 @@ class FMUBuildingEnv(BuildingEnv):
             raise ValueError(f"{path} could not be unpacked: {err}") from err
         return description
 
-    def _check(self, names: Sequence[str], available: Sequence[str], kind: str) -> None:
-        missing = [name for name in names if name not in available]
-        if missing:
-            self._release()
-            raise _unknown(kind, missing, list(available))
-
     # -- backend hooks ---------------------------------------------------------------------------
 
     def _physics_reset(self, index: torch.Tensor, temperature_c: torch.Tensor) -> None:
         minute = self._minute.index_select(0, index)
         for row, (i, start_minute) in enumerate(zip(index.tolist(), minute.tolist(), strict=True)):
-            reals = dict(self._start_reals)
-            for zone, refs in enumerate(self._initial_vr):
+            reals = dict(self._vr.start_reals)
+            for zone, refs in enumerate(self._vr.initial):
                 for ref in refs:
                     reals[ref] = float(temperature_c[row, zone]) + self._offset
             instance = self._instances[i]
+            booleans = self._vr.start_booleans
             if self._started[i]:
-                instance.restart(start_minute * STEP_S, reals, self._start_booleans)
+                instance.restart(start_minute * STEP_S, reals, booleans)
             else:
-                instance.start(start_minute * STEP_S, reals, self._start_booleans)
+                instance.start(start_minute * STEP_S, reals, booleans)
                 self._started[i] = True
             self._store(i, instance.outputs)
 
@@ -406,7 +507,7 @@ class FMUBuildingEnv(BuildingEnv):
             weather = self._table.index_select(0, index).double()[:, self._weather_columns]
             parts.append(weather.view(shape) + self._weather_offsets)
         parts.append(self._boundary.index_select(0, index).view(shape))
-        if self._supply_vr is not None:
+        if self._vr.supply is not None:
             supply = self.config.supply_air_temperature_c + self._offset
             parts.append(torch.full((self._n, t, 1), supply, dtype=torch.float64))
         values = torch.cat(parts, -1).numpy()
