@@ -241,12 +241,28 @@ def test_a_reference_building_with_setpoint_actuation_steps_through_a_day():
 
 
 def test_bad_zone_names_and_actuators_list_what_the_model_has():
+    import tempfile
+    from pathlib import Path
+
+    def scratch_folders():
+        return set(Path(tempfile.gettempdir()).glob("torchrl_hvac_energyplus_*"))
+
+    before = scratch_folders()
     with pytest.raises(
         ValueError, match=r"no zone\(s\) \['office_1'\].*its zones are \['office'\]"
     ):
         EnergyPlusBuildingEnv(
             ASSETS / "single_zone.epJSON",
             zones=["office_1"],
+            max_airflow_kg_per_s=[0.5],
+            period=DAY,
+        )
+    assert scratch_folders() <= before  # the refused model left no scratch folder behind
+    with pytest.raises(ValueError, match=r"one ideal-loads name per zone \(1\)"):
+        EnergyPlusBuildingEnv(
+            ASSETS / "single_zone.epJSON",
+            zones=["office"],
+            ideal_loads=["a", "b"],
             max_airflow_kg_per_s=[0.5],
             period=DAY,
         )

@@ -38,6 +38,7 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Sequence
+from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from pathlib import Path
 
@@ -244,6 +245,95 @@ class _Worker:
         self.running = False
 
 
+@dataclass(frozen=True)
+class EnergyPlusControl:
+    """What the env reads and actuates in an EnergyPlus model, checked on its own
+    (:meth:`check_levels` against the env's levels, :meth:`check_model` against a model);
+    the keyword arguments of :class:`EnergyPlusBuildingEnv` of the same names."""
+
+    zones: tuple[str, ...]
+    actuation: str = "airflow"
+    ideal_loads: tuple[str, ...] | None = None
+    max_airflow_kg_per_s: tuple[float, ...] | None = None
+    setpoints_c: tuple[float, ...] | None = None
+    cooling_cop: float = 3.0
+    fan_power_w_per_kg_per_s: float = 500.0
+
+    def __post_init__(self):
+        n = len(self.zones)
+        if not n:
+            raise ValueError("give at least one zone name")
+        if self.actuation not in ACTUATIONS:
+            raise ValueError(f"actuation must be one of {ACTUATIONS}, got {self.actuation!r}")
+        if self.actuation == "airflow":
+            if self.max_airflow_kg_per_s is None or len(self.max_airflow_kg_per_s) != n:
+                raise ValueError(f"airflow actuation needs max_airflow_kg_per_s for {n} zone(s)")
+            if len(self.ideal_load_names) != n:
+                raise ValueError(
+                    f"give one ideal-loads name per zone ({n}), got {list(self.ideal_load_names)}"
+                )
+        elif self.setpoints_c is None:
+            raise ValueError("setpoint actuation needs setpoints_c, one per level")
+        if not self.cooling_cop > 0:
+            raise ValueError(f"cooling_cop must be > 0, got {self.cooling_cop}")
+
+    @property
+    def n_zones(self) -> int:
+        return len(self.zones)
+
+    @property
+    def ideal_load_names(self) -> tuple[str, ...]:
+        """Each zone's ideal-loads object: as given, or ``"<zone> fan coil"`` (our models)."""
+        if self.ideal_loads is not None:
+            return self.ideal_loads
+        return tuple(f"{zone} fan coil" for zone in self.zones)
+
+    @property
+    def top_levels(self) -> list[float]:
+        """The highest level per zone: kg/s for airflow, 1 (a fraction) for setpoints."""
+        if self.actuation == "airflow":
+            return list(self.max_airflow_kg_per_s)
+        return [1.0] * self.n_zones
+
+    def check_levels(self, levels: int) -> None:
+        """Setpoint actuation needs one setpoint per airflow level of the env."""
+        if self.actuation == "setpoint" and len(self.setpoints_c) != levels:
+            raise ValueError(
+                f"setpoint actuation needs setpoints_c, one per level ({levels}), "
+                f"got {list(self.setpoints_c)}"
+            )
+
+    def check_model(self, model: dict) -> None:
+        """Every zone must be in the epJSON ``model`` (case-insensitively, as EnergyPlus)."""
+        have = list(model.get("Zone", {}))
+        lower = {z.lower(): z for z in have}
+        missing = [z for z in self.zones if z.lower() not in lower]
+        if missing:
+            hints = {z: difflib.get_close_matches(z, have, n=3, cutoff=0.4) for z in missing}
+            raise ValueError(
+                f"the EnergyPlus model has no zone(s) {missing} (close: {hints}); its zones "
+                f"are {have}"
+            )
+
+    def actuators(self) -> tuple[tuple[str, str, str], ...]:
+        """The EMS actuators written every minute, ``(component, control, name)``."""
+        if self.actuation == "airflow":
+            return tuple(
+                ("Ideal Loads Air System", control, name)
+                for name in self.ideal_load_names
+                for control in ("Air Mass Flow Rate", "Air Temperature")
+            )
+        return tuple(("Zone Temperature Control", "Cooling Setpoint", zone) for zone in self.zones)
+
+    def readings(self) -> tuple[tuple[str, str], ...]:
+        """The output variables read every minute: zone temperatures, then power terms."""
+        if self.actuation == "airflow":
+            extra = tuple((IDEAL_LOADS_COOLING, name) for name in self.ideal_load_names)
+        else:
+            extra = (FACILITY_HVAC_POWER,)
+        return tuple((ZONE_TEMPERATURE, zone) for zone in self.zones) + extra
+
+
 class EnergyPlusBuildingEnv(BuildingEnv):
     """An EnergyPlus model as a building: the env contract on a real EnergyPlus simulation.
 
@@ -336,39 +426,32 @@ class EnergyPlusBuildingEnv(BuildingEnv):
     ):
         self._workers: list[_Worker] = []
         self._scratch: Path | None = None
-        zones = list(zones)
-        if not zones:
-            raise ValueError("give at least one zone name")
-        if actuation not in ACTUATIONS:
-            raise ValueError(f"actuation must be one of {ACTUATIONS}, got {actuation!r}")
         if episodes not in EPISODES:
             raise ValueError(f"episodes must be one of {EPISODES}, got {episodes!r}")
         config = config if config is not None else BuildingConfig()
-        n = len(zones)
-        if actuation == "airflow":
-            if max_airflow_kg_per_s is None or len(max_airflow_kg_per_s) != n:
-                raise ValueError(f"airflow actuation needs max_airflow_kg_per_s for {n} zone(s)")
-            top = list(max_airflow_kg_per_s)
-        else:
-            if setpoints_c is None or len(setpoints_c) != config.airflow_levels:
-                raise ValueError(
-                    f"setpoint actuation needs setpoints_c, one per level "
-                    f"({config.airflow_levels}), got {setpoints_c}"
-                )
-            top = [1.0] * n
-        if not cooling_cop > 0:
-            raise ValueError(f"cooling_cop must be > 0, got {cooling_cop}")
+        control = EnergyPlusControl(
+            zones=tuple(zones),
+            actuation=actuation,
+            ideal_loads=None if ideal_loads is None else tuple(ideal_loads),
+            max_airflow_kg_per_s=(
+                None if max_airflow_kg_per_s is None else tuple(map(float, max_airflow_kg_per_s))
+            ),
+            setpoints_c=None if setpoints_c is None else tuple(map(float, setpoints_c)),
+            cooling_cop=float(cooling_cop),
+            fan_power_w_per_kg_per_s=float(fan_power_w_per_kg_per_s),
+        )
+        control.check_levels(config.airflow_levels)
         weather_file = epw_path(weather)
         self._scratch = Path(tempfile.mkdtemp(prefix="torchrl_hvac_energyplus_"))
         try:
             base = load_model(model, self._scratch)
+            control.check_model(base)
         except BaseException:
             shutil.rmtree(self._scratch, ignore_errors=True)
             raise
-        self._check_zones(base, zones)
         super().__init__(
-            n,
-            torch.tensor(top, dtype=torch.float32),
+            control.n_zones,
+            torch.tensor(control.top_levels, dtype=torch.float32),
             weather=load_weather(str(weather_file)),
             tariff=tariff,
             period=period,
@@ -377,49 +460,17 @@ class EnergyPlusBuildingEnv(BuildingEnv):
             seed=seed,
             step_minutes=step_minutes,
         )
-        self.zones, self.actuation, self.episodes = zones, actuation, episodes
-        self.keep_output = keep_output
+        self.control, self.episodes, self.keep_output = control, episodes, keep_output
+        self.zones, self.actuation = list(control.zones), control.actuation
         self._base_model = base
         self._weather_file = weather_file
-        self._cop, self._fan = float(cooling_cop), float(fan_power_w_per_kg_per_s)
-        self._setpoints = list(setpoints_c) if setpoints_c is not None else None
-        names = list(ideal_loads) if ideal_loads is not None else [f"{z} fan coil" for z in zones]
-        if actuation == "airflow":
-            if len(names) != n:
-                raise ValueError(f"give one ideal-loads name per zone ({n}), got {names}")
-            self._actuators = tuple(
-                (component, control, name)
-                for name in names
-                for component, control in (
-                    ("Ideal Loads Air System", "Air Mass Flow Rate"),
-                    ("Ideal Loads Air System", "Air Temperature"),
-                )
-            )
-            extra = tuple((IDEAL_LOADS_COOLING, name) for name in names)
-        else:
-            self._actuators = tuple(
-                ("Zone Temperature Control", "Cooling Setpoint", zone) for zone in zones
-            )
-            extra = (FACILITY_HVAC_POWER,)
-        self._readings = tuple((ZONE_TEMPERATURE, zone) for zone in zones) + extra
-        self._temperature = torch.zeros(self._n, n)
+        self._actuators, self._readings = control.actuators(), control.readings()
+        self._temperature = torch.zeros(self._n, control.n_zones)
         self._run_minute = torch.zeros(self._n, dtype=torch.int64)  # where each run is now
         self._runs = 0
         # Busy-wait for answers only while every worker and the env have a core each.
         spin_s = SPIN_S if self._n < (os.cpu_count() or 1) else 0.0
         self._workers = [_Worker(spin_s) for _ in range(self._n)]
-
-    @staticmethod
-    def _check_zones(model: dict, zones: Sequence[str]) -> None:
-        have = list(model.get("Zone", {}))
-        lower = {z.lower(): z for z in have}
-        missing = [z for z in zones if z.lower() not in lower]
-        if missing:
-            hints = {z: difflib.get_close_matches(z, have, n=3, cutoff=0.4) for z in missing}
-            raise ValueError(
-                f"the EnergyPlus model has no zone(s) {missing} (close: {hints}); its zones "
-                f"are {have}"
-            )
 
     # -- backend hooks ---------------------------------------------------------------------------
 
@@ -478,7 +529,7 @@ class EnergyPlusBuildingEnv(BuildingEnv):
         if self.actuation == "airflow":
             supply = self.config.supply_air_temperature_c
             return [[v for m in row for v in (m, supply)] for row in airflow_kg_per_s.tolist()]
-        return [[self._setpoints[level] for level in row] for row in levels.tolist()]
+        return [[self.control.setpoints_c[level] for level in row] for row in levels.tolist()]
 
     def _physics_block(self, levels, airflow_kg_per_s, minute):
         values = self._values(levels, airflow_kg_per_s)
@@ -493,7 +544,11 @@ class EnergyPlusBuildingEnv(BuildingEnv):
         temperature = rows[..., :n].float()  # [N, T, n]
         if self.actuation == "airflow":
             cooling = rows[..., n:].clamp_min(0.0)
-            electric = cooling / self._cop + self._fan * airflow_kg_per_s.double().unsqueeze(1)
+            control = self.control
+            electric = (
+                cooling / control.cooling_cop
+                + control.fan_power_w_per_kg_per_s * airflow_kg_per_s.double().unsqueeze(1)
+            )
             power = electric.sum(-1, keepdim=True) / 1000.0
         else:
             power = rows[..., n : n + 1] / 1000.0
