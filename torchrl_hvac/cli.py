@@ -408,20 +408,24 @@ def _parse_list(text: str, name: str, parse: Callable[[str], typing.Any]) -> lis
 
 
 def evaluate(settings: EvaluateSettings) -> int:
-    import tempfile
+    cells = _evaluation_cells(settings)
+    records = _run_evaluation(cells, settings)
+    results = {cell.name: records[cell.name]["result"] for cell in cells}
+    for cell in cells:
+        print(_cell_line(cell, results[cell.name]))
+    if settings.out:
+        payload = {"settings": {k: str(v) for k, v in vars(settings).items()}, "cells": results}
+        if len(cells) == 1:
+            payload["result"] = results[cells[0].name]
+        write_json(settings.out, payload)
+    return 0
 
+
+def _evaluation_cells(settings: EvaluateSettings) -> list:
+    """The grid ``evaluate`` runs: controllers × x, each checked."""
     from torchrl_hvac.distributed import ENGINES
     from torchrl_hvac.evaluation.evaluate import CONTROLLERS
-    from torchrl_hvac.evaluation.report import model_paths
-    from torchrl_hvac.evaluation.sweep import (
-        TABLES,
-        Cell,
-        SweepError,
-        SweepInterrupted,
-        cell_jobs,
-        run_cached,
-        run_cell,
-    )
+    from torchrl_hvac.evaluation.sweep import TABLES, Cell
 
     if settings.faults not in TABLES:
         raise ValueError(f"--faults must be one of {list(TABLES)}, got {settings.faults!r}")
@@ -432,55 +436,63 @@ def evaluate(settings: EvaluateSettings) -> int:
         if controller not in CONTROLLERS:
             raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
     xs = _parse_list(settings.x, "x", float)
-    cells = [Cell(settings.preset, settings.faults, x, c) for x in xs for c in controllers]
+    return [Cell(settings.preset, settings.faults, x, c) for x in xs for c in controllers]
+
+
+def _run_evaluation(cells: list, settings: EvaluateSettings) -> dict[str, dict]:
+    """Each cell's record: one cell in this process (with a bar over its control steps), a
+    grid on the engine, its records in ``--cells`` (or a scratch folder, then lost)."""
+    import tempfile
+
+    from torchrl_hvac.evaluation.report import model_paths
+    from torchrl_hvac.evaluation.sweep import (
+        SweepError,
+        SweepInterrupted,
+        cell_jobs,
+        run_cached,
+        run_cell,
+    )
+
     sweep_settings = SweepSettings(**_options(settings, SweepSettings))
     models = model_paths(settings.models, settings.preset)
     if len(cells) == 1 and not settings.engine and not settings.cells:
-        records = {cells[0].name: run_cell(cells[0], models, sweep_settings)}
-    else:
-        with tempfile.TemporaryDirectory() as scratch:
-            try:
-                records = run_cached(
-                    cell_jobs(cells, lambda preset: models, sweep_settings),
-                    settings.cells or scratch,
-                    dataclasses.asdict(sweep_settings),
-                    workers=settings.workers or None,
-                    engine=settings.engine or "local",
-                    address=settings.ray_address or None,
-                    desc="evaluate",
-                )
-            except SweepError as err:
-                if settings.cells:
-                    raise
-                raise SweepError(
-                    f"{err}\n(without --cells the finished cells are not kept: give --cells DIR "
-                    "so that a rerun skips them)"
-                ) from err
-            except SweepInterrupted as err:
-                if settings.cells:
-                    raise
-                raise KeyboardInterrupt(
-                    f"interrupted: {err.finished} of {err.total} cells finished; without --cells "
-                    "nothing is kept: give --cells DIR so that a rerun resumes"
-                ) from None
-    results = {cell.name: records[cell.name]["result"] for cell in cells}
-    for cell in cells:
-        result = results[cell.name]
-        print(
-            f"{cell.controller} on {cell.preset}, {cell.table} x={cell.x:g}: θ per zone (%) "
-            + ", ".join(
-                f"{t:.2f} ± {s:.2f}"
-                for t, s in zip(result["theta"], result["theta_std"], strict=True)
+        return {cells[0].name: run_cell(cells[0], models, sweep_settings, progress=True)}
+    with tempfile.TemporaryDirectory() as scratch:
+        try:
+            return run_cached(
+                cell_jobs(cells, lambda preset: models, sweep_settings),
+                settings.cells or scratch,
+                dataclasses.asdict(sweep_settings),
+                workers=settings.workers or None,
+                engine=settings.engine or "local",
+                address=settings.ray_address or None,
+                desc="evaluate",
             )
-            + f"; cost ${result['cost']:.2f} ± {result['cost_std']:.2f}; "
-            f"{result['energy_kwh']:.1f} kWh"
-        )
-    if settings.out:
-        payload = {"settings": {k: str(v) for k, v in vars(settings).items()}, "cells": results}
-        if len(cells) == 1:
-            payload["result"] = results[cells[0].name]
-        write_json(settings.out, payload)
-    return 0
+        except SweepError as err:
+            if settings.cells:
+                raise
+            raise SweepError(
+                f"{err}\n(without --cells the finished cells are not kept: give --cells DIR "
+                "so that a rerun skips them)"
+            ) from err
+        except SweepInterrupted as err:
+            if settings.cells:
+                raise
+            raise KeyboardInterrupt(
+                f"interrupted: {err.finished} of {err.total} cells finished; without --cells "
+                "nothing is kept: give --cells DIR so that a rerun resumes"
+            ) from None
+
+
+def _cell_line(cell, result: dict) -> str:
+    """One printed line per cell: θ per zone ± spread, cost ± spread, energy."""
+    theta = ", ".join(
+        f"{t:.2f} ± {s:.2f}" for t, s in zip(result["theta"], result["theta_std"], strict=True)
+    )
+    return (
+        f"{cell.controller} on {cell.preset}, {cell.table} x={cell.x:g}: θ per zone (%) {theta}"
+        f"; cost ${result['cost']:.2f} ± {result['cost_std']:.2f}; {result['energy_kwh']:.1f} kWh"
+    )
 
 
 @dataclass

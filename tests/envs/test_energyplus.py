@@ -14,8 +14,10 @@ from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv, EnergyPlusError
 from torchrl_hvac.envs.energyplus_model import ASSETS, building_epjson, zone_names
 from torchrl_hvac.envs.presets import PRESETS
-from torchrl_hvac.modules import OnOffController
+from torchrl_hvac.modules import ConstantController, OnOffController
 from torchrl_hvac.transforms import IIDFault, make_env
+
+from .common import assert_faults_touch_only_the_faulty_readings, stack_against_bare_building
 
 pytestmark = pytest.mark.energyplus
 DAY = Period("08-01", 1)
@@ -106,17 +108,22 @@ def test_same_seed_and_actions_give_identical_temperatures():
 
 
 def test_twenty_resets_back_to_back_do_not_deadlock():
+    """A hang shows as the 19 later episodes taking far longer than the first one (which
+    starts EnergyPlus and runs its warm-up, the dearest part); the bound is relative to that
+    first episode on the same machine at the same moment, so load slows both alike."""
     env = make_building("single_zone", backend="energyplus", period=DAY, seed=0)
-    started = time.perf_counter()
+    seconds = []
     try:
         for episode in range(20):
+            started = time.perf_counter()
             td = env.reset()
             for _ in range(3):
                 td = env.step(td.set("action", _levels(env, episode % 2)))["next"]
             assert td[keys.KPI_MINUTES].item() == 45
+            seconds.append(time.perf_counter() - started)
     finally:
         env.close()
-    assert time.perf_counter() - started < 600  # a deadlock check, generous for a loaded machine
+    assert sum(seconds[1:]) < 19 * 5 * seconds[0] + 30.0, seconds
 
 
 def test_per_minute_and_block_steps_simulate_the_same_building():
@@ -178,17 +185,10 @@ def test_restart_episodes_pay_a_run_each():
 
 
 def test_the_fault_tolerant_stack_runs_on_energyplus():
-    env = make_env("four_zone", "energyplus", faults=[IIDFault(0.3)], period=DAY, seed=0)
-    try:
-        td = env.rollout(8)
-    finally:
-        env.close()
-    assert td["next", "reward"].shape == (8, 1) and keys.MINUTES not in td["next"].keys()
-    assert td["next", keys.HISTORY_STATES].shape == (8, 20, 10)
-    faulty = td["next", keys.SENSOR_FAULT]
-    assert 0.1 < faulty.float().mean() < 0.6  # 32 readings at p = 0.3
-    truth = td["next", keys.TRUE_TEMPERATURE]
-    assert ((truth > 15.0) & (truth < 30.0)).all()  # faults never touch the truth
+    ours, plain = stack_against_bare_building("energyplus")
+    assert ours["next", "reward"].shape == (16, 1) and keys.MINUTES not in ours["next"].keys()
+    assert ours["next", keys.HISTORY_STATES].shape == (16, 20, 10)
+    assert_faults_touch_only_the_faulty_readings(ours, plain)
 
 
 def _make_parallel():
@@ -196,12 +196,22 @@ def _make_parallel():
 
 
 def test_parallel_env_of_energyplus_buildings():
+    """Each worker's building simulates what the same building does in this process."""
+    policy = ConstantController(1)
     env = ParallelEnv(2, _make_parallel, mp_start_method="spawn")
     try:
-        td = env.rollout(5)
+        td = env.rollout(5, policy)
     finally:
         env.close()
+    single = _make_parallel()
+    try:
+        alone = single.rollout(5, policy)
+    finally:
+        single.close()
     assert td[keys.TRUE_TEMPERATURE].shape == (2, 5, 1)
+    for worker in range(2):
+        for key in (keys.TRUE_TEMPERATURE, keys.POWER, keys.KPI_COST):
+            assert torch.equal(td[worker]["next", key], alone["next", key]), key
 
 
 def test_batch_of_buildings_runs_one_worker_each():

@@ -15,8 +15,10 @@ from torchrl_hvac.envs.fmu import FMUBuildingEnv
 from torchrl_hvac.envs.fmu_export import ASSETS, build_rc_fmu, source_files
 from torchrl_hvac.envs.presets import PRESETS, preset_parameters
 from torchrl_hvac.envs.rc import RCBuildingEnv
-from torchrl_hvac.modules import OnOffController
+from torchrl_hvac.modules import ConstantController, OnOffController
 from torchrl_hvac.transforms import IIDFault, make_env
+
+from .common import assert_faults_touch_only_the_faulty_readings, stack_against_bare_building
 
 pytestmark = pytest.mark.fmu
 DAY = Period("08-01", 1)
@@ -122,11 +124,9 @@ def test_partial_reset_restarts_only_the_buildings_asked():
 
 
 def test_the_full_fault_tolerant_stack_runs_on_the_fmu_backend():
-    env = make_env("four_zone", "fmu", faults=[IIDFault(0.3)], period=DAY, seed=0)
-    td = env.rollout(4)
-    assert td["next", "reward"].shape == (4, 1)
-    assert td["next", *keys.SENSOR_FAULT].any()
-    env.close()
+    ours, plain = stack_against_bare_building("fmu")
+    assert ours["next", "reward"].shape == (16, 1)
+    assert_faults_touch_only_the_faulty_readings(ours, plain)
 
 
 def _make_parallel():
@@ -134,12 +134,22 @@ def _make_parallel():
 
 
 def test_parallel_env_of_fmu_buildings():
+    """Each worker's building simulates what the same building does in this process."""
+    policy = ConstantController(1)
     env = ParallelEnv(2, _make_parallel, mp_start_method="spawn")
     try:
-        td = env.rollout(5)
-        assert td[keys.TRUE_TEMPERATURE].shape == (2, 5, 1)
+        td = env.rollout(5, policy)
     finally:
         env.close()
+    single = _make_parallel()
+    try:
+        alone = single.rollout(5, policy)
+    finally:
+        single.close()
+    assert td[keys.TRUE_TEMPERATURE].shape == (2, 5, 1)
+    for worker in range(2):
+        for key in (keys.TRUE_TEMPERATURE, keys.POWER, keys.KPI_COST):
+            assert torch.equal(td[worker]["next", key], alone["next", key]), key
 
 
 def test_close_frees_the_instances_and_the_unpacked_fmu():

@@ -183,8 +183,11 @@ class _ThreeControllers(torch.nn.Module):
 
 @pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
 def test_presets_meet_their_design_targets(preset):
-    """Free-floating zones overheat, full airflow holds the hottest hour, ON-OFF keeps θ < 1 %."""
-    env = make_building(preset, batch_size=(3,), period=Period(start="08-01", days=7), seed=0)
+    """Free-floating zones overheat, full airflow holds the hottest hour, ON-OFF (every minute)
+    keeps θ < 1 % at the weekly share of the August cost docs/buildings.md reports."""
+    env = make_building(
+        preset, batch_size=(3,), period=Period(start="08-01", days=7), seed=0, step_minutes=1
+    )
     policy = TensorDictModule(
         _ThreeControllers(env.n_zones),
         in_keys=[keys.SENSOR_TEMPERATURE, keys.AIRFLOW],
@@ -199,8 +202,12 @@ def test_presets_meet_their_design_targets(preset):
     last = td[2, -1]["next"]
     theta = 100 * last[keys.KPI_VIOLATION_MINUTES] / last[keys.KPI_MINUTES]
     assert (theta < 1.0).all()
-    weekly_cost = last[keys.KPI_COST].item()
-    assert 20.0 < weekly_cost < 100.0  # low hundreds of dollars a month
+    # The week's energy is the sum of its minutes' power; its cost is within 25 % of 7/31 of
+    # the August ON-OFF cost of docs/buildings.md (213.1 $ and 211.7 $; 51.3 $ and 50.7 $ here).
+    power_kw = td[2]["next", keys.POWER].double()
+    assert last[keys.KPI_ENERGY].item() == pytest.approx(power_kw.sum().item() / 60.0, rel=1e-6)
+    august = {"single_zone": 213.1, "four_zone": 211.7}[preset]
+    assert last[keys.KPI_COST].item() == pytest.approx(august * 7 / 31, rel=0.25)
 
 
 def test_constant_weather_without_sun_has_no_solar_gain():

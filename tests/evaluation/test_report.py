@@ -56,6 +56,7 @@ def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
     assert len(table["controllers"]["ftf"]["theta"][0]) == 4
     report = (out / "report.md").read_text()
     assert "iid_single_zone" in report and "paper FTF vs DQN" in report
+    assert assert_report_matches_results(report, results) == 2 * 4 * 6 * (2 + 5)
     assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 4
     assert {p.name for p in (out / "models").iterdir()} >= {
         "four_zone_qnet.pt",
@@ -83,3 +84,51 @@ def test_the_controller_for_energyplus_is_the_rc_dqn_fine_tuned_there(tmp_path):
     path.unlink()
     train_controller("single_zone", tmp_path, backend="energyplus", finetune_frames=0)
     assert path.read_bytes() == (tmp_path / "single_zone_qnet_rc.pt").read_bytes()
+
+
+LABEL_TO_CONTROLLER = {"DQN": "dqn", "FTF": "ftf", "DQN + Hampel": "filter", "ON-OFF": "onoff"}
+
+
+def report_rows(report: str) -> dict:
+    """``{(table, controller, row label): [cell texts]}`` parsed from a report's markdown."""
+    rows, table = {}, None
+    for line in report.splitlines():
+        if line.startswith("### "):
+            table = line[4:].strip()
+        elif table and line.startswith("| ") and not line.startswith("| |"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if cells[0] in LABEL_TO_CONTROLLER:
+                rows[table, LABEL_TO_CONTROLLER[cells[0]], cells[1]] = cells[2:]
+    return rows
+
+
+def assert_report_matches_results(report: str, results: dict) -> int:
+    """Every θ and cost cell of every table in ``report`` is ``results.json``'s number at the
+    printed precision; returns how many cells were compared."""
+    rows, compared = report_rows(report), 0
+    for name, table in results["tables"].items():
+        for controller, values in table["controllers"].items():
+            n = len(values["theta"][0])
+            for zone in range(n):
+                label = "θ (%)" if n == 1 else f"θ{zone + 1} (%)"
+                printed = rows[name, controller, label]
+                for column, text in enumerate(printed):
+                    theta, spread = (float(part) for part in text.split("±"))
+                    assert theta == pytest.approx(values["theta"][column][zone], abs=0.0051)
+                    assert spread == pytest.approx(values["theta_std"][column][zone], abs=0.0051)
+                    compared += 1
+            for column, text in enumerate(rows[name, controller, "cost ($)"]):
+                assert float(text) == pytest.approx(values["cost"][column], abs=0.051)
+                compared += 1
+    return compared
+
+
+@pytest.mark.parametrize("backend", ["rc", "energyplus"])
+def test_the_committed_reports_print_what_their_results_json_holds(backend):
+    from pathlib import Path
+
+    folder = Path(__file__).parents[2] / "results" / backend
+    results = json.loads((folder / "results.json").read_text())
+    compared = assert_report_matches_results((folder / "report.md").read_text(), results)
+    # 4 tables × 4 controllers × 6 columns × (θ per zone + cost): 1 + 1 and 4 + 1 rows
+    assert compared == 2 * 4 * 6 * (2 + 5)

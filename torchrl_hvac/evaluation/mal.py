@@ -16,9 +16,11 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+from torchrl_hvac import keys
 from torchrl_hvac._io import atomic_write, versions, write_json
 from torchrl_hvac.configs import ReproduceBudgets
 from torchrl_hvac.distributed import FileArg
@@ -107,7 +109,6 @@ def run_mal_cell(size: int, seed: int, data: str, settings: MALSettings) -> dict
     """Trains every variant on the first ``size`` labelled windows; returns the cell's record."""
     import torch
 
-    from torchrl_hvac import keys
     from torchrl_hvac.modules import PredictorConfig
     from torchrl_hvac.trainers.data import load_data, windows
     from torchrl_hvac.trainers.model_assisted import ModelAssistedTrainer
@@ -363,10 +364,8 @@ def reproduce_mal(
     Returns:
         What ``mal.json`` holds.
     """
-    from torchrl_hvac import keys
     from torchrl_hvac.modules import PredictorConfig
-    from torchrl_hvac.trainers.abstract_model import ARXModel
-    from torchrl_hvac.trainers.data import save_data, windows
+    from torchrl_hvac.trainers.data import windows
 
     out = Path(out)
     seeds = [int(s) for s in seeds]
@@ -382,8 +381,47 @@ def reproduce_mal(
     if sizes[-1] > len(labelled):
         raise ValueError(f"size {sizes[-1]} needs more than the {len(labelled)} labelled windows")
     n = test.get(keys.TRUE_TEMPERATURE).shape[-1]
-    k = test.get(keys.HISTORY_STATES).shape[-2]
-    network = PredictorConfig(n, k)
+    network = PredictorConfig(n, test.get(keys.HISTORY_STATES).shape[-2])
+    records = run_mal_cells(
+        runs,
+        sizes,
+        seeds,
+        settings,
+        network,
+        out / "mal_cells",
+        workers=workers,
+        engine=engine,
+        address=address,
+        progress=progress,
+    )
+    results = {
+        "command": command,
+        "versions": versions(),
+        **mal_results(records, runs, sizes, seeds, settings, network),
+        "workers": workers or os.cpu_count(),
+        "engine": engine,
+        "wall_time_s": time.perf_counter() - started,
+    }
+    plot_mal(results["table"], sizes, out / "mal_rmse.png")
+    write_json(out / "mal.json", results)
+    write_mal_report(out, results)
+    return results
+
+
+def run_mal_cells(
+    runs: dict,
+    sizes: Sequence[int],
+    seeds: Sequence[int],
+    settings: MALSettings,
+    network,
+    folder: Path,
+    **engine_options,
+) -> dict[str, dict]:
+    """The run stage of :func:`reproduce_mal`: one :func:`run_mal_cell` per (size, seed), on
+    the engine of ``engine_options`` (:func:`~torchrl_hvac.evaluation.sweep.run_cached`'s),
+    each record kept in ``folder``."""
+    from torchrl_hvac.trainers.data import save_data
+
     with tempfile.TemporaryDirectory() as scratch:
         data = str(save_data(Path(scratch) / "runs.pt", runs, {"settings": asdict(settings)}))
         jobs = {
@@ -391,25 +429,32 @@ def reproduce_mal(
             for size in sizes
             for seed in seeds
         }
-        records = run_cached(
+        return run_cached(
             jobs,
-            out / "mal_cells",
+            folder,
             record_settings(settings, network),
-            workers=workers,
-            engine=engine,
-            address=address,
-            progress=progress,
             desc="model-assisted table",
+            **engine_options,
         )
+
+
+def mal_results(
+    records: dict, runs: dict, sizes: Sequence[int], seeds: Sequence[int], settings, network
+) -> dict:
+    """The summary stage of :func:`reproduce_mal`: the table, the ARX and last-reading
+    references, the claims and the configs, as ``mal.json`` holds them."""
+    from torchrl_hvac.trainers.abstract_model import ARXModel
+    from torchrl_hvac.trainers.data import windows
+
+    labelled, test = windows(runs["train"]), windows(runs["eval"])
+    n, k = network.n_zones, network.k
     table = build_table(records, sizes, seeds)
     last = test.get(keys.HISTORY_STATES)[:, -1, 1 : 1 + n] - test.get(keys.TRUE_TEMPERATURE)
     full_arx = ARXModel(n).fit(labelled[: sizes[-1]]).evaluate(runs["eval"], k)
-    results = {
-        "command": command,
-        "versions": versions(),
+    return {
         "preset": settings.preset,
-        "backend": backend,
-        "seeds": seeds,
+        "backend": settings.backend,
+        "seeds": list(seeds),
         "sizes": list(sizes),
         "arx_rmse": full_arx["horizon"],
         "arx": full_arx,
@@ -427,11 +472,4 @@ def reproduce_mal(
         },
         "settings": asdict(settings),
         "cell_seconds": sum(r["seconds"] for r in records.values()),
-        "workers": workers or os.cpu_count(),
-        "engine": engine,
-        "wall_time_s": time.perf_counter() - started,
     }
-    plot_mal(table, sizes, out / "mal_rmse.png")
-    write_json(out / "mal.json", results)
-    write_mal_report(out, results)
-    return results

@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 import tempfile
 import time
 from dataclasses import asdict
 from pathlib import Path
 
+from torchrl_hvac import _io
 from torchrl_hvac._io import atomic_write, versions, write_json
 from torchrl_hvac.configs import ReproduceBudgets
 from torchrl_hvac.envs import Period
@@ -379,6 +381,10 @@ def reproduce(
 ) -> dict:
     """Trains what is missing, runs the sweep and writes the report; returns ``results.json``.
 
+    Three stages, each its own function: :func:`train_missing`, the sweep
+    (:func:`~torchrl_hvac.evaluation.sweep.sweep`), then :func:`build_tables`,
+    :func:`plot_results` and :func:`write_report`.
+
     Args:
         out: the results folder.
 
@@ -403,13 +409,89 @@ def reproduce(
         command: the command line to record. Defaults to ``""``.
         progress: show progress bars. Defaults to ``True``.
     """
-    from torchrl_hvac.trainers.pretrain import pretrain
-
     out = Path(out)
     models = Path(models) if models is not None else out / "models"
     started = time.perf_counter()
-    if quick:
-        replicas = 1
+    replicas = 1 if quick else replicas
+    _stage(progress, f"1/3 trained parts in {models} (the missing ones are trained now)")
+    train_missing(
+        models,
+        backend=backend,
+        seed=seed,
+        dqn_frames=dqn_frames,
+        finetune_frames=finetune_frames,
+        quick=quick,
+        command=command,
+        progress=progress,
+    )
+    settings = SweepSettings(
+        replicas=replicas, seed=seed, period_days=1 if quick else 31, backend=backend
+    )
+    cells = grid(PRESETS)
+    _stage(progress, f"2/3 the fault sweep: {len(cells)} cells into {out / 'cells'}")
+    sweep_started = time.perf_counter()
+    records = sweep(
+        cells,
+        lambda preset: model_paths(models, preset),
+        out,
+        settings,
+        workers=workers,
+        engine=engine,
+        address=address,
+        progress=progress,
+    )
+    sweep_seconds = time.perf_counter() - sweep_started
+    _stage(progress, f"3/3 tables, figures and the report in {out}")
+    tables = build_tables(records)
+    plot_results(out, tables, models, backend=backend, seed=seed, quick=quick)
+    results = {
+        "command": command,
+        "versions": versions(),
+        "seeds": [seed],
+        "replicas": replicas,
+        "period": f"{settings.period_start} + {settings.period_days} days",
+        "backend": backend,
+        "sweep": asdict(settings),
+        "models": {preset: model_paths(models, preset) for preset in PRESETS},
+        "dqn_training": {
+            preset: dqn_training(model_paths(models, preset)["qnet"]) for preset in PRESETS
+        },
+        "wall_time_s": time.perf_counter() - started,
+        "sweep_wall_time_s": sweep_seconds,
+        "cells": len(records),
+        "cell_seconds": sum(r.get("seconds", 0.0) for r in records.values()),
+        "workers": workers or os.cpu_count(),
+        "engine": engine,
+        "tables": tables,
+        "claims": [{"claim": c, "holds": h, "measured": m} for c, h, m in check_claims(tables)],
+    }
+    write_json(out / "results.json", results)
+    write_report(out, results)
+    return results
+
+
+def _stage(progress: bool, text: str) -> None:
+    """Says which stage a long run is in (on stderr, when progress is shown)."""
+    if progress and _io.SHOW_PROGRESS:
+        print(f"reproduce: {text}", file=sys.stderr, flush=True)
+
+
+def train_missing(
+    models: Path,
+    *,
+    backend: str,
+    seed: int,
+    dqn_frames: int,
+    finetune_frames: int,
+    quick: bool,
+    command: str,
+    progress: bool,
+) -> None:
+    """Stage 1 of :func:`reproduce`: trains each preset's predictor and selector
+    (:func:`~torchrl_hvac.trainers.pretrain.pretrain`) and DQN (:func:`train_controller`)
+    into ``models``, where they are missing."""
+    from torchrl_hvac.trainers.pretrain import pretrain
+
     for preset in PRESETS:
         paths = model_paths(models, preset)
         if not (Path(paths["predictor"]).is_file() and Path(paths["selector"]).is_file()):
@@ -436,22 +518,13 @@ def reproduce(
                 quick=quick,
                 progress=progress,
             )
-    settings = SweepSettings(
-        replicas=replicas, seed=seed, period_days=1 if quick else 31, backend=backend
-    )
-    sweep_started = time.perf_counter()
-    records = sweep(
-        grid(PRESETS),
-        lambda preset: model_paths(models, preset),
-        out,
-        settings,
-        workers=workers,
-        engine=engine,
-        address=address,
-        progress=progress,
-    )
-    sweep_seconds = time.perf_counter() - sweep_started
-    tables = build_tables(records)
+
+
+def plot_results(
+    out: Path, tables: dict, models: Path, *, backend: str, seed: int, quick: bool
+) -> None:
+    """Stage 3 of :func:`reproduce`: the violation curves, and the four-zone traces of DQN and
+    FTF under IID faults p₁ = 0.4 over the first days of August."""
     parts = LearnedParts(**model_paths(models, "four_zone"))
     trace_period = Period("08-01", 1 if quick else 3)
     traces = {
@@ -474,27 +547,3 @@ def reproduce(
         title="four_zone, first days of August: DQN (above) and FTF (below)",
     )
     plot_curves(tables, out / "violation_curves.png")
-    results = {
-        "command": command,
-        "versions": versions(),
-        "seeds": [seed],
-        "replicas": replicas,
-        "period": f"{settings.period_start} + {settings.period_days} days",
-        "backend": backend,
-        "sweep": asdict(settings),
-        "models": {preset: model_paths(models, preset) for preset in PRESETS},
-        "dqn_training": {
-            preset: dqn_training(model_paths(models, preset)["qnet"]) for preset in PRESETS
-        },
-        "wall_time_s": time.perf_counter() - started,
-        "sweep_wall_time_s": sweep_seconds,
-        "cells": len(records),
-        "cell_seconds": sum(r.get("seconds", 0.0) for r in records.values()),
-        "workers": workers or os.cpu_count(),
-        "engine": engine,
-        "tables": tables,
-        "claims": [{"claim": c, "holds": h, "measured": m} for c, h, m in check_claims(tables)],
-    }
-    write_json(out / "results.json", results)
-    write_report(out, results)
-    return results

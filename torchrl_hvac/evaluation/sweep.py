@@ -89,8 +89,14 @@ def grid(
     return cells
 
 
-def run_cell(cell: Cell, parts: dict[str, str], settings: SweepSettings) -> dict:
-    """Evaluates one cell; ``parts`` maps ``qnet``/``predictor``/``selector`` to checkpoints."""
+def run_cell(
+    cell: Cell, parts: dict[str, str], settings: SweepSettings, *, progress: bool = False
+) -> dict:
+    """Evaluates one cell; ``parts`` maps ``qnet``/``predictor``/``selector`` to checkpoints.
+
+    No progress bar by default: cells run in worker processes, and the sweep's own bar counts
+    them; a cell run alone (``torchrl-hvac evaluate``) asks for one.
+    """
     import time
 
     import torch
@@ -106,7 +112,7 @@ def run_cell(cell: Cell, parts: dict[str, str], settings: SweepSettings) -> dict
         seed=settings.seed,
         period=Period(settings.period_start, settings.period_days),
         backend=settings.backend,
-        progress=False,  # cells run in worker processes: the sweep's own bar counts them
+        progress=progress,
     )
     seconds = time.perf_counter() - started
     return {
