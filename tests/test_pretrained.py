@@ -45,3 +45,28 @@ def test_unknown_preset_or_part_is_a_clear_error():
 def test_weights_are_small_enough_to_ship():
     total = sum(p.stat().st_size for p in pretrained.Path(pretrained.__file__).parent.glob("*.pt"))
     assert total < 12 * 2**20
+
+
+@pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
+def test_the_shipped_weights_measure_what_their_report_says(preset):
+    """Re-measures the shipped float16 weights on the report's own evaluation week (same
+    period and seed): predictor RMSE and selector quality equal the numbers it records."""
+    from torchrl_hvac.envs import make_building
+    from torchrl_hvac.modules import OnOffController
+    from torchrl_hvac.trainers.data import collect, windows
+    from torchrl_hvac.trainers.predictor import predictor_rmse
+    from torchrl_hvac.trainers.selector import selection_report
+
+    report = pretrained.report(preset)
+    week = report["eval"]
+    period = Period(week["start"], week["days"])
+    env = make_building(preset, period=period, seed=week["seed"], step_minutes=1)
+    trajectory = collect(env, OnOffController(env.n_zones), period.minutes, progress=False)
+    predictor, selector = pretrained.load(preset, "predictor"), pretrained.load(preset, "selector")
+    rmse = predictor_rmse(predictor, windows(trajectory)).tolist()
+    assert rmse == pytest.approx(report["predictor"]["rmse_clean"], rel=1e-5)
+    quality = selection_report(selector, predictor, trajectory, predictor.config.k, week["seed"])
+    for faults in ("iid_p0.3", "continuous_p0.1_d5"):
+        for measure in ("closer_pick", "let_through"):
+            expected = report["selector"][faults][measure]
+            assert quality[faults][measure] == pytest.approx(expected, abs=1e-6), (faults, measure)
