@@ -6,7 +6,7 @@ many minutes: ``train-selector`` and ``train-dqn`` run a short budget and the fu
 extrapolated per epoch or frame (the line says so). ``reproduce`` is not run here: its
 reports record their own wall time (``results/*/report.md``, ``mal.md``).
 
-Run: ``python benchmarks/readme_timings.py`` (about 15 minutes on 2 cores; the lines run in
+Run: ``python benchmarks/readme_timings.py`` (about 4 minutes on 2 cores; the lines run in
 order, later commands reading what earlier ones wrote).
 """
 
