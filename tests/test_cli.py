@@ -289,3 +289,57 @@ def test_pretrain_will_not_overwrite_the_shipped_weights_unasked(tmp_path, capsy
     assert main(["pretrain", "--out", str(SHIPPED), "--days", "1"]) == 2
     assert "holds the package's shipped weights" in capsys.readouterr().err
     assert parsed_default("pretrain", "out").parts[0] == "runs"
+
+
+def _stderr_on_a_terminal(*args):
+    """A command's stderr when it is a terminal (a pseudo-terminal), as a user sees it."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    leader, follower = pty.openpty()
+    # a terminal 100 columns wide (a fresh pseudo-terminal has 0, where tqdm draws nothing)
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    process = subprocess.Popen(
+        [sys.executable, "-m", "torchrl_hvac.cli", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=follower,
+    )
+    os.close(follower)
+    chunks = []
+    while True:
+        try:
+            chunk = os.read(leader, 4096)
+        except OSError:  # the command ended and closed the terminal
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
+    os.close(leader)
+    assert process.wait(timeout=120) == 0
+    return b"".join(chunks).decode(errors="replace")
+
+
+def test_a_one_cell_evaluate_shows_a_bar_on_a_terminal_and_none_when_quiet_or_piped():
+    cell = [
+        "evaluate",
+        "--controller",
+        "onoff",
+        "--preset",
+        "single_zone",
+        "--days",
+        "1",
+        "--replicas",
+        "1",
+    ]
+    assert "onoff on single_zone" in _stderr_on_a_terminal(*cell)
+    assert "onoff on single_zone" not in _stderr_on_a_terminal(*cell, "--quiet")
+    piped = subprocess.run(
+        [sys.executable, "-m", "torchrl_hvac.cli", *cell],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert "onoff on single_zone" not in piped.stderr and "θ per zone" in piped.stdout
