@@ -264,3 +264,23 @@ def test_fault_model_and_estimate_hooks_are_abstract():
         NoApply()
     with pytest.raises(TypeError, match="abstract method estimate"):
         NoEstimate(in_keys=[], out_keys=[])
+
+
+def test_the_docs_example_fault_model_runs_in_the_stack():
+    """docs/faults.md's "Writing a fault model" example, as written there."""
+    from torchrl_hvac.transforms import FaultModel
+
+    class ClampedFault(FaultModel):
+        def __init__(self, top, *, zones=None):
+            super().__init__(zones=zones)
+            self.top = float(top)
+
+        def apply(self, reading, truth, generator):
+            faulty = self._restrict(reading > self.top)
+            return torch.where(faulty, torch.full_like(reading, self.top), reading), faulty
+
+    env = TransformedEnv(building(), SensorFault(ClampedFault(21.0), seed=0))
+    td = env.rollout(40)["next", "minutes"]
+    reading, truth = td["sensor", "zone_temperature"], td["truth", "zone_temperature"]
+    assert reading.max() == 21.0 and truth.max() > 21.0
+    assert torch.equal(td["sensor", "fault"], truth > 21.0)
