@@ -207,7 +207,15 @@ def _interrupt_after_first_cell(tmp_path, *cells_flag):
         "1",
         *cells_flag,
     ]
-    process = subprocess.Popen(command, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    # A shell's background job (make test run with `&`) inherits SIGINT ignored, and Python
+    # then leaves it ignored: give the command the default a terminal user has.
+    process = subprocess.Popen(
+        command,
+        stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and process.poll() is None:
         if cells_flag and list((tmp_path / "cells").glob("*.json")):

@@ -6,7 +6,6 @@ import time
 import pytest
 import torch
 from pyenergyplus.dataset import ref_models
-from torchrl.envs import ParallelEnv
 from torchrl.envs.utils import check_env_specs
 
 from torchrl_hvac import keys
@@ -14,10 +13,14 @@ from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv, EnergyPlusError
 from torchrl_hvac.envs.energyplus_model import ASSETS, building_epjson, zone_names
 from torchrl_hvac.envs.presets import PRESETS
-from torchrl_hvac.modules import ConstantController, OnOffController
+from torchrl_hvac.modules import OnOffController
 from torchrl_hvac.transforms import IIDFault, make_env
 
-from .common import assert_faults_touch_only_the_faulty_readings, stack_against_bare_building
+from .common import (
+    assert_faults_touch_only_the_faulty_readings,
+    assert_parallel_workers_equal_a_single_env,
+    stack_against_bare_building,
+)
 
 pytestmark = pytest.mark.energyplus
 DAY = Period("08-01", 1)
@@ -197,21 +200,7 @@ def _make_parallel():
 
 def test_parallel_env_of_energyplus_buildings():
     """Each worker's building simulates what the same building does in this process."""
-    policy = ConstantController(1)
-    env = ParallelEnv(2, _make_parallel, mp_start_method="spawn")
-    try:
-        td = env.rollout(5, policy)
-    finally:
-        env.close()
-    single = _make_parallel()
-    try:
-        alone = single.rollout(5, policy)
-    finally:
-        single.close()
-    assert td[keys.TRUE_TEMPERATURE].shape == (2, 5, 1)
-    for worker in range(2):
-        for key in (keys.TRUE_TEMPERATURE, keys.POWER, keys.KPI_COST):
-            assert torch.equal(td[worker]["next", key], alone["next", key]), key
+    assert_parallel_workers_equal_a_single_env(_make_parallel)
 
 
 def test_batch_of_buildings_runs_one_worker_each():

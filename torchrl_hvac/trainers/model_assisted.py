@@ -91,6 +91,7 @@ class MaskedTemperatureTasks(nn.Module):
         mask_value_c: the masked reading. Defaults to ``-1.0``.
 
     Examples:
+        >>> from torchrl_hvac.configs import PredictorConfig
         >>> net = PredictorNet(PredictorConfig(n_zones=2, k=5, hidden=(16, 16, 16)))
         >>> tasks = MaskedTemperatureTasks(net, shared_layers=2)
         >>> tasks(torch.full((3, 5, 6), 22.0), task=4).shape
@@ -162,6 +163,7 @@ class ModelAssistedTrainer:
         >>> env = make_building("single_zone", period=Period("07-01", 1), seed=0,
         ...                     step_minutes=1)
         >>> data = windows(collect(env, OnOffController(1), 400, progress=False), k=5)
+        >>> from torchrl_hvac.configs import PredictorConfig
         >>> config = ModelAssistedConfig(
         ...     network=PredictorConfig(1, 5, (32, 32, 32, 32)), ssl_samples=64, ssl_rounds=1,
         ...     ssl_task_epochs=1, iterations=2, final_epochs=2, progress=False)

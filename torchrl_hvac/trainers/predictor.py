@@ -143,6 +143,7 @@ def train_predictor(
         >>> env = make_building("single_zone", period=Period("07-01", 1), seed=0,
         ...                     step_minutes=1)
         >>> data = windows(collect(env, OnOffController(1), 600, progress=False), k=5)
+        >>> from torchrl_hvac.configs import PredictorConfig
         >>> cfg = PredictorTrainingConfig(network=PredictorConfig(1, 5, (32,)), epochs=2,
         ...                               progress=False)
         >>> result = train_predictor(data, cfg)

@@ -162,6 +162,7 @@ def train_selector(
         >>> env = make_building("single_zone", period=Period("07-01", 1), seed=0,
         ...                     step_minutes=1)
         >>> data = windows(collect(env, OnOffController(1), 300, progress=False), k=5)
+        >>> from torchrl_hvac.configs import SelectorConfig
         >>> cfg = SelectorTrainingConfig(network=SelectorConfig(1, 5, (8,) * 4, (16,)),
         ...                              epochs=2, progress=False)
         >>> train_selector(data, cfg).metrics["epochs"]
