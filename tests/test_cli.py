@@ -182,12 +182,15 @@ def test_train_mal_writes_a_predictor_checkpoint(tmp_path, capsys):
 
 
 def _interrupt_after_first_cell(tmp_path, *cells_flag):
-    """Runs a 4-cell evaluate grid in a subprocess, sends Ctrl-C (SIGINT) once a cell lands
-    (or after 3 s without --cells), and returns ``(returncode, stderr, seconds after SIGINT)``."""
+    """Runs a 4-cell evaluate grid in a subprocess, sends Ctrl-C (SIGINT) once a cell record
+    lands (in ``--cells``, or in the scratch folder under the command's TMPDIR), and returns
+    ``(returncode, stderr)``."""
     import os
     import signal
     import time
 
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
     command = [
         sys.executable,
         "-m",
@@ -214,25 +217,23 @@ def _interrupt_after_first_cell(tmp_path, *cells_flag):
         stderr=subprocess.PIPE,
         stdout=subprocess.PIPE,
         text=True,
+        env={**os.environ, "TMPDIR": str(scratch)},
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 300
     while time.monotonic() < deadline and process.poll() is None:
-        if cells_flag and list((tmp_path / "cells").glob("*.json")):
+        if [p for p in tmp_path.rglob("*.json") if not p.name.startswith(".")]:
             break
-        if not cells_flag and time.monotonic() > deadline - 117:
-            break
-        time.sleep(0.1)
+        time.sleep(0.05)
     assert process.poll() is None, "the sweep ended before it could be interrupted"
     os.kill(process.pid, signal.SIGINT)
-    sent = time.monotonic()
-    _, err = process.communicate(timeout=60)
-    return process.returncode, err, time.monotonic() - sent
+    _, err = process.communicate(timeout=120)
+    return process.returncode, err
 
 
 def test_ctrl_c_during_a_sweep_is_one_line_saying_what_is_kept(tmp_path):
     cells = tmp_path / "cells"
-    code, err, _ = _interrupt_after_first_cell(tmp_path, "--cells", str(cells))
+    code, err = _interrupt_after_first_cell(tmp_path, "--cells", str(cells))
     lines = [line for line in err.splitlines() if line.strip()]
     assert code == 130 and "Traceback" not in err, err
     assert len(lines) == 1, err
@@ -245,7 +246,7 @@ def test_ctrl_c_during_a_sweep_is_one_line_saying_what_is_kept(tmp_path):
 
 
 def test_ctrl_c_without_cells_says_nothing_is_kept(tmp_path):
-    code, err, _ = _interrupt_after_first_cell(tmp_path)
+    code, err = _interrupt_after_first_cell(tmp_path)
     assert code == 130 and "Traceback" not in err, err
     assert err.strip().endswith(
         "without --cells nothing is kept: give --cells DIR so that a rerun resumes"
@@ -351,3 +352,23 @@ def test_a_one_cell_evaluate_shows_a_bar_on_a_terminal_and_none_when_quiet_or_pi
         check=True,
     )
     assert "onoff on single_zone" not in piped.stderr and "θ per zone" in piped.stdout
+
+
+def test_ctrl_c_while_the_command_is_still_starting_is_one_line_too():
+    """Ctrl-C during torch's import (the first seconds of any command) prints no traceback."""
+    import os
+    import signal
+    import time
+
+    process = subprocess.Popen(
+        [sys.executable, "-m", "torchrl_hvac.cli", "evaluate", "--days", "1"],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    time.sleep(0.5)  # argparse is done (0.2 s), torch is importing
+    assert process.poll() is None
+    os.kill(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130 and err.strip() == "torchrl-hvac evaluate: interrupted", err

@@ -815,20 +815,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     settings_type, run = COMMANDS[args.command]
     values = {f.name: getattr(args, f.name) for f in dataclasses.fields(settings_type)}
-    from torchrl_hvac.distributed import ClusterError, MissingExtraError
-    from torchrl_hvac.evaluation.sweep import SweepError, SweepInterrupted
-
     if args.quiet:
         from torchrl_hvac import _io
 
         _io.SHOW_PROGRESS = False
-    try:
-        return run(settings_type(**values))
-    except (ValueError, MissingExtraError, ClusterError, SweepError) as err:
-        print(f"torchrl-hvac {args.command}: error: {err}", file=sys.stderr)
-        return 2
+    try:  # Ctrl-C at any point, torch's import included, is one line
+        from torchrl_hvac.distributed import ClusterError, MissingExtraError
+        from torchrl_hvac.evaluation.sweep import SweepError
+
+        try:
+            return run(settings_type(**values))
+        except (ValueError, MissingExtraError, ClusterError, SweepError) as err:
+            print(f"torchrl-hvac {args.command}: error: {err}", file=sys.stderr)
+            return 2
     except KeyboardInterrupt as err:
-        detail = str(err) if isinstance(err, SweepInterrupted) else (err.args or ["interrupted"])[0]
+        detail = str(err) if err.args else "interrupted"
         print(f"torchrl-hvac {args.command}: {detail}", file=sys.stderr)
         return 130
 
