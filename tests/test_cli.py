@@ -372,3 +372,17 @@ def test_ctrl_c_while_the_command_is_still_starting_is_one_line_too():
     os.kill(process.pid, signal.SIGINT)
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130 and err.strip() == "torchrl-hvac evaluate: interrupted", err
+
+
+def test_bound_prints_and_writes_the_least_cost(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "bound.json"
+    argv = ["bound", "--preset", "single_zone", "--days", "1", "--out", str(out)]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    saved = json.loads(out.read_text())
+    assert f"bound {saved['cost']:.2f} $" in printed and 1.0 < saved["cost"] < 3.0
+    uneven = ["bound", "--preset", "single_zone", "--days", "1", "--hold-minutes", "7"]
+    assert main(uneven) == 2
+    assert "hold_minutes must be a positive divisor" in capsys.readouterr().err

@@ -758,6 +758,62 @@ def pretrain(settings: PretrainSettings) -> int:
     return 0
 
 
+@dataclass
+class BoundSettings:
+    """The perfect-foresight bound of an RC building's period: the least cost with every zone
+    in the comfort band every minute (a linear program on the env's own model, HiGHS); what
+    every controller is measured against."""
+
+    preset: str = field(default="four_zone", metadata={"help": "building preset"})
+    start: str = field(default="08-01", metadata={"help": "first day, MM-DD"})
+    days: int = field(default=31, metadata={"help": "number of days"})
+    weather: str = field(default="", metadata={"help": "weather name or EPW path ('' = Fresno)"})
+    seed: int = field(default=0, metadata={"help": "seed of the start temperatures"})
+    hold_minutes: int = field(
+        default=0,
+        metadata={"help": "minutes each decision is held (1 = per minute, 0 = the control step)"},
+    )
+    out: str = field(default="", metadata={"help": "optional JSON file for the bound"})
+
+
+def bound(settings: BoundSettings) -> int:
+    from torchrl_hvac.control import perfect_foresight_bound
+    from torchrl_hvac.envs import Period, make_building
+
+    period = Period(start=settings.start, days=settings.days)
+    env = make_building(
+        settings.preset,
+        period=period,
+        weather=settings.weather or None,
+        seed=settings.seed,
+        step_minutes=1,
+    )
+    env.reset()
+    print(
+        f"solving {settings.days} days of {settings.preset} ({period.minutes * env.n_zones} "
+        "zone-minutes; about 1 min per zone-month on 2 cores)...",
+        file=sys.stderr,
+        flush=True,
+    )
+    result = perfect_foresight_bound(env, hold_minutes=settings.hold_minutes or None)
+    print(
+        f"{settings.preset}, {settings.days} days from {settings.start}, seed {settings.seed}: "
+        f"bound {result.cost:.2f} $ ({result.energy_kwh:.1f} kWh), every zone in "
+        f"[{env.config.comfort_low_c}, {env.config.comfort_high_c}] °C, decisions held "
+        f"{result.hold_minutes} min; solved in {result.seconds:.0f} s"
+    )
+    if settings.out:
+        payload = {
+            "settings": dataclasses.asdict(settings),
+            "cost": result.cost,
+            "energy_kwh": result.energy_kwh,
+            "seconds": result.seconds,
+            "versions": versions(),
+        }
+        write_json(settings.out, payload)
+    return 0
+
+
 COMMANDS: dict[str, tuple[type, Callable[[object], int]]] = {
     "demo": (DemoSettings, demo),
     "collect": (CollectSettings, collect),
@@ -768,6 +824,7 @@ COMMANDS: dict[str, tuple[type, Callable[[object], int]]] = {
     "train-dqn": (TrainDQNSettings, train_dqn),
     "evaluate": (EvaluateSettings, evaluate),
     "reproduce": (ReproduceSettings, reproduce),
+    "bound": (BoundSettings, bound),
 }
 
 

@@ -61,3 +61,12 @@ def test_only_the_rc_model_has_the_matrices():
             perfect_foresight_bound(env)
     finally:
         env.close()
+
+
+def test_holding_decisions_for_the_control_step_costs_a_little_more_than_per_minute(day_bound):
+    env, held = day_bound
+    per_minute = perfect_foresight_bound(env, hold_minutes=1)
+    assert held.hold_minutes == 15 and per_minute.hold_minutes == 1
+    assert per_minute.cost <= held.cost <= 1.02 * per_minute.cost
+    with pytest.raises(ValueError, match="hold_minutes must be a positive divisor of the period"):
+        perfect_foresight_bound(env, hold_minutes=7)
