@@ -790,8 +790,8 @@ def bound(settings: BoundSettings) -> int:
     )
     env.reset()
     print(
-        f"solving {settings.days} days of {settings.preset} ({period.minutes * env.n_zones} "
-        "zone-minutes; about 1 min per zone-month on 2 cores)...",
+        f"solving {settings.days} days of {settings.preset}: an August takes about 25 s for one "
+        "zone and 15 min for four on 2 cores (HiGHS prints nothing meanwhile)...",
         file=sys.stderr,
         flush=True,
     )
