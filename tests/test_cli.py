@@ -386,3 +386,19 @@ def test_bound_prints_and_writes_the_least_cost(tmp_path, capsys):
     uneven = ["bound", "--preset", "single_zone", "--days", "1", "--hold-minutes", "7"]
     assert main(uneven) == 2
     assert "hold_minutes must be a positive divisor" in capsys.readouterr().err
+
+
+def test_help_shows_no_empty_default_and_no_path_of_this_machine(capsys):
+    from pathlib import Path
+
+    import pytest
+
+    from torchrl_hvac.cli import COMMANDS
+
+    package = str(Path(torchrl_hvac.__file__).resolve().parent.parent)
+    for name in COMMANDS:
+        with pytest.raises(SystemExit):
+            main([name, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert "(default: )" not in text, name
+        assert package not in text, name

@@ -380,9 +380,11 @@ class EvaluateSettings:
     replicas: int = _flag(SweepSettings, "replicas", "buildings run at once")
     days: int = _flag(SweepSettings, "period_days", "days from 08-01")
     seed: int = _flag(SweepSettings, "seed", "seed")
-    models: Path = field(
-        default=Path(__file__).parent / "pretrained",
-        metadata={"help": "folder with <preset>_{qnet,predictor,selector}.pt"},
+    models: str = field(
+        default="",
+        metadata={
+            "help": "folder with <preset>_{qnet,predictor,selector}.pt ('' = the shipped weights)"
+        },
     )
     engine: str = field(
         default="",
@@ -454,7 +456,8 @@ def _run_evaluation(cells: list, settings: EvaluateSettings) -> dict[str, dict]:
     )
 
     sweep_settings = SweepSettings(**_options(settings, SweepSettings))
-    models = model_paths(settings.models, settings.preset)
+    folder = Path(settings.models) if settings.models else Path(__file__).parent / "pretrained"
+    models = model_paths(folder, settings.preset)
     if len(cells) == 1 and not settings.engine and not settings.cells:
         return {cells[0].name: run_cell(cells[0], models, sweep_settings, progress=True)}
     with tempfile.TemporaryDirectory() as scratch:
@@ -836,11 +839,15 @@ def _add_settings(parser: argparse.ArgumentParser, settings_type: type) -> None:
                 "--" + f.name.replace("_", "-"), action="store_true", help=f.metadata.get("help")
             )
             continue
+        text = f.metadata.get("help", "")
+        shown = f.default
+        if shown == "":  # an empty default either has its meaning in the help, or is "none"
+            shown = "''" if "''" in text else "none"
         parser.add_argument(
             "--" + f.name.replace("_", "-"),
             type=hints[f.name],
             default=f.default,
-            help=f"{f.metadata.get('help', '')} (default: {f.default})",
+            help=f"{text} (default: {shown})",
         )
 
 
