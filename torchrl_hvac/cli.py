@@ -793,7 +793,7 @@ def bound(settings: BoundSettings) -> int:
     )
     env.reset()
     print(
-        f"solving {settings.days} days of {settings.preset}: an August takes about 25 s for one "
+        f"solving {settings.days} days of {settings.preset}: an August takes about 15 s for one "
         "zone and 15 min for four on 2 cores (HiGHS prints nothing meanwhile)...",
         file=sys.stderr,
         flush=True,
