@@ -402,3 +402,13 @@ def test_help_shows_no_empty_default_and_no_path_of_this_machine(capsys):
         text = " ".join(capsys.readouterr().out.split())
         assert "(default: )" not in text, name
         assert package not in text, name
+
+
+def test_evaluate_prints_the_bound_beside_its_tracked_plan(capsys):
+    argv = ["evaluate", "--controller", "bound", "--preset", "single_zone", "--days", "1"]
+    assert main([*argv, "--x", "0", "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "(the bound's plan tracked every minute)" in printed
+    assert "  bound $" in printed and "held per control step: cost $" in printed
+    assert main([*argv, "--mpc-forecast", "oracle"]) == 2
+    assert "--mpc-forecast must be one of ('perfect', 'persistence')" in capsys.readouterr().err

@@ -331,6 +331,10 @@ class TrainDQNSettings:
     )
     logger: str = _flag(DQNConfig, "logger", "csv, tensorboard or none")
     seed: int = _flag(DQNConfig, "seed", "seed")
+    features: str = _flag(
+        DQNConfig, "features", "observation: paper, or tariff (+ price, day of week, airflow)"
+    )
+    airflow_levels: int = _flag(DQNConfig, "airflow_levels", "airflow levels per zone")
     out: Path = _flag(DQNConfig, "log_dir", "folder for logs + weights")
 
 
@@ -368,7 +372,11 @@ class EvaluateSettings:
     on Ray (--engine ray)."""
 
     controller: str = field(
-        default="ftf", metadata={"help": "onoff, dqn, ftf or filter; a comma list for several"}
+        default="ftf",
+        metadata={
+            "help": "bound, onoff, thermostat, precool, dqn, ftf, filter, mpc, mpc_filter or "
+            "mpc_ftf; a comma list for several"
+        },
     )
     preset: str = field(default="four_zone", metadata={"help": "building preset"})
     backend: str = _flag(SweepSettings, "backend", "simulator: rc, energyplus or fmu")
@@ -380,6 +388,16 @@ class EvaluateSettings:
     replicas: int = _flag(SweepSettings, "replicas", "buildings run at once")
     days: int = _flag(SweepSettings, "period_days", "days from 08-01")
     seed: int = _flag(SweepSettings, "seed", "seed")
+    mpc_forecast: str = _flag(
+        SweepSettings, "mpc_forecast", "the MPC's weather: perfect or persistence (yesterday's)"
+    )
+    mpc_horizon_hours: float = _flag(SweepSettings, "mpc_horizon_hours", "the MPC's horizon")
+    airflow_levels: int = _flag(
+        SweepSettings,
+        "airflow_levels",
+        "airflow levels per zone (0 = the preset's, or the DQN's own; the rules and the MPC "
+        "take any)",
+    )
     models: str = field(
         default="",
         metadata={
@@ -433,6 +451,12 @@ def _evaluation_cells(settings: EvaluateSettings) -> list:
         raise ValueError(f"--faults must be one of {list(TABLES)}, got {settings.faults!r}")
     if settings.engine not in ("", *ENGINES):
         raise ValueError(f"--engine must be one of {ENGINES} (or ''), got {settings.engine!r}")
+    from torchrl_hvac.configs import FORECASTS
+
+    if settings.mpc_forecast not in FORECASTS:
+        raise ValueError(
+            f"--mpc-forecast must be one of {FORECASTS}, got {settings.mpc_forecast!r}"
+        )
     controllers = _parse_list(settings.controller, "controller", str)
     for controller in controllers:
         if controller not in CONTROLLERS:
@@ -492,10 +516,17 @@ def _cell_line(cell, result: dict) -> str:
     theta = ", ".join(
         f"{t:.2f} ± {s:.2f}" for t, s in zip(result["theta"], result["theta_std"], strict=True)
     )
-    return (
+    line = (
         f"{cell.controller} on {cell.preset}, {cell.table} x={cell.x:g}: θ per zone (%) {theta}"
         f"; cost ${result['cost']:.2f} ± {result['cost_std']:.2f}; {result['energy_kwh']:.1f} kWh"
     )
+    if "bound" in result:  # the row above is the plan tracked every minute
+        held = result["held"]
+        line += (
+            f" (the bound's plan tracked every minute)\n  bound ${result['bound']:.2f}; the plan "
+            f"held per control step: cost ${held['cost']:.2f}, θ mean {held['theta_mean']:.2f} %"
+        )
+    return line
 
 
 @dataclass
@@ -776,6 +807,14 @@ class BoundSettings:
         default=0,
         metadata={"help": "minutes each decision is held (1 = per minute, 0 = the control step)"},
     )
+    band: str = field(
+        default="step",
+        metadata={
+            "help": "where the band is enforced: step (each held block's end; fast, 0.05 %% "
+            "lower) or minute (every minute)",
+            "choices": ("step", "minute"),
+        },
+    )
     out: str = field(default="", metadata={"help": "optional JSON file for the bound"})
 
 
@@ -792,18 +831,22 @@ def bound(settings: BoundSettings) -> int:
         step_minutes=1,
     )
     env.reset()
+    took = "2 s for one zone and 35 s for four" if settings.band == "step" else "15 s and 15 min"
     print(
-        f"solving {settings.days} days of {settings.preset}: an August takes about 15 s for one "
-        "zone and 15 min for four on 2 cores (HiGHS prints nothing meanwhile)...",
+        f"solving {settings.days} days of {settings.preset}: an August takes about {took} on "
+        "an idle 2-core machine, twice that on a busy one (HiGHS prints nothing meanwhile)...",
         file=sys.stderr,
         flush=True,
     )
-    result = perfect_foresight_bound(env, hold_minutes=settings.hold_minutes or None)
+    result = perfect_foresight_bound(
+        env, hold_minutes=settings.hold_minutes or None, band=settings.band
+    )
     print(
         f"{settings.preset}, {settings.days} days from {settings.start}, seed {settings.seed}: "
         f"bound {result.cost:.2f} $ ({result.energy_kwh:.1f} kWh), every zone in "
-        f"[{env.config.comfort_low_c}, {env.config.comfort_high_c}] °C, decisions held "
-        f"{result.hold_minutes} min; solved in {result.seconds:.0f} s"
+        f"[{env.config.comfort_low_c}, {env.config.comfort_high_c}] °C at every "
+        f"{settings.band}'s end, decisions held {result.hold_minutes} min; solved in "
+        f"{result.seconds:.0f} s"
     )
     if settings.out:
         payload = {
@@ -847,6 +890,7 @@ def _add_settings(parser: argparse.ArgumentParser, settings_type: type) -> None:
             "--" + f.name.replace("_", "-"),
             type=hints[f.name],
             default=f.default,
+            choices=f.metadata.get("choices"),
             help=f"{text} (default: {shown})",
         )
 

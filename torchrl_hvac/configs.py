@@ -12,6 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+#: What the DQN observes (:data:`torchrl_hvac.transforms.pipeline.FEATURES`): the paper's
+#: state, or the paper's plus what drives the bill (price, day of week, current airflow).
+OBSERVATIONS = ("paper", "tariff")
 #: What the networks predict relative to: the window's median reading, or the paper's T_ofs.
 REFERENCES = ("median", "fixed")
 #: Loggers of the DQN trainer.
@@ -129,13 +132,21 @@ class QNetConfig:
         n_observations: inputs, 9 + n for the paper's state. Defaults to ``13``.
         n_actions: outputs, mⁿ joint airflow settings. Defaults to ``16``.
         hidden: hidden widths. Defaults to ``(50, 100, 200, 400)``.
+        features: the observation it was built for, one of :data:`OBSERVATIONS`, so that
+            :func:`~torchrl_hvac.evaluation.evaluate` builds the env it needs. Defaults to
+            ``"paper"``.
     """
 
     n_observations: int = 13
     n_actions: int = 16
     hidden: tuple[int, ...] = (50, 100, 200, 400)
+    features: str = "paper"
 
     def __post_init__(self):
+        if self.features not in OBSERVATIONS:
+            raise ValueError(
+                f"QNetConfig features must be one of {OBSERVATIONS}, got {self.features!r}"
+            )
         if self.n_observations < 1 or self.n_actions < 2 or min(self.hidden, default=1) < 1:
             raise ValueError(
                 f"QNetConfig needs n_observations >= 1, n_actions >= 2 and positive widths, "
@@ -322,6 +333,9 @@ class DQNConfig:
         keep_best: keep the Q-network with the best validation return rather than the last
             one (DQN's greedy policy swings between evaluations). Defaults to ``True``.
         seed: seeds the env, the networks and exploration. Defaults to ``0``.
+        features: the observation, one of :data:`OBSERVATIONS`. Defaults to ``"paper"``.
+        airflow_levels: airflow levels per zone (the action has ``airflow_levels ** n``
+            joint settings). Defaults to ``2`` (the paper's on/off).
         init_qnet: start from the Q-network in this checkpoint (e.g. one trained on the RC
             building, to fine-tune on EnergyPlus) instead of a fresh one; ``hidden`` is then
             the checkpoint's. Defaults to ``None``.
@@ -365,6 +379,8 @@ class DQNConfig:
     eval_days: int = 7
     keep_best: bool = True
     seed: int = 0
+    features: str = "paper"
+    airflow_levels: int = 2
     init_qnet: Path | None = None
     collector: str = "single"
     num_collectors: int = 2
@@ -416,6 +432,10 @@ class DQNConfig:
             )
         if self.logger not in LOGGERS:
             raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
+        if self.features not in OBSERVATIONS:
+            raise ValueError(f"features must be one of {OBSERVATIONS}, got {self.features!r}")
+        if int(self.airflow_levels) < 2:
+            raise ValueError(f"airflow_levels must be >= 2, got {self.airflow_levels}")
         self.hidden = tuple(int(h) for h in self.hidden)
         self.log_dir = Path(self.log_dir)
 
@@ -423,6 +443,15 @@ class DQNConfig:
         """The reward weights to pass to the building, where set."""
         weights = {"cost_weight": self.cost_weight, "violation_weight": self.violation_weight}
         return {name: value for name, value in weights.items() if value is not None}
+
+    def env_options(self) -> dict:
+        """What :func:`~torchrl_hvac.transforms.make_env` needs beyond the preset: the
+        observation, the airflow levels and the reward weights."""
+        return {
+            "features": self.features,
+            "airflow_levels": int(self.airflow_levels),
+            **self.reward_overrides(),
+        }
 
 
 # Model-assisted learning.
@@ -601,6 +630,105 @@ class ModelAssistedConfig:
 
 # Evaluation.
 
+#: What the model-predictive controller assumes about the weather ahead.
+FORECASTS = ("perfect", "persistence")
+
+
+@dataclass(frozen=True)
+class RuleConfig:
+    """The rule-based controllers a building engineer would write, run every minute on the
+    raw sensor (``evaluate``'s ``thermostat`` and ``precool``).
+
+    The band-edge thermostat cools at full airflow above ``on_above_c`` and stops below
+    ``off_below_c``: it rides just under the top of the 19–24 °C band, where holding the zone
+    costs least. The pre-cooling schedule uses the same band, except on weekday mornings
+    (``precool_hours``, before the tariff's 12:00 peak) when it cools the zone and its mass
+    down to the ``precool_*`` band while electricity is cheaper, then coasts into the peak.
+
+    Keyword Args:
+        on_above_c: thermostat on above this, °C. Defaults to ``23.8``.
+        off_below_c: thermostat off below this, °C. Defaults to ``23.0``.
+        precool_hours: ``(start, end)`` hours of the weekday pre-cooling window.
+            Defaults to ``(6.0, 12.0)``.
+        precool_on_above_c: on above this during pre-cooling, °C. Defaults to ``20.4``.
+        precool_off_below_c: off below this during pre-cooling, °C. Defaults to ``19.6``.
+        precool_weekends: pre-cool on weekends too (the default tariff has no weekend peak).
+            Defaults to ``False``.
+    """
+
+    on_above_c: float = 23.8
+    off_below_c: float = 23.0
+    precool_hours: tuple[float, float] = (6.0, 12.0)
+    precool_on_above_c: float = 20.4
+    precool_off_below_c: float = 19.6
+    precool_weekends: bool = False
+
+    def __post_init__(self):
+        for low, high in (
+            ("off_below_c", "on_above_c"),
+            ("precool_off_below_c", "precool_on_above_c"),
+        ):
+            if not getattr(self, low) < getattr(self, high):
+                raise ValueError(
+                    f"RuleConfig needs {low} < {high}, got {getattr(self, low)} and "
+                    f"{getattr(self, high)}"
+                )
+        start, end = self.precool_hours
+        if not 0 <= start <= end <= 24:
+            raise ValueError(
+                f"RuleConfig precool_hours must satisfy 0 <= start <= end <= 24, got {start, end}"
+            )
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """The receding-horizon controller on the RC model
+    (:class:`~torchrl_hvac.control.MPCController`).
+
+    Every control step it solves the cooling program over the next ``horizon_hours`` from the
+    state its observer estimates out of the temperature it reads, and plays the airflow level
+    whose predicted end-of-step temperature is closest to the plan's.
+
+    Keyword Args:
+        horizon_hours: how far ahead it plans. Defaults to ``12.0`` (from 06:00 it sees the
+            whole afternoon peak).
+        forecast: ``"perfect"`` (the weather that will happen) or ``"persistence"`` (the
+            weather of the same minutes yesterday; the gains' schedules and the tariff are
+            known either way). Defaults to ``"perfect"``.
+        margin_c: the plan keeps the zones this far below the band's top, room for on/off
+            airflow to overshoot a plan that rides the edge. Defaults to ``0.3``.
+        slack_usd_per_k: the price of leaving the band in the plan (it is soft, so a wrong
+            reading never makes the program infeasible), $ per K and step. Defaults to ``10.0``.
+        guard_c: the step it plays must be predicted to end this far inside the band, room
+            for a forecast that misses. Defaults to ``None``: ``0.0`` with perfect forecasts,
+            ``0.15`` with persistence.
+    """
+
+    horizon_hours: float = 12.0
+    forecast: str = "perfect"
+    margin_c: float = 0.3
+    slack_usd_per_k: float = 10.0
+    guard_c: float | None = None
+
+    def __post_init__(self):
+        if self.forecast not in FORECASTS:
+            raise ValueError(
+                f"MPCConfig forecast must be one of {FORECASTS}, got {self.forecast!r}"
+            )
+        if self.guard_c is None:
+            object.__setattr__(self, "guard_c", 0.0 if self.forecast == "perfect" else 0.15)
+        if (
+            not self.horizon_hours > 0
+            or self.margin_c < 0
+            or self.slack_usd_per_k <= 0
+            or self.guard_c < 0
+        ):
+            raise ValueError(
+                "MPCConfig needs horizon_hours > 0, margin_c >= 0, slack_usd_per_k > 0 and "
+                f"guard_c >= 0, got {self.horizon_hours}, {self.margin_c}, "
+                f"{self.slack_usd_per_k} and {self.guard_c}"
+            )
+
 
 @dataclass(frozen=True)
 class SweepSettings:
@@ -611,6 +739,9 @@ class SweepSettings:
     period_start: str = "08-01"
     period_days: int = 31
     backend: str = "rc"
+    mpc_forecast: str = MPCConfig.forecast
+    mpc_horizon_hours: float = MPCConfig.horizon_hours
+    airflow_levels: int = 0  # 0: the preset's, or what the Q-network was trained with
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ DAY = Period("08-01", 1)
 def day_bound():
     env = make_building("single_zone", period=DAY, seed=0, step_minutes=1)
     env.reset()
-    return env, perfect_foresight_bound(env)
+    return env, perfect_foresight_bound(env, band="minute")
 
 
 def test_the_plan_keeps_the_band_within_the_coils_capacity(day_bound):
@@ -61,6 +61,16 @@ def test_only_the_rc_model_has_the_matrices():
             perfect_foresight_bound(env)
     finally:
         env.close()
+
+
+def test_checking_the_band_once_per_step_is_a_slightly_looser_bound(day_bound):
+    env, minute_band = day_bound
+    step_band = perfect_foresight_bound(env)
+    assert step_band.cost <= minute_band.cost <= 1.01 * step_band.cost
+    ends = step_band.temperature_c[14::15]  # the band holds where the program checks it
+    assert ends.min() >= 19.0 - 1e-6 and ends.max() <= 24.0 + 1e-6
+    with pytest.raises(ValueError, match="band must be one of"):
+        perfect_foresight_bound(env, band="hour")
 
 
 def test_holding_decisions_for_the_control_step_costs_a_little_more_than_per_minute(day_bound):

@@ -412,11 +412,22 @@ class RCNetwork:
         cooling = out[:, (minutes + 1) * n :].view(count, minutes, n)
         return air, x_end, cooling
 
-    def input_table(self, weather: Weather, period: Period, supply_air_c: float) -> torch.Tensor:
-        """Inputs ``w`` for every minute of the year, ``[525600, p]`` (float32, as stored)."""
+    def input_table(
+        self, weather: Weather, period: Period, supply_air_c: float, *, weather_delay: int = 0
+    ) -> torch.Tensor:
+        """Inputs ``w`` for every minute of the year, ``[525600, p]`` (float32, as stored).
+
+        ``weather_delay`` minutes shift the weather (outdoor temperature and the sun's gains)
+        later, so row t holds the weather of minute ``t − weather_delay`` and the scheduled
+        internal gains of minute t: with a day's delay, the persistence forecast a
+        controller without a weather service would make.
+        """
         par = self.parameters
         solar, internal = gain_tables(par, weather, period)
         outdoor = weather.minutely_outdoor_temperature()
+        if weather_delay:
+            solar = np.roll(solar, weather_delay, axis=0)
+            outdoor = np.roll(outdoor, weather_delay, axis=0)
         air = par.solar_to_air_fraction * solar + par.internal_to_air_fraction * internal
         mass = (1 - par.solar_to_air_fraction) * solar + (
             1 - par.internal_to_air_fraction

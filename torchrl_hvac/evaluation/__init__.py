@@ -2,8 +2,10 @@
 
 from torchrl_hvac.evaluation.evaluate import (
     CONTROLLERS,
+    PAPER_CONTROLLERS,
     LearnedParts,
     evaluate,
+    evaluate_bound,
     fault_sensitivity,
 )
 from torchrl_hvac.evaluation.metrics import KPIs, kpi_table
@@ -13,7 +15,9 @@ __all__ = [
     "CONTROLLERS",
     "KPIs",
     "LearnedParts",
+    "PAPER_CONTROLLERS",
     "evaluate",
+    "evaluate_bound",
     "fault_sensitivity",
     "kpi_table",
     "plot_zone_temperatures",

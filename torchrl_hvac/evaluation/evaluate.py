@@ -2,14 +2,27 @@
 
 Controllers (:data:`CONTROLLERS`):
 
-==========  ==========================================================================
-``onoff``   the ON-OFF thermostat on the raw sensor, every simulated minute (what a
-            building has today); needs nothing trained
-``dqn``     the DQN on the raw sensor (SensorEstimate): the paper's "DQN" column
-``ftf``     the same DQN behind the predictor and the selector: the paper's "FTF"
-``filter``  the same DQN behind a Hampel filter on the sensor stream (HampelEstimate):
-            the classical baseline the learned parts must beat
-==========  ==========================================================================
+==============  ======================================================================
+``bound``       the perfect-foresight bound and its plan played in the env
+                (:func:`evaluate_bound`; RC backend, no faults)
+``onoff``       the paper's ON-OFF thermostat (on above 23 °C, off below 21 °C) on the raw
+                sensor, every simulated minute (what a building has today)
+``thermostat``  the band-edge thermostat (on above 23.8, off below 23.0 °C,
+                :class:`~torchrl_hvac.configs.RuleConfig`), every minute, raw sensor
+``precool``     the same with a weekday 06:00–12:00 pre-cooling window (about 20 °C)
+                before the tariff's peak, every minute, raw sensor
+``dqn``         the DQN on the raw sensor (SensorEstimate): the paper's "DQN" column
+``ftf``         the same DQN behind the predictor and the selector: the paper's "FTF"
+``filter``      the same DQN behind a Hampel filter on the sensor stream (HampelEstimate):
+                the classical baseline the learned parts must beat
+``mpc``         receding-horizon MPC on the RC model
+                (:class:`~torchrl_hvac.control.MPCController`) on the raw sensor
+``mpc_filter``  the same MPC behind the Hampel filter
+``mpc_ftf``     the same MPC behind the predictor and the selector
+==============  ======================================================================
+
+The rules and the MPC need nothing trained; the MPC's model is the RC preset of the same name
+(on the RC backend the env's own model, on EnergyPlus and FMU an approximation).
 
 :func:`evaluate` runs one controller on one building with a list of fault models for
 ``replicas`` buildings at once (one batched env: each replica has its own initial temperatures
@@ -23,6 +36,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch import nn
 from torchrl.envs import Compose, TransformedEnv
@@ -30,6 +44,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_hvac import keys
 from torchrl_hvac._io import progress_bar
+from torchrl_hvac.configs import MPCConfig, RuleConfig
 from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.transforms import (
     DropMinuteSeries,
@@ -40,10 +55,31 @@ from torchrl_hvac.transforms import (
 )
 from torchrl_hvac.transforms.pipeline import fault_seed
 
-CONTROLLERS = ("onoff", "dqn", "ftf", "filter")
+CONTROLLERS = (
+    "bound",
+    "onoff",
+    "thermostat",
+    "precool",
+    "dqn",
+    "ftf",
+    "filter",
+    "mpc",
+    "mpc_filter",
+    "mpc_ftf",
+)
+#: The controllers of the paper's fault tables (what ``reproduce`` sweeps).
+PAPER_CONTROLLERS = ("onoff", "dqn", "ftf", "filter")
+#: The rules that run every minute on the raw sensor, as a thermostat does.
+RULES = ("onoff", "thermostat", "precool")
 #: What each controller needs trained.
 NEEDS = {
+    "bound": (),
     "onoff": (),
+    "thermostat": (),
+    "precool": (),
+    "mpc": (),
+    "mpc_filter": (),
+    "mpc_ftf": ("predictor", "selector"),
     "dqn": ("qnet",),
     "ftf": ("qnet", "predictor", "selector"),
     "filter": ("qnet",),
@@ -87,32 +123,46 @@ def _policy_env(
     seed: int,
     period: Period,
     backend: str,
+    rules: RuleConfig,
+    mpc: MPCConfig,
+    building: dict,
 ):
-    """``(env, policy, steps)`` for one evaluation run."""
+    """``(env, policy, steps)`` for one evaluation run; ``building`` overrides the preset's
+    settings (``airflow_levels``)."""
     if isinstance(controller, nn.Module):
         env = make_env(
-            preset, backend, faults=list(faults), batch_size=(replicas,), period=period, seed=seed
+            preset,
+            backend,
+            faults=list(faults),
+            batch_size=(replicas,),
+            period=period,
+            seed=seed,
+            **building,
         )
         return env, controller, period.minutes // env.base_env.step_minutes
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
-    if controller == "onoff":
-        from torchrl_hvac.modules import OnOffController
-
+    if controller in RULES:
         env = make_building(
-            preset, backend, batch_size=(replicas,), period=period, seed=seed, step_minutes=1
+            preset,
+            backend,
+            batch_size=(replicas,),
+            period=period,
+            seed=seed,
+            step_minutes=1,
+            **building,
         )
         transforms = [SensorFault(*faults, seed=fault_seed(seed))] if faults else []
         # The KPIs are all this run reports: its one-minute series need not be rolled out.
         env = TransformedEnv(env, Compose(*transforms, DropMinuteSeries()))
-        return env, OnOffController(env.base_env.n_zones), period.minutes
-    from torchrl_hvac.trainers.dqn import actor_from_qnet
-
+        return env, _rule(controller, env.base_env, rules), period.minutes
     extra = {}
-    if controller == "ftf":
+    if controller.endswith("ftf"):
         extra = {"predictor": parts.get("predictor"), "selector": parts.get("selector")}
-    elif controller == "filter":
+    elif controller.endswith("filter"):
         extra = {"selector": HampelEstimate()}
+    if not controller.startswith("mpc"):
+        building = {**_qnet_building(parts.get("qnet"), preset), **building}
     env = make_env(
         preset,
         backend,
@@ -121,9 +171,47 @@ def _policy_env(
         period=period,
         seed=seed,
         **extra,
+        **building,
     )
     steps = period.minutes // env.base_env.step_minutes
+    if controller.startswith("mpc"):
+        from torchrl_hvac.control import MPCController
+
+        model = make_building(preset, "rc", period=period, weather=env.base_env.weather, **building)
+        return env, MPCController(model, config=mpc, step_minutes=env.base_env.step_minutes), steps
+    from torchrl_hvac.trainers.dqn import actor_from_qnet
+
     return env, actor_from_qnet(parts.get("qnet"), env), steps
+
+
+def _qnet_building(qnet: nn.Module, preset: str) -> dict:
+    """The observation and airflow levels the Q-network was trained with: ``make_env``
+    options (a checkpoint from before they were recorded observes the paper's state)."""
+    from torchrl_hvac.envs.presets import preset_parameters
+
+    config = qnet.config
+    n_zones = preset_parameters(preset).n_zones
+    levels = round(config.n_actions ** (1.0 / n_zones))
+    if levels**n_zones != config.n_actions:
+        raise ValueError(
+            f"the Q-network has {config.n_actions} actions, which is no number of airflow "
+            f"levels for {preset}'s {n_zones} zones"
+        )
+    return {"features": getattr(config, "features", "paper"), "airflow_levels": levels}
+
+
+def _rule(controller: str, env, rules: RuleConfig):
+    """The per-minute rule policy ``controller`` for ``env``."""
+    from torchrl_hvac.modules import OnOffController, PrecoolController
+
+    levels = env.config.airflow_levels
+    if controller == "onoff":
+        return OnOffController(env.n_zones, levels=levels)
+    if controller == "thermostat":
+        return OnOffController(
+            env.n_zones, on_above=rules.on_above_c, off_below=rules.off_below_c, levels=levels
+        )
+    return PrecoolController(env.n_zones, config=rules, levels=levels)
 
 
 @torch.no_grad()
@@ -139,6 +227,9 @@ def evaluate(
     backend: str = "rc",
     trajectory: bool = False,
     progress: bool = True,
+    rules: RuleConfig | None = None,
+    mpc: MPCConfig | None = None,
+    airflow_levels: int | None = None,
 ) -> dict:
     """Runs ``controller`` on ``preset`` over ``period`` with sensor ``faults``.
 
@@ -157,6 +248,13 @@ def evaluate(
         backend: the simulator. Defaults to ``"rc"``.
         trajectory: also return the rollout under ``"trajectory"``. Defaults to ``False``.
         progress: show a bar over the control steps (on a terminal only). Defaults to ``True``.
+        rules: the thresholds of ``thermostat`` and ``precool``. Defaults to
+            :class:`~torchrl_hvac.configs.RuleConfig` ``()``.
+        mpc: the ``mpc*`` controllers' settings. Defaults to
+            :class:`~torchrl_hvac.configs.MPCConfig` ``()``.
+        airflow_levels: the building's airflow levels per zone, if not its preset's (the
+            rules and the MPC take any; a DQN needs the levels it was trained with).
+            Defaults to ``None``.
 
     Returns:
         ``theta`` (θ per zone, %), ``theta_std``, ``theta_mean`` (over zones), ``cost`` ($),
@@ -173,6 +271,21 @@ def evaluate(
     if int(replicas) != replicas or replicas < 1:
         raise ValueError(f"replicas must be a positive integer, got {replicas}")
     period = Period.parse(period) if isinstance(period, str) else period
+    if controller == "bound":
+        if faults or backend != "rc":
+            raise ValueError(
+                "the bound is the RC model's and is checked without faults: it needs "
+                f"backend='rc' and no fault models, got backend={backend!r} and {len(faults)} "
+                "fault models"
+            )
+        return evaluate_bound(
+            preset,
+            replicas=int(replicas),
+            seed=seed,
+            period=period,
+            progress=progress,
+            airflow_levels=airflow_levels,
+        )
     env, policy, steps = _policy_env(
         controller,
         preset,
@@ -182,6 +295,9 @@ def evaluate(
         seed=seed,
         period=period,
         backend=backend,
+        rules=rules if rules is not None else RuleConfig(),
+        mpc=mpc if mpc is not None else MPCConfig(),
+        building={} if airflow_levels is None else {"airflow_levels": int(airflow_levels)},
     )
     name = controller if isinstance(controller, str) else type(controller).__name__
     bar = progress_bar(
@@ -199,14 +315,111 @@ def evaluate(
     return out
 
 
-def _run(env, policy, steps: int, *, keep: bool, advance=None):
+@torch.no_grad()
+def evaluate_bound(
+    preset: str,
+    *,
+    replicas: int = 3,
+    seed: int = 0,
+    period: str | Period = "august",
+    margin_c: float = 0.2,
+    progress: bool = True,
+    airflow_levels: int | None = None,
+) -> dict:
+    """The perfect-foresight bound of each replica, and its plan played in the env.
+
+    Each of the ``replicas`` RC buildings (the start states :func:`evaluate` gives the other
+    controllers with the same ``seed``) gets two programs: the bound itself
+    (:func:`~torchrl_hvac.control.perfect_foresight_bound`, decisions held a control step,
+    the band checked at each step's end), and a plan with the band's top lowered by
+    ``margin_c`` that a discrete controller can follow. A
+    :class:`~torchrl_hvac.control.PlanTracker` then plays that plan on the simulator with
+    on/off airflow, every minute and held per control step.
+
+    Args:
+        preset: the building (RC backend).
+
+    Keyword Args:
+        replicas: buildings. Defaults to ``3``.
+        seed: seeds the start temperatures. Defaults to ``0``.
+        period: the period, with a fixed start. Defaults to ``"august"``.
+        margin_c: how far below the band's top the tracked plan stays. Defaults to ``0.2``.
+        progress: bars over the tracking runs (on a terminal only). Defaults to ``True``.
+        airflow_levels: the tracker's airflow levels, if not the preset's. Defaults to
+            ``None``.
+
+    Returns:
+        the per-minute tracker's KPIs as :func:`evaluate` returns them, plus ``bound`` (the
+        bound's cost, mean over replicas, $), ``bound_per_replica``, ``bound_seconds`` (solve
+        time of all programs) and ``held`` (the KPIs of the tracker held per control step).
+    """
+    from torchrl_hvac.control import PlanTracker, perfect_foresight_bound
+
+    period = Period.parse(period) if isinstance(period, str) else period
+    out, bounds, seconds = {}, [], 0.0
+    building = {} if airflow_levels is None else {"airflow_levels": int(airflow_levels)}
+    for step_minutes, name in ((1, "per_minute"), (None, "held")):
+        env = make_env(
+            preset,
+            "rc",
+            batch_size=(replicas,),
+            period=period,
+            seed=seed,
+            step_minutes=step_minutes,
+            **building,
+        )
+        env.reset()
+        base = env.base_env
+        start = base.state_c.clone()
+        if not bounds:
+            for i in range(replicas):
+                result = perfect_foresight_bound(base, building=i)
+                bounds.append(result.cost)
+                seconds += result.seconds
+        plans = []
+        for i in range(replicas):
+            top = base.config.comfort_high_c - margin_c
+            plan = perfect_foresight_bound(base, building=i, high_c=top)
+            plans.append(plan.temperature_c)
+            seconds += plan.seconds
+        tracker = PlanTracker(base, plans, step_minutes=base.step_minutes)
+        env.set_seed(seed)  # the run's reset draws the same start states as the plans'
+        steps = period.minutes // base.step_minutes
+        bar = progress_bar(
+            total=steps,
+            desc=f"bound ({name}) on {preset}",
+            unit="step",
+            leave=False,
+            progress=progress,
+        )
+        try:
+            with set_exploration_type(ExplorationType.DETERMINISTIC):
+                _, last = _run(env, tracker, steps, keep=False, advance=bar.update, first=start)
+        finally:
+            bar.close()
+            env.close()
+        out[name] = summarize(last)
+    result = out["per_minute"]
+    result.update(
+        bound=float(np.mean(bounds)),
+        bound_per_replica=bounds,
+        bound_seconds=seconds,
+        held=out["held"],
+    )
+    return result
+
+
+def _run(env, policy, steps: int, *, keep: bool, advance=None, first=None):
     """``steps`` steps of ``policy`` on ``env``: ``(rollout or None, the last step's "next")``.
 
     The rollout is what ``env.rollout(steps, policy, break_when_any_done=False)`` returns;
     without ``keep`` nothing is stored, since only the final KPIs matter (a month at T = 1 is
-    GBs). ``advance(1)`` is called after each step (a progress bar's ``update``), if given.
+    GBs). ``advance(1)`` is called after each step (a progress bar's ``update``), if given;
+    ``first``, if given, is the RC state the reset must land on (checked).
     """
     td, kept = env.reset(), []
+    if first is not None and not torch.equal(env.base_env.state_c, first):
+        raise RuntimeError("the env's reset did not reproduce the start states of its plans")
     for i in range(steps):
         if i < steps - 1:
             out, td = env.step_and_maybe_reset(policy(td))

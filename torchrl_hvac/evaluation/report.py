@@ -24,7 +24,7 @@ from torchrl_hvac import _io
 from torchrl_hvac._io import atomic_write, versions, write_json
 from torchrl_hvac.configs import ReproduceBudgets
 from torchrl_hvac.envs import Period
-from torchrl_hvac.evaluation.evaluate import CONTROLLERS, LearnedParts, evaluate
+from torchrl_hvac.evaluation.evaluate import PAPER_CONTROLLERS, LearnedParts, evaluate
 from torchrl_hvac.evaluation.paper import PAPER_TABLES
 from torchrl_hvac.evaluation.plots import plot_zone_temperatures, pyplot, save_figure
 from torchrl_hvac.evaluation.sweep import TABLES, Cell, SweepSettings, grid, sweep
@@ -46,7 +46,7 @@ def build_tables(records: dict[str, dict], presets=PRESETS) -> dict:
     for table, (x_name, xs) in TABLES.items():
         for preset in presets:
             controllers = {}
-            for controller in CONTROLLERS:
+            for controller in PAPER_CONTROLLERS:
                 rows = [records[Cell(preset, table, x, controller).name]["result"] for x in xs]
                 controllers[controller] = {
                     "theta": [r["theta"] for r in rows],
@@ -275,7 +275,7 @@ def plot_curves(tables: dict, path: Path) -> Path:
             ax = axes[row, col]
             name = TABLE_NAMES[table, preset]
             ours = tables[name]
-            for controller in CONTROLLERS:
+            for controller in PAPER_CONTROLLERS:
                 theta = [_mean(t) for t in ours["controllers"][controller]["theta"]]
                 ax.plot(ours["x"], theta, marker="o", label=LABELS[controller])
             for controller in ("dqn", "ftf"):

@@ -22,10 +22,16 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from torchrl_hvac._io import atomic_write, progress_bar
-from torchrl_hvac.configs import SweepSettings  # noqa: F401  (re-exported)
+from torchrl_hvac.configs import MPCConfig, SweepSettings
 from torchrl_hvac.distributed import FileArg, make_engine, short_error
 from torchrl_hvac.envs import Period
-from torchrl_hvac.evaluation.evaluate import CONTROLLERS, NEEDS, LearnedParts, evaluate
+from torchrl_hvac.evaluation.evaluate import (
+    CONTROLLERS,
+    NEEDS,
+    PAPER_CONTROLLERS,
+    LearnedParts,
+    evaluate,
+)
 from torchrl_hvac.transforms import ContinuousFault, FaultModel, IIDFault
 
 #: The paper's continuous-fault start probability p₂.
@@ -69,7 +75,7 @@ class Cell:
 def grid(
     presets: Sequence[str],
     tables: Sequence[str] = tuple(TABLES),
-    controllers: Sequence[str] = CONTROLLERS,
+    controllers: Sequence[str] = PAPER_CONTROLLERS,
 ) -> list[Cell]:
     """Every cell of the grid, the fault-free cell listed once per (preset, controller)."""
     for controller in controllers:
@@ -113,6 +119,8 @@ def run_cell(
         period=Period(settings.period_start, settings.period_days),
         backend=settings.backend,
         progress=progress,
+        mpc=MPCConfig(forecast=settings.mpc_forecast, horizon_hours=settings.mpc_horizon_hours),
+        airflow_levels=settings.airflow_levels or None,
     )
     seconds = time.perf_counter() - started
     return {

@@ -9,11 +9,12 @@ from torchrl_hvac.modules.networks import (
     SelectorConfig,
     SelectorNet,
 )
-from torchrl_hvac.modules.rules import ConstantController, OnOffController
+from torchrl_hvac.modules.rules import ConstantController, OnOffController, PrecoolController
 
 __all__ = [
     "ConstantController",
     "OnOffController",
+    "PrecoolController",
     "PredictorConfig",
     "PredictorNet",
     "QNet",

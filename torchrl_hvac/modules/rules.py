@@ -1,4 +1,5 @@
-"""Rule-based policies: the ON-OFF thermostat (baseline and data collector) and fixed levels."""
+"""Rule-based policies: the ON-OFF thermostat (baseline and data collector), the pre-cooling
+schedule and fixed levels."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from torchrl_hvac import keys
+from torchrl_hvac.configs import RuleConfig
 
 
 class _Deadband(nn.Module):
@@ -70,6 +72,68 @@ class OnOffController(TensorDictModule):
             out_keys=[keys.ACTION],
         )
         self.n_zones = n_zones
+
+
+class _Schedule(nn.Module):
+    def __init__(self, config: RuleConfig, top_level: int):
+        super().__init__()
+        self.day = _Deadband(config.on_above_c, config.off_below_c, top_level)
+        self.precool = _Deadband(config.precool_on_above_c, config.precool_off_below_c, top_level)
+        self.hours = config.precool_hours
+        self.last_day = 6 if config.precool_weekends else 4
+
+    def forward(self, temperature, airflow, hour, day_of_week) -> torch.Tensor:
+        start, end = self.hours
+        window = (hour >= start) & (hour < end) & (day_of_week <= self.last_day)
+        normal = self.day(temperature, airflow)
+        return torch.where(window, self.precool(temperature, airflow), normal)
+
+
+class PrecoolController(TensorDictModule):
+    """The band-edge thermostat with a weekday pre-cooling window (:class:`RuleConfig`).
+
+    Outside the window it is an :class:`OnOffController` at ``on_above_c`` / ``off_below_c``;
+    inside it, the same deadband at the ``precool_*`` temperatures, so the zones and their
+    mass are cold when the afternoon peak starts. It reads the temperature, the airflow,
+    ``("time","hour_of_day")`` and ``("time","day_of_week")`` (the hour of the minute just
+    simulated) and writes ``"action"``.
+
+    Args:
+        n_zones: number of zones.
+
+    Keyword Args:
+        config: the thresholds and the window. Defaults to :class:`RuleConfig` ``()``.
+        levels: number of airflow levels; "on" is the highest. Defaults to ``2``.
+        in_key: the temperature it reads. Defaults to ``("sensor","zone_temperature")``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> td = TensorDict({("sensor", "zone_temperature"): torch.tensor([[21.0], [21.0]]),
+        ...                  ("hvac", "airflow"): torch.zeros(2, 1),
+        ...                  ("time", "hour_of_day"): torch.tensor([[7.0], [15.0]]),
+        ...                  ("time", "day_of_week"): torch.tensor([[2.0], [2.0]])}, [2])
+        >>> PrecoolController(1)(td)["action"]  # 07:00 pre-cools, 15:00 lets 21 °C be
+        tensor([[1],
+                [0]])
+    """
+
+    def __init__(
+        self,
+        n_zones: int,
+        *,
+        config: RuleConfig | None = None,
+        levels: int = 2,
+        in_key: tuple[str, str] = keys.SENSOR_TEMPERATURE,
+    ):
+        if levels < 2:
+            raise ValueError(f"PrecoolController needs levels >= 2, got {levels}")
+        config = config if config is not None else RuleConfig()
+        super().__init__(
+            _Schedule(config, levels - 1),
+            in_keys=[in_key, keys.AIRFLOW, keys.HOUR_OF_DAY, keys.DAY_OF_WEEK],
+            out_keys=[keys.ACTION],
+        )
+        self.n_zones, self.config = n_zones, config
 
 
 class _Constant(nn.Module):
