@@ -172,3 +172,20 @@ def test_selector_and_predictor_work_offline_on_a_stored_observation():
     offline = selector(predictor(td.exclude(keys.PROPOSAL_PREDICTED, keys.ESTIMATE_TEMPERATURE)))
     assert torch.equal(offline[keys.PROPOSAL_PREDICTED], td[keys.PROPOSAL_PREDICTED])
     assert torch.equal(offline[keys.ESTIMATE_TEMPERATURE], td[keys.ESTIMATE_TEMPERATURE])
+
+
+def test_the_tariff_observation_adds_price_day_and_the_airflow_in_use():
+    env = make_env("four_zone", period=DAY, seed=0, features="tariff", airflow_levels=5)
+    assert env.action_spec.space.n == 5**4
+    check_env_specs(env, seed=0)
+    td = env.rollout(4, break_when_any_done=False)
+    observation = td["next", "observation"]
+    assert observation.shape == (4, 13 + 2 + 4)
+    price = td["next", keys.PRICE]
+    assert torch.allclose(observation[:, 13], (price[:, 0] - 0.25) / 0.15)
+    # The airflow reads as the fraction of each zone's maximum: one of the five levels.
+    fractions = observation[:, -4:]
+    assert torch.allclose(fractions * 4, (fractions * 4).round(), atol=1e-5)
+    assert ((fractions >= 0) & (fractions <= 1)).all()
+    with pytest.raises(ValueError, match="features must be one of"):
+        make_env("four_zone", period=DAY, features="everything")

@@ -37,12 +37,14 @@ from torchrl_hvac.modules.networks import QNet, QNetConfig, seeded
 from torchrl_hvac.transforms.pipeline import make_env
 
 
-def make_actor(env, hidden=(50, 100, 200, 400)) -> QValueActor:
-    """A greedy ``QValueActor`` around a fresh :class:`QNet` sized for ``env``."""
+def make_actor(env, hidden=(50, 100, 200, 400), features: str = "paper") -> QValueActor:
+    """A greedy ``QValueActor`` around a fresh :class:`QNet` sized for ``env`` (built with
+    ``features``)."""
     config = QNetConfig(
         n_observations=env.observation_spec[keys.OBSERVATION].shape[-1],
         n_actions=env.action_spec_unbatched.space.n,
         hidden=tuple(hidden),
+        features=features,
     )
     return actor_from_qnet(QNet(config), env)
 
@@ -98,7 +100,7 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
         start, _ = load_checkpoint(config.init_qnet, kind="qnet")
         actor = actor_from_qnet(start.train(), env)
     else:
-        actor = seeded(lambda: make_actor(env, config.hidden), config.seed)
+        actor = seeded(lambda: make_actor(env, config.hidden, config.features), config.seed)
     greedy = EGreedyModule(
         env.action_spec_unbatched,
         eps_init=config.eps_init,
@@ -156,7 +158,7 @@ def training_env(config: DQNConfig, shard: int, num_envs: int):
         batch_size=(num_envs,),
         period="train",
         seed=config.seed + shard,
-        **config.reward_overrides(),
+        **config.env_options(),
     )
 
 
@@ -249,7 +251,7 @@ class GreedyEvaluation:
             config.backend,
             period=Period(start=config.eval_start, days=config.eval_days),
             seed=config.seed + 10_000,
-            **config.reward_overrides(),
+            **config.env_options(),
         )
         self.steps = config.eval_days * 24 * 60 // self.env.base_env.step_minutes
         self.next_at = config.eval_interval

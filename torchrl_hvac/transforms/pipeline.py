@@ -9,6 +9,7 @@
       └─ predictor                   ("proposal","predicted")        (when given)
       └─ selector | SensorEstimate   ("estimate","zone_temperature")
       └─ CatTensors                  "observation": hour, estimates, T_out, solar, forecasts
+                                     (+ price, day of week, airflow: features="tariff")
       └─ ObservationNorm             fixed physical scales (OBSERVATION_SCALES)
       └─ JointAction                 one action in [0, mⁿ) <-> n airflow levels
       └─ RewardSum, StepCounter
@@ -57,6 +58,22 @@ OBSERVATION_SCALES = {
 }
 
 
+#: (loc, scale) of what the ``"tariff"`` observation adds; the airflow's scale is each zone's
+#: maximum airflow (the building's), so it reads as the fraction in use.
+TARIFF_SCALES = {
+    keys.PRICE: (0.25, 0.15),
+    keys.DAY_OF_WEEK: (3.0, 3.0),
+    keys.AIRFLOW: (0.0, None),
+}
+#: The DQN's observation, by name (:data:`~torchrl_hvac.configs.OBSERVATIONS`): the paper's
+#: state, or the paper's plus the price of the next minute, the day of week (the tariff has no
+#: weekend peak) and the airflow held now.
+FEATURES = {
+    "paper": tuple(OBSERVATION_SCALES),
+    "tariff": (*OBSERVATION_SCALES, *TARIFF_SCALES),
+}
+
+
 def fault_seed(seed: int) -> int:
     """The fault generator's seed derived from an env seed (decorrelated from it)."""
     return (int(seed) * 6364136223846793005 + 1442695040888963407) % 2**63
@@ -90,6 +107,7 @@ def make_env(
     weather=None,
     seed: int | None = None,
     history: int = DEFAULT_WINDOW_MINUTES,
+    features: str = "paper",
     **overrides,
 ) -> HVACEnv:
     """Builds the stack of this module's docstring on a named building.
@@ -114,6 +132,9 @@ def make_env(
         seed: seeds the building and (through :func:`fault_seed`) the faults.
             Defaults to ``None``.
         history: k, the history window in minutes. Defaults to ``20``.
+        features: what ``"observation"`` holds, a name of :data:`FEATURES`: ``"paper"``
+            (1 + n + 1 + 1 + 2h entries) or ``"tariff"`` (2 + n more: price, day of week and
+            each zone's airflow). Defaults to ``"paper"``.
         **overrides: passed to :func:`~torchrl_hvac.envs.make_building` (``step_minutes``
             included: the default is the control step).
 
@@ -124,6 +145,8 @@ def make_env(
         >>> td["observation"].shape, env.action_spec.space.n
         (torch.Size([3, 13]), 16)
     """
+    if features not in FEATURES:
+        raise ValueError(f"features must be one of {tuple(FEATURES)}, got {features!r}")
     if selector is not None and not isinstance(selector, Transform) and predictor is None:
         raise ValueError(
             "a selector network chooses between the reading and a prediction: pass predictor= too"
@@ -151,9 +174,9 @@ def make_env(
     elif not isinstance(selector, Transform):
         selector = ProposalSelector(selector)
     transforms.append(selector)
-    loc, scale = _observation_scales(base.n_zones, config.forecast_steps)
+    loc, scale = _observation_scales(base, features)
     transforms += [
-        CatTensors(list(OBSERVATION_SCALES), out_key=keys.OBSERVATION, del_keys=False, sort=False),
+        CatTensors(list(FEATURES[features]), out_key=keys.OBSERVATION, del_keys=False, sort=False),
         ObservationNorm(loc=loc, scale=scale, in_keys=[keys.OBSERVATION], standard_normal=True),
         JointAction(base.n_zones, config.airflow_levels),
         RewardSum(),
@@ -162,14 +185,21 @@ def make_env(
     return HVACEnv(base, Compose(*transforms))
 
 
-def _observation_scales(n_zones: int, horizon: int) -> tuple[torch.Tensor, torch.Tensor]:
+def _observation_scales(base, features: str) -> tuple[torch.Tensor, torch.Tensor]:
+    n_zones, horizon = base.n_zones, base.config.forecast_steps
     widths = {
         keys.ESTIMATE_TEMPERATURE: n_zones,
         keys.FORECAST_OUTDOOR_TEMPERATURE: horizon,
         keys.FORECAST_SOLAR_IRRADIANCE: horizon,
     }
+    scales = {**OBSERVATION_SCALES, **TARIFF_SCALES}
     loc, scale = [], []
-    for key, (mean, spread) in OBSERVATION_SCALES.items():
+    for key in FEATURES[features]:
+        mean, spread = scales[key]
+        if key == keys.AIRFLOW:
+            loc += [mean] * n_zones
+            scale += base.airflow_levels_kg_per_s[:, -1].tolist()
+            continue
         width = widths.get(key, 1)
         loc += [mean] * width
         scale += [spread] * width
