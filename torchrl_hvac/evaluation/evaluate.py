@@ -129,29 +129,14 @@ def _policy_env(
 ):
     """``(env, policy, steps)`` for one evaluation run; ``building`` overrides the preset's
     settings (``airflow_levels``)."""
+    where = {"batch_size": (replicas,), "period": period, "seed": seed}
     if isinstance(controller, nn.Module):
-        env = make_env(
-            preset,
-            backend,
-            faults=list(faults),
-            batch_size=(replicas,),
-            period=period,
-            seed=seed,
-            **building,
-        )
+        env = make_env(preset, backend, faults=list(faults), **where, **building)
         return env, controller, period.minutes // env.base_env.step_minutes
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
     if controller in RULES:
-        env = make_building(
-            preset,
-            backend,
-            batch_size=(replicas,),
-            period=period,
-            seed=seed,
-            step_minutes=1,
-            **building,
-        )
+        env = make_building(preset, backend, step_minutes=1, **where, **building)
         transforms = [SensorFault(*faults, seed=fault_seed(seed))] if faults else []
         # The KPIs are all this run reports: its one-minute series need not be rolled out.
         env = TransformedEnv(env, Compose(*transforms, DropMinuteSeries()))
@@ -163,16 +148,7 @@ def _policy_env(
         extra = {"selector": HampelEstimate()}
     if not controller.startswith("mpc"):
         building = {**_qnet_building(parts.get("qnet"), preset), **building}
-    env = make_env(
-        preset,
-        backend,
-        faults=list(faults),
-        batch_size=(replicas,),
-        period=period,
-        seed=seed,
-        **extra,
-        **building,
-    )
+    env = make_env(preset, backend, faults=list(faults), **where, **extra, **building)
     steps = period.minutes // env.base_env.step_minutes
     if controller.startswith("mpc"):
         from torchrl_hvac.control import MPCController

@@ -14,6 +14,7 @@ One frame is one control step (15 simulated minutes): one step of the block-step
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 import warnings
 from dataclasses import dataclass
@@ -29,7 +30,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
-from torchrl_hvac import keys
+from torchrl_hvac import _io, keys
 from torchrl_hvac.configs import COLLECTORS, LOGGERS, DQNConfig  # noqa: F401  (re-exported)
 from torchrl_hvac.envs import Period
 from torchrl_hvac.modules.checkpoint import load_checkpoint, save_checkpoint
@@ -131,7 +132,8 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
             loss_module=loss,
             optimizer=torch.optim.Adam(loss.parameters(), lr=config.lr),
             logger=logger,
-            progress_bar=config.progress,
+            # TorchRL's bar draws into logs too: like every bar here, only on a terminal.
+            progress_bar=config.progress and _io.SHOW_PROGRESS and sys.stderr.isatty(),
             seed=config.seed,
             replay_buffer=buffer,
             target_net_updater=(
