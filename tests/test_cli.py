@@ -258,6 +258,8 @@ def test_ctrl_c_without_cells_says_nothing_is_kept(tmp_path):
 NOT_FROM_A_CONFIG = {
     ("train-dqn", "init_qnet"): "'' for None",
     ("train-dqn", "ray_address"): "'' for None",
+    ("train-dqn", "cost_weight"): "0 for None (the building's)",
+    ("train-dqn", "violation_weight"): "0 for None (the building's)",
     ("pretrain", "seed"): "one seed for both trainers and the data",
 }
 
@@ -412,3 +414,13 @@ def test_evaluate_prints_the_bound_beside_its_tracked_plan(capsys):
     assert "  bound $" in printed and "held per control step: cost $" in printed
     assert main([*argv, "--mpc-forecast", "oracle"]) == 2
     assert "--mpc-forecast must be one of ('perfect', 'persistence')" in capsys.readouterr().err
+
+
+def test_evaluate_takes_a_q_network_trained_with_other_features_and_levels(tmp_path, capsys):
+    from torchrl_hvac.modules import QNet, QNetConfig, save_checkpoint
+
+    path = tmp_path / "qnet.pt"
+    save_checkpoint(path, QNet(QNetConfig(n_observations=13, n_actions=5, features="tariff")))
+    argv = ["evaluate", "--controller", "dqn", "--preset", "single_zone", "--days", "1"]
+    assert main([*argv, "--x", "0", "--qnet", str(path), "--replicas", "1", "--quiet"]) == 0
+    assert capsys.readouterr().out.startswith("dqn on single_zone, iid x=0: θ per zone (%)")

@@ -335,6 +335,13 @@ class TrainDQNSettings:
         DQNConfig, "features", "observation: paper, or tariff (+ price, day of week, airflow)"
     )
     airflow_levels: int = _flag(DQNConfig, "airflow_levels", "airflow levels per zone")
+    cost_weight: float = field(
+        default=0.0, metadata={"help": "reward weight α on cost in $ (0 = the building's, 1e-3)"}
+    )
+    violation_weight: float = field(
+        default=0.0,
+        metadata={"help": "reward weight β on degree-minutes (0 = the building's, 6.25e-4)"},
+    )
     out: Path = _flag(DQNConfig, "log_dir", "folder for logs + weights")
 
 
@@ -347,6 +354,8 @@ def train_dqn(settings: TrainDQNSettings) -> int:
         init_random_frames=0 if settings.init_qnet else DQNConfig.init_random_frames,
         ray_address=settings.ray_address or None,
         eps_frames=max(1, settings.frames // 2),
+        cost_weight=settings.cost_weight or None,
+        violation_weight=settings.violation_weight or None,
     )
     result = train(config)
     metrics = {
@@ -402,6 +411,12 @@ class EvaluateSettings:
         default="",
         metadata={
             "help": "folder with <preset>_{qnet,predictor,selector}.pt ('' = the shipped weights)"
+        },
+    )
+    qnet: str = field(
+        default="",
+        metadata={
+            "help": "a Q-network checkpoint instead of the folder's (train-dqn's OUT/qnet.pt)"
         },
     )
     engine: str = field(
@@ -482,6 +497,8 @@ def _run_evaluation(cells: list, settings: EvaluateSettings) -> dict[str, dict]:
     sweep_settings = SweepSettings(**_options(settings, SweepSettings))
     folder = Path(settings.models) if settings.models else Path(__file__).parent / "pretrained"
     models = model_paths(folder, settings.preset)
+    if settings.qnet:
+        models["qnet"] = settings.qnet
     if len(cells) == 1 and not settings.engine and not settings.cells:
         return {cells[0].name: run_cell(cells[0], models, sweep_settings, progress=True)}
     with tempfile.TemporaryDirectory() as scratch:
