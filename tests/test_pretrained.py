@@ -50,7 +50,14 @@ def test_weights_are_small_enough_to_ship():
 @pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
 def test_the_shipped_weights_measure_what_their_report_says(preset):
     """Re-measures the shipped float16 weights on the report's own evaluation week (same
-    period and seed): predictor RMSE and selector quality equal the numbers it records."""
+    period and seed): predictor RMSE and selector quality match the numbers it records.
+
+    Not to the last digit: the ON-OFF week is re-simulated, and a thermostat that switches a
+    minute earlier changes the windows. The same code, re-measured in a fresh environment on
+    2026-12-16 (same torch, torchrl and tensordict; the numpy, scipy and BLAS wheels are not
+    pinned), gave a four-zone RMSE 3 % off the record (0.1185 against 0.1160 K) and selector
+    shares within 0.003. Weights that are wrong, corrupt or for another preset miss by far
+    more."""
     from torchrl_hvac.envs import make_building
     from torchrl_hvac.modules import OnOffController
     from torchrl_hvac.trainers.data import collect, windows
@@ -64,9 +71,9 @@ def test_the_shipped_weights_measure_what_their_report_says(preset):
     trajectory = collect(env, OnOffController(env.n_zones), period.minutes, progress=False)
     predictor, selector = pretrained.load(preset, "predictor"), pretrained.load(preset, "selector")
     rmse = predictor_rmse(predictor, windows(trajectory)).tolist()
-    assert rmse == pytest.approx(report["predictor"]["rmse_clean"], rel=1e-5)
+    assert rmse == pytest.approx(report["predictor"]["rmse_clean"], rel=0.05)
     quality = selection_report(selector, predictor, trajectory, predictor.config.k, week["seed"])
     for faults in ("iid_p0.3", "continuous_p0.1_d5"):
         for measure in ("closer_pick", "let_through"):
             expected = report["selector"][faults][measure]
-            assert quality[faults][measure] == pytest.approx(expected, abs=1e-6), (faults, measure)
+            assert quality[faults][measure] == pytest.approx(expected, abs=0.005), (faults, measure)
