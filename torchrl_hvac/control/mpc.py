@@ -64,6 +64,8 @@ class _ModelPolicy(TensorDictModuleBase):
         self.in_keys = [in_key, STEP_COUNT]
         self.out_keys = [keys.ACTION]
         self._x: np.ndarray | None = None  # [N, s] the observer's state before this step
+        #: the inputs the policy plans with, when not the true ones (a persistence forecast)
+        self._forecast_table: np.ndarray | None = None
         self.guard_c = 0.0  # how far inside the band the chosen step must predict to end
 
     def _targets(self, x: np.ndarray, minute: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -72,7 +74,9 @@ class _ModelPolicy(TensorDictModuleBase):
 
     def _forecast(self, start: int, minutes: int) -> np.ndarray:
         """The inputs the policy expects for these minutes (the true ones by default)."""
-        return self.rc.inputs(start, minutes)
+        if self._forecast_table is None:
+            return self.rc.inputs(start, minutes)
+        return np.take(self._forecast_table, np.arange(start, start + minutes), 0, mode="wrap")
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         reading = keys.require(tensordict, self.in_keys[0], type(self).__name__)
@@ -108,7 +112,9 @@ class _ModelPolicy(TensorDictModuleBase):
         score = ((air - target[:, None]) ** 2 + 1e6 * outside).sum(-1)
         action = score.argmin(1)
         # The observer's prediction for the next call uses the weather that really came.
-        actual = np.stack([self.rc.inputs(int(m), self.step).reshape(-1) for m in minute])
+        actual = inputs
+        if self._forecast_table is not None:
+            actual = np.stack([self.rc.inputs(int(m), self.step).reshape(-1) for m in minute])
         chosen = self._end[action]  # [N, 2n, s + T·p]
         self._x = np.einsum("nrk,nk->nr", chosen, np.concatenate([x, actual], 1))
         tensordict.set(keys.ACTION, torch.from_numpy(action).reshape(batch))
@@ -164,20 +170,13 @@ class MPCController(_ModelPolicy):
             slack_usd_per_k=self.config.slack_usd_per_k,
             high_c=self.rc.high - self.config.margin_c,
         )
-        self._persistence = None
         if self.config.forecast == "persistence":
-            network = model.network
-            table = network.input_table(
+            table = model.network.input_table(
                 model.weather, model.period, self.rc.supply, weather_delay=MINUTES_PER_DAY
             )
-            self._persistence = table.double().numpy()
+            self._forecast_table = table.double().numpy()
         #: solves that did not finish (the policy then holds the reading as its target)
         self.failed_solves = 0
-
-    def _forecast(self, start: int, minutes: int) -> np.ndarray:
-        if self._persistence is None:
-            return self.rc.inputs(start, minutes)
-        return np.take(self._persistence, np.arange(start, start + minutes), 0, mode="wrap")
 
     def _targets(self, x, minute, index):
         program, n = self.program, self.n

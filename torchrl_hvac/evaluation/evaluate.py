@@ -347,17 +347,15 @@ def evaluate_bound(
         env.reset()
         base = env.base_env
         start = base.state_c.clone()
-        if not bounds:
+        if not bounds:  # both runs start from the same states: solve once, track twice
+            top = base.config.comfort_high_c - margin_c
+            plans = []
             for i in range(replicas):
                 result = perfect_foresight_bound(base, building=i)
+                plan = perfect_foresight_bound(base, building=i, high_c=top)
                 bounds.append(result.cost)
-                seconds += result.seconds
-        plans = []
-        for i in range(replicas):
-            top = base.config.comfort_high_c - margin_c
-            plan = perfect_foresight_bound(base, building=i, high_c=top)
-            plans.append(plan.temperature_c)
-            seconds += plan.seconds
+                plans.append(plan.temperature_c)
+                seconds += result.seconds + plan.seconds
         tracker = PlanTracker(base, plans, step_minutes=base.step_minutes)
         env.set_seed(seed)  # the run's reset draws the same start states as the plans'
         steps = period.minutes // base.step_minutes
