@@ -32,9 +32,14 @@ autosummary_imported_members = False
 # describe the same object twice.
 autodoc_default_options = {"members": True, "show-inheritance": True, "ignore-module-all": True}
 autodoc_typehints = "description"
+# Types go beside the documented parameters only, so a parameter is listed once.
+autodoc_typehints_description_target = "documented"
 autodoc_member_order = "bysource"
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
+# A dataclass's "Keyword Args:" are its __init__ parameters: render them as parameters, so the
+# annotations above land beside their descriptions.
+napoleon_custom_sections = [("Keyword Args", "params_style")]
 
 html_theme = "furo"
 html_title = "torchrl-hvac"

@@ -335,6 +335,20 @@ class TrainDQNSettings:
         DQNConfig, "features", "observation: paper, or tariff (+ price, day of week, airflow)"
     )
     airflow_levels: int = _flag(DQNConfig, "airflow_levels", "airflow levels per zone")
+    n_steps: int = _flag(
+        DQNConfig, "n_steps", "rewards summed into one target (TorchRL's MultiStep); 1 = one-step"
+    )
+    prioritized: bool = _flag(DQNConfig, "prioritized", "prioritized replay instead of uniform")
+    dueling: bool = _flag(DQNConfig, "dueling", "a dueling Q-network head (Q = V + A - mean A)")
+    reward_offset: float = _flag(
+        DQNConfig, "reward_offset", "added to every training reward (reward centering)"
+    )
+    frames_per_batch: int = _flag(
+        DQNConfig, "frames_per_batch", "control steps per collection, a multiple of --num-envs"
+    )
+    optim_steps_per_batch: int = _flag(
+        DQNConfig, "optim_steps_per_batch", "gradient steps per collection"
+    )
     cost_weight: float = field(
         default=0.0, metadata={"help": "reward weight α on cost in $ (0 = the building's, 1e-3)"}
     )

@@ -135,12 +135,17 @@ class QNetConfig:
         features: the observation it was built for, one of :data:`OBSERVATIONS`, so that
             :func:`~torchrl_hvac.evaluation.evaluate` builds the env it needs. Defaults to
             ``"paper"``.
+        dueling: a dueling head (Wang et al., 2016): the last hidden layer feeds a state value
+            and per-action advantages, Q = V + A − mean(A), so the small differences between
+            actions are learnt apart from the large value of the state. Defaults to ``False``
+            (the paper's plain MLP).
     """
 
     n_observations: int = 13
     n_actions: int = 16
     hidden: tuple[int, ...] = (50, 100, 200, 400)
     features: str = "paper"
+    dueling: bool = False
 
     def __post_init__(self):
         if self.features not in OBSERVATIONS:
@@ -152,6 +157,8 @@ class QNetConfig:
                 f"QNetConfig needs n_observations >= 1, n_actions >= 2 and positive widths, "
                 f"got {self.n_observations}, {self.n_actions}, {self.hidden}"
             )
+        if self.dueling and not self.hidden:
+            raise ValueError("a dueling QNetConfig needs at least one hidden layer, got hidden=()")
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
 
 
@@ -324,6 +331,21 @@ class DQNConfig:
         target_update_interval: gradient steps between hard target updates. Defaults to
             ``2000``.
         double_dqn: double DQN targets (``DQNLoss(double_dqn=True)``). Defaults to ``True``.
+        n_steps: rewards summed into one target (TorchRL's ``MultiStep`` on each collected
+            batch, bootstrapping ``gamma ** n`` ahead; a batch's last steps look ahead less, so
+            keep ``frames_per_batch / num_envs`` a few times ``n_steps``); ``1`` is the paper's
+            one-step target. Defaults to ``1``.
+        dueling: a dueling Q-network head (:class:`QNetConfig` ``dueling``). Defaults to
+            ``False``.
+        reward_offset: added to every training reward (TorchRL's ``RewardScaling`` on the
+            training env; evaluations score the building's own reward). A constant does not
+            change which policy is best, since no episode terminates (they are truncated), but a
+            step's mean reward of about −1e-4 makes every Q-value about −1e-2 while actions differ
+            by 1e-5; offsetting by that mean ("reward centering", Naik et al., 2024) leaves the
+            network the differences to learn. Defaults to ``0.0``.
+        prioritized: prioritized replay (``TensorDictPrioritizedReplayBuffer``, α = 0.6,
+            β = 0.4; the stock trainer updates the priorities from the TD errors) instead of
+            uniform. Defaults to ``False``.
         cost_weight: α, or ``None`` for the building's. Defaults to ``None``.
         violation_weight: β, or ``None`` for the building's. Defaults to ``None``.
         eval_interval: frames between greedy evaluations; ``0`` never. Defaults to ``10_000``.
@@ -372,6 +394,10 @@ class DQNConfig:
     target_tau: float = 0.005
     target_update_interval: int = 2000
     double_dqn: bool = True
+    n_steps: int = 1
+    dueling: bool = False
+    reward_offset: float = 0.0
+    prioritized: bool = False
     cost_weight: float | None = None
     violation_weight: float | None = None
     eval_interval: int = 10_000
@@ -400,6 +426,7 @@ class DQNConfig:
             "eps_frames": self.eps_frames,
             "target_update_interval": self.target_update_interval,
             "eval_days": self.eval_days,
+            "n_steps": self.n_steps,
             "num_collectors": self.num_collectors,
         }
         bad = {name: value for name, value in positive.items() if int(value) < 1}

@@ -1,4 +1,4 @@
-"""PredictorNet and SelectorNet shapes, references and checkpoints."""
+"""PredictorNet, SelectorNet and QNet shapes, references and checkpoints."""
 
 import pytest
 import torch
@@ -6,11 +6,14 @@ import torch
 from torchrl_hvac.modules import (
     PredictorConfig,
     PredictorNet,
+    QNet,
+    QNetConfig,
     SelectorConfig,
     SelectorNet,
     load_checkpoint,
     save_checkpoint,
 )
+from torchrl_hvac.modules.networks import seeded
 
 
 @pytest.mark.parametrize("n", [1, 4])
@@ -140,3 +143,20 @@ def test_selector_convolution_as_gemm_equals_torch_conv1d(kernel_size, stride):
     (grad_expected,) = torch.autograd.grad(expected.square().sum(), x)
     (grad_got,) = torch.autograd.grad(got.square().sum(), x)
     assert torch.allclose(grad_got, grad_expected, atol=1e-4)
+
+
+def test_dueling_q_network_centres_its_advantages_and_round_trips(tmp_path):
+    net = seeded(
+        lambda: QNet(QNetConfig(n_observations=5, n_actions=7, hidden=(8, 6), dueling=True)), 0
+    )
+    x = torch.randn(3, 5)
+    q = net(x)
+    h = net.trunk(x)
+    # Q - V is the advantage minus its mean over actions: it sums to zero per state
+    assert torch.allclose((q - net.value(h)).sum(-1), torch.zeros(3), atol=1e-6)
+    loaded, _ = load_checkpoint(
+        save_checkpoint(tmp_path / "q.pt", net, {"n_zones": 1}), kind="qnet"
+    )
+    assert loaded.config.dueling and torch.equal(loaded(x), q)
+    with pytest.raises(ValueError, match="dueling QNetConfig needs at least one hidden layer"):
+        QNetConfig(hidden=(), dueling=True)

@@ -89,3 +89,47 @@ def test_training_can_start_from_a_saved_q_network(tmp_path):
     meta = checkpoint_meta(config, make_env("four_zone", seed=0))
     saved = save_checkpoint(tmp_path / "out.pt", loaded, meta)
     assert load_checkpoint(saved, kind="qnet")[1]["dqn"]["init_qnet"] == str(path)
+
+
+def test_n_step_targets_reach_n_steps_ahead(tmp_path):
+    trainer = make_dqn_trainer(_config(tmp_path, logger="none", n_steps=4, frames_per_batch=64))
+    trainer.train()
+    sample = trainer.replay_buffer.sample()
+    # 16 steps per building per batch: all but a batch's last 3 steps look 4 steps ahead
+    steps = sample["steps_to_next_obs"].flatten()
+    assert steps.max().item() == 4 and steps.min().item() >= 1
+    assert (steps == 4).float().mean().item() > 0.5
+    # the estimator discounts the bootstrap by gamma ** steps (not gamma)
+    estimator = trainer.loss_module.value_estimator
+    with torch.no_grad():
+        n_step = estimator.value_estimate(sample.clone())
+        one_step = sample.clone()
+        del one_step["steps_to_next_obs"]
+        assert not torch.allclose(n_step, estimator.value_estimate(one_step))
+
+
+def test_prioritized_replay_learns_priorities(tmp_path):
+    trainer = make_dqn_trainer(_config(tmp_path, logger="none", prioritized=True))
+    trainer.train()
+    sample = trainer.replay_buffer.sample()
+    weights = sample["priority_weight"]
+    # importance weights from priorities the trainer fed back from the TD errors
+    assert weights.shape == (DQNConfig().batch_size,) and weights.std().item() > 0
+
+
+def test_n_steps_must_be_positive():
+    with pytest.raises(ValueError, match=r"must be >= 1: \{'n_steps': 0\}"):
+        DQNConfig(n_steps=0)
+
+
+def test_reward_offset_shifts_the_training_rewards_only(tmp_path):
+    from torchrl_hvac.trainers.dqn import training_env
+
+    plain = training_env(_config(tmp_path), 0, 2)
+    shifted = training_env(_config(tmp_path, reward_offset=1e-3), 0, 2)
+    actions = plain.full_action_spec.zero()
+    rewards = [
+        env.rollout(4, lambda td: td.update(actions.clone()))["next", "reward"]
+        for env in (plain, shifted)
+    ]
+    assert torch.allclose(rewards[1] - rewards[0], torch.full_like(rewards[0], 1e-3))

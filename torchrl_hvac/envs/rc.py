@@ -327,8 +327,8 @@ class RCNetwork:
         """One exact step for states ``[N, 2n]``, inputs ``[N, p]`` and levels ``[N, n]``.
 
         Returns:
-            ``(x_end [N, 2n], cooling_w [N, n])``: the end state and each zone's mean cooling
-            power over the step.
+            ``(x_end [N, 2n], cooling_w [N, n])``, the end state and each zone's mean
+            cooling power over the step.
         """
         z = torch.cat((x, w), 1)
         combos, rows, _ = self.transition.shape

@@ -215,7 +215,16 @@ class QNet(nn.Module):
         super().__init__()
         self.config = config if config is not None else QNetConfig()
         c = self.config
-        self.mlp = _mlp([c.n_observations, *c.hidden, c.n_actions])
+        if not c.dueling:
+            self.mlp = _mlp([c.n_observations, *c.hidden, c.n_actions])
+            return
+        self.trunk = nn.Sequential(_mlp([c.n_observations, *c.hidden]), nn.ReLU())
+        self.value = nn.Linear(c.hidden[-1], 1)
+        self.advantage = nn.Linear(c.hidden[-1], c.n_actions)
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return self.mlp(observation)
+        if not self.config.dueling:
+            return self.mlp(observation)
+        h = self.trunk(observation)
+        advantage = self.advantage(h)
+        return self.value(h) + advantage - advantage.mean(-1, keepdim=True)

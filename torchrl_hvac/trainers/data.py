@@ -108,7 +108,7 @@ def windows(trajectory: TensorDictBase, k: int = 20, stride: int = 2) -> TensorD
         stride: minutes between samples. Defaults to ``2``.
 
     Returns:
-        ``[L]`` (or ``[*B, L]``) samples, ``L = T // stride``: ``("history","states")``
+        ``[L]`` (or ``[*B, L]``) samples, ``L = T // stride``, with ``("history","states")``
         ``[k, 2 + 2n]`` of the k rows before rows ``stride, 2·stride, ...``, the label
         ``("truth","zone_temperature")`` ``[n]`` at those rows, and what the sensor said
         there: ``("sensor","zone_temperature")`` and ``("sensor","fault")`` (the selector's

@@ -25,7 +25,9 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictPrioritizedReplayBuffer
+from torchrl.data.postprocs import MultiStep
+from torchrl.envs import RewardScaling
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
@@ -38,14 +40,17 @@ from torchrl_hvac.modules.networks import QNet, QNetConfig, seeded
 from torchrl_hvac.transforms.pipeline import make_env
 
 
-def make_actor(env, hidden=(50, 100, 200, 400), features: str = "paper") -> QValueActor:
+def make_actor(
+    env, hidden=(50, 100, 200, 400), features: str = "paper", dueling: bool = False
+) -> QValueActor:
     """A greedy ``QValueActor`` around a fresh :class:`QNet` sized for ``env`` (built with
-    ``features``)."""
+    ``features``; a dueling head with ``dueling``)."""
     config = QNetConfig(
         n_observations=env.observation_spec[keys.OBSERVATION].shape[-1],
         n_actions=env.action_spec_unbatched.space.n,
         hidden=tuple(hidden),
         features=features,
+        dueling=dueling,
     )
     return actor_from_qnet(QNet(config), env)
 
@@ -101,7 +106,9 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
         start, _ = load_checkpoint(config.init_qnet, kind="qnet")
         actor = actor_from_qnet(start.train(), env)
     else:
-        actor = seeded(lambda: make_actor(env, config.hidden, config.features), config.seed)
+        actor = seeded(
+            lambda: make_actor(env, config.hidden, config.features, config.dueling), config.seed
+        )
     greedy = EGreedyModule(
         env.action_spec_unbatched,
         eps_init=config.eps_init,
@@ -116,9 +123,7 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
         action_space=env.action_spec_unbatched,
     )
     loss.make_value_estimator(gamma=config.gamma)
-    buffer = ReplayBuffer(
-        storage=LazyTensorStorage(config.buffer_size), batch_size=config.batch_size
-    )
+    buffer = make_replay_buffer(config)
     logger = _make_logger(config)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="DQNTrainer is an experimental")
@@ -151,10 +156,22 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
     return trainer
 
 
+def make_replay_buffer(config: DQNConfig) -> ReplayBuffer:
+    """Uniform replay, or prioritized (α = 0.6, β = 0.4, on ``"td_error"``, which
+    ``DQNLoss`` writes and the stock trainer feeds back) with ``config.prioritized``."""
+    storage = LazyTensorStorage(config.buffer_size)
+    if config.prioritized:
+        return TensorDictPrioritizedReplayBuffer(
+            alpha=0.6, beta=0.4, storage=storage, batch_size=config.batch_size
+        )
+    return ReplayBuffer(storage=storage, batch_size=config.batch_size)
+
+
 def training_env(config: DQNConfig, shard: int, num_envs: int):
     """The training env of collector worker ``shard``: ``num_envs`` fault-free buildings on
-    random training days, seeded ``config.seed + shard``."""
-    return make_env(
+    random training days, seeded ``config.seed + shard``, rewards offset by
+    ``config.reward_offset``."""
+    env = make_env(
         config.preset,
         config.backend,
         batch_size=(num_envs,),
@@ -162,6 +179,9 @@ def training_env(config: DQNConfig, shard: int, num_envs: int):
         seed=config.seed + shard,
         **config.env_options(),
     )
+    if config.reward_offset:
+        env.append_transform(RewardScaling(loc=config.reward_offset, scale=1.0))
+    return env
 
 
 def make_collector(config: DQNConfig, env, policy):
@@ -176,6 +196,9 @@ def make_collector(config: DQNConfig, env, policy):
         "frames_per_batch": config.frames_per_batch,
         "total_frames": config.total_frames,
         "init_random_frames": config.init_random_frames,
+        # n-step targets: the stock MultiStep rewrites each batch (reward sums, the state n
+        # steps on, "steps_to_next_obs" for the estimator's gamma ** n)
+        "postproc": MultiStep(config.gamma, config.n_steps) if config.n_steps > 1 else None,
     }
     if config.collector == "single":
         return Collector(env, policy, auto_register_policy_transforms=False, **common)
@@ -319,9 +342,9 @@ def train_dqn(config: DQNConfig | None = None) -> DQNResult:
     """Builds the trainer, trains, evaluates greedily and writes ``log_dir/qnet.pt``.
 
     Returns:
-        The greedy actor (the best by validation return with ``keep_best``) and metrics:
-        ``eval`` (the periodic evaluations), ``final`` (the kept network's), ``wall_time_s``,
-        ``frames``.
+        A :class:`DQNResult`, the greedy actor (the best by validation return with
+        ``keep_best``) and its metrics, ``eval`` (the periodic evaluations), ``final`` (the
+        kept network's), ``wall_time_s`` and ``frames``.
     """
     config = config if config is not None else DQNConfig()
     started = time.perf_counter()

@@ -334,8 +334,8 @@ class ModelAssistedTrainer:
                 ``None``.
 
         Returns:
-            The fine-tuned network (float32, eval mode), the strategy and metrics: each
-            stage's losses, ``stages``, and the fine-tuning's held-out numbers.
+            The fine-tuned network (float32, eval mode), the strategy and its metrics (each
+            stage's losses, ``stages``, and the fine-tuning's held-out numbers).
         """
         if strategy not in STAGES:
             raise ValueError(f"unknown strategy {strategy!r}; expected one of {STRATEGIES}")

@@ -128,8 +128,8 @@ def train_predictor(
             ``config.network``. Defaults to ``None``.
 
     Returns:
-        The network with the best held-out RMSE, and metrics: ``train/loss`` per epoch,
-        ``val/rmse_faulty`` and ``val/rmse_clean`` per zone, ``best_epoch``, ``epochs``,
+        The network with the best held-out RMSE and its metrics, ``train/loss`` per epoch,
+        ``val/rmse_faulty`` and ``val/rmse_clean`` per zone, ``best_epoch``, ``epochs`` and
         ``diverged_epoch`` (the epoch whose held-out RMSE was not finite, which ended the run
         early; ``None`` if none).
 

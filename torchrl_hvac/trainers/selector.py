@@ -148,9 +148,9 @@ def train_selector(
             paper's three pair types only).
 
     Returns:
-        The network with the best held-out loss, and metrics: ``train/loss`` per epoch,
-        ``val/loss`` and ``val/accuracy`` per epoch, ``best_epoch``, ``epochs``,
-        ``diverged_epoch`` (as :func:`~torchrl_hvac.trainers.predictor.train_predictor`'s).
+        The network with the best held-out loss and its metrics, ``train/loss``, ``val/loss``
+        and ``val/accuracy`` per epoch, ``best_epoch``, ``epochs`` and ``diverged_epoch`` (as
+        :func:`~torchrl_hvac.trainers.predictor.train_predictor`'s).
 
     Raises:
         TrainingDiverged: if no epoch gave a finite held-out loss.
