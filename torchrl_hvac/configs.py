@@ -340,8 +340,9 @@ class DQNConfig:
         reward_offset: added to every training reward (TorchRL's ``RewardScaling`` on the
             training env; evaluations score the building's own reward). A constant does not
             change which policy is best, since no episode terminates (they are truncated), but a
-            step's mean reward of about −1e-4 makes every Q-value about −1e-2 while actions differ
-            by 1e-5; offsetting by that mean ("reward centering", Naik et al., 2024) leaves the
+            step's mean reward (about −2.4e-4 on one zone at α = 3e-3; the training log's
+            ``r_training``) makes every Q-value about −2.4e-2 while actions differ by 1e-5;
+            offsetting by minus that mean ("reward centering", Naik et al., 2024) leaves the
             network the differences to learn. Defaults to ``0.0``.
         prioritized: prioritized replay (``TensorDictPrioritizedReplayBuffer``, α = 0.6,
             β = 0.4; the stock trainer updates the priorities from the TD errors) instead of
