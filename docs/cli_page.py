@@ -20,7 +20,8 @@ def write(path: Path) -> None:
         "",
     ]
     for name in COMMANDS:
-        lines += [f"## `{name}`", "", "```text", sub.choices[name].format_help().rstrip(), "```", ""]
+        help_text = sub.choices[name].format_help().rstrip()
+        lines += [f"## `{name}`", "", "```text", help_text, "```", ""]
     text = "\n".join(lines)
     if not path.is_file() or path.read_text() != text:
         path.write_text(text)

@@ -3,10 +3,14 @@
 import sys
 from pathlib import Path
 
+from sphinx.ext import intersphinx
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "docs"))
 
+import api_pages  # noqa: E402  (docs/api_pages.py: the API pages from the package)
 import cli_page  # noqa: E402  (docs/cli_page.py: the CLI page from the real --help)
+import inventories  # noqa: E402  (docs/inventories.py: offline intersphinx inventories)
 
 project = "torchrl-hvac"
 author = "torchrl-hvac developers"
@@ -15,6 +19,7 @@ copyright = "2026, torchrl-hvac developers"
 extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
+    "sphinx.ext.intersphinx",
     "sphinx.ext.napoleon",
     "sphinx.ext.viewcode",
     "myst_parser",
@@ -26,11 +31,18 @@ exclude_patterns = ["_build", "_generated_unused", "tutorials/README.txt"]
 myst_heading_anchors = 3
 suppress_warnings = ["myst.header"]
 
-autosummary_generate = True
-autosummary_imported_members = False
-# Document each name where it is defined: packages re-export through __all__, which would
-# describe the same object twice.
-autodoc_default_options = {"members": True, "show-inheritance": True, "ignore-module-all": True}
+# Every reference must resolve: a renamed class or a typo fails the build.
+nitpicky = True
+intersphinx_mapping = inventories.mapping(
+    ROOT / "docs" / "_inventories" / "python.inv", ROOT / "docs" / "_build" / "inventories"
+)
+
+# docs/api_pages.py writes the API pages (the tables need no stub pages of their own).
+autosummary_generate = False
+autodoc_default_options = {"show-inheritance": True, "ignore-module-all": True}
+# A method without a docstring of its own is left out, rather than shown with TorchRL's text
+# for the method it overrides.
+autodoc_inherit_docstrings = False
 autodoc_typehints = "description"
 # Types go beside the documented parameters only, so a parameter is listed once.
 autodoc_typehints_description_target = "documented"
@@ -55,5 +67,52 @@ sphinx_gallery_conf = {
 }
 
 
+def _generated_pages(app):
+    cli_page.write(Path(app.srcdir) / "cli.md")
+    api_pages.write(Path(app.srcdir))
+
+
+def _documented_spelling(app, env, node, contnode):
+    """Links a reference to a package object spelled by a package that re-exports it
+    (``torchrl_hvac.make_env``) to the entry under its documented name; an unqualified name
+    (``QNet``) links when exactly one documented object has it, and the short spellings type
+    hints use for other libraries (``TensorDictBase``, ``np.ndarray``, ``nn.Module``) link to
+    their pages."""
+    if node.get("refdomain") != "py":
+        return None
+    target = node["reftarget"]
+    domain = env.get_domain("py")
+    name = api_pages.documented_name(target)
+    if name is None and not target.startswith("torchrl_hvac."):
+        matches = [
+            n for n, entry in domain.objects.items()
+            if n.startswith("torchrl_hvac.") and n.endswith("." + target) and not entry.aliased
+        ]
+        name = matches[0] if len(matches) == 1 else None
+    if name is None and "." not in target or target.startswith(("np.", "nn.")):
+        external = inventories.public_name(target)
+        if external is None:
+            return None
+        node = node.deepcopy()
+        node["reftarget"] = external
+        return intersphinx.missing_reference(app, env, node, contnode)
+    if name is None or name == target:
+        return None
+    return domain.resolve_xref(env, node["refdoc"], app.builder, "obj", name, node, contnode)
+
+
+def _public_bases(app, name, obj, options, bases):
+    """Shows a private base class (``_EpisodicFault``) as the public classes it derives from."""
+
+    def public(base):
+        if not base.__name__.startswith("_"):
+            return [base]
+        return [ancestor for parent in base.__bases__ for ancestor in public(parent)]
+
+    bases[:] = list(dict.fromkeys(ancestor for base in list(bases) for ancestor in public(base)))
+
+
 def setup(app):
-    app.connect("builder-inited", lambda app: cli_page.write(Path(app.srcdir) / "cli.md"))
+    app.connect("autodoc-process-bases", _public_bases)
+    app.connect("builder-inited", _generated_pages)
+    app.connect("missing-reference", _documented_spelling)

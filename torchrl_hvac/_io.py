@@ -15,6 +15,7 @@ def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
     on any error the temporary file is removed and ``path`` is left as it was.
 
     Examples:
+        >>> from torchrl_hvac._io import atomic_write
         >>> import tempfile, pathlib
         >>> target = pathlib.Path(tempfile.mkdtemp()) / "note.txt"
         >>> atomic_write(target, lambda tmp: pathlib.Path(tmp).write_text("hi")).read_text()
@@ -45,6 +46,7 @@ def progress_bar(iterable=None, *, progress: bool = True, **kwargs):
     terminal (logs and CI stay clean); ``kwargs`` go to tqdm.
 
     Examples:
+        >>> from torchrl_hvac._io import progress_bar
         >>> sum(progress_bar(range(3), progress=False))
         3
     """

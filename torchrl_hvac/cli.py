@@ -2,9 +2,9 @@
 
 Each subcommand's settings are one documented dataclass; its fields are the flags (``--days``),
 their ``help`` metadata the help text, and their defaults the defaults. A flag that sets a
-library setting is declared with :func:`_flag`, which takes its default from the config
+library setting is declared with ``_flag``, which takes its default from the config
 dataclass in :mod:`torchrl_hvac.configs` (the one home of every default), and the command
-builds that config from those flags with :func:`_options`.
+builds that config from those flags with ``_options``.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from torchrl_hvac.configs import (
 
 def _flag(config: type, name: str, help: str):
     """A settings field whose default is field ``name`` of the ``config`` dataclass; the
-    command passes it on to that config under that name (:func:`_options`)."""
+    command passes it on to that config under that name (``_options``)."""
     f = config.__dataclass_fields__[name]
     default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
     return field(default=default, metadata={"help": help, "config": config, "name": name})
@@ -473,7 +473,7 @@ def evaluate(settings: EvaluateSettings) -> int:
 def _evaluation_cells(settings: EvaluateSettings) -> list:
     """The grid ``evaluate`` runs: controllers × x, each checked."""
     from torchrl_hvac.distributed import ENGINES
-    from torchrl_hvac.evaluation.evaluate import CONTROLLERS
+    from torchrl_hvac.evaluation.run import CONTROLLERS
     from torchrl_hvac.evaluation.sweep import TABLES, Cell
 
     if settings.faults not in TABLES:

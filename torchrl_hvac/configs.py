@@ -15,12 +15,12 @@ from pathlib import Path
 #: What the DQN observes (:data:`torchrl_hvac.transforms.pipeline.FEATURES`): the paper's
 #: state, or the paper's plus what drives the bill (price, day of week, current airflow).
 OBSERVATIONS = ("paper", "tariff")
-#: What the networks predict relative to: the window's median reading, or the paper's T_ofs.
+#: What the networks predict relative to, the window's median reading or the paper's T_ofs.
 REFERENCES = ("median", "fixed")
 #: Loggers of the DQN trainer.
 LOGGERS = ("csv", "tensorboard", "none")
-#: How frames are collected: one ``Collector`` on a batched env in this process, a
-#: ``MultiSyncCollector`` of local worker processes, or TorchRL's ``RayCollector``.
+#: The ways frames are collected (one ``Collector`` on a batched env in this process, a
+#: ``MultiSyncCollector`` of local worker processes, or TorchRL's ``RayCollector``).
 COLLECTORS = ("single", "multi", "ray")
 
 

@@ -7,6 +7,7 @@ imports the package and so registers the ids. The env itself
 (:class:`~torchrl_hvac.envs.gym.GymBuildingEnv`) is imported only when an id is made.
 
 Examples:
+    >>> from torchrl_hvac.gym_ids import register_gym_envs
     >>> import gymnasium
     >>> register_gym_envs()
     >>> "torchrl_hvac/FourZone-v0" in gymnasium.registry

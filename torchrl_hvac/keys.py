@@ -73,6 +73,7 @@ def minute_series(key: tuple[str, ...]) -> tuple[str, ...]:
     """The per-minute series of a per-minute key: ``("minutes", *key)``.
 
     Examples:
+        >>> from torchrl_hvac.keys import SENSOR_TEMPERATURE, minute_series
         >>> minute_series(SENSOR_TEMPERATURE)
         ('minutes', 'sensor', 'zone_temperature')
     """
@@ -92,6 +93,7 @@ def require(tensordict, key: str | tuple[str, ...], owner: object):
     missing input, said plainly.
 
     Examples:
+        >>> from torchrl_hvac.keys import MissingKeyError, require
         >>> from tensordict import TensorDict
         >>> try:
         ...     require(TensorDict({"a": 1}), ("sensor", "zone_temperature"), "SensorHistory")

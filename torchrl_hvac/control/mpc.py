@@ -34,7 +34,7 @@ from torchrl_hvac.control.program import CoolingProgram, RCModel
 from torchrl_hvac.envs.period import MINUTES_PER_DAY
 from torchrl_hvac.envs.rc import RCBuildingEnv
 
-#: Written by TorchRL's StepCounter: how many steps the episode has taken.
+#: How many steps the episode has taken (written by TorchRL's ``StepCounter``).
 STEP_COUNT = "step_count"
 
 
@@ -141,6 +141,7 @@ class MPCController(_ModelPolicy):
         in_key: the temperature it reads. Defaults to ``("estimate","zone_temperature")``.
 
     Examples:
+        >>> from torchrl_hvac.control import MPCController
         >>> from torchrl_hvac.envs import Period, make_building
         >>> from torchrl_hvac.transforms import make_env
         >>> day = Period("08-01", 1)

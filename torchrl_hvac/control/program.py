@@ -53,7 +53,7 @@ class RCModel:
         augmented[:s, :s] = inverse_c[:, None] * k
         augmented[:s, s:] = inverse_c[:, None] * b
         exp = torch.linalg.matrix_exp(augmented * network.step_s)
-        #: one minute without airflow: ``x' = Φ x + Γ w`` (inputs held over the minute)
+        #: One minute without airflow, ``x' = Φ x + Γ w`` (inputs held over the minute)
         self.phi, self.gamma = exp[:s, :s].numpy(), exp[:s, s:].numpy()
         #: the state's response to one kW removed from each zone's air node over a minute
         self.sink = -1000.0 * self.gamma[:, 2 : 2 + self.n]

@@ -326,7 +326,7 @@ class BuildingEnv(EnvBase):
     # -- lifetime ----------------------------------------------------------------------------
 
     def close(self, *, raise_if_closed: bool = True) -> None:
-        """Frees the backend's resources (:meth:`_release`), then closes the env."""
+        """Frees the backend's resources (``_release``), then closes the env."""
         self._release()
         super().close(raise_if_closed=raise_if_closed)
 

@@ -283,14 +283,14 @@ class EnergyPlusControl:
 
     @property
     def ideal_load_names(self) -> tuple[str, ...]:
-        """Each zone's ideal-loads object: as given, or ``"<zone> fan coil"`` (our models)."""
+        """Each zone's ideal-loads object, as given or ``"<zone> fan coil"`` (our models)."""
         if self.ideal_loads is not None:
             return self.ideal_loads
         return tuple(f"{zone} fan coil" for zone in self.zones)
 
     @property
     def top_levels(self) -> list[float]:
-        """The highest level per zone: kg/s for airflow, 1 (a fraction) for setpoints."""
+        """The highest level per zone, in kg/s for airflow and 1 (a fraction) for setpoints."""
         if self.actuation == "airflow":
             return list(self.max_airflow_kg_per_s)
         return [1.0] * self.n_zones

@@ -68,6 +68,7 @@ def building_epjson(preset: str, constructions: Constructions | None = None) -> 
         constructions: envelope properties. Defaults to :class:`Constructions` ``()``.
 
     Examples:
+        >>> from torchrl_hvac.envs.energyplus_model import building_epjson
         >>> model = building_epjson("four_zone")
         >>> sorted(model["Zone"])
         ['zone_ne', 'zone_nw', 'zone_se', 'zone_sw']

@@ -62,6 +62,7 @@ def make_building(
             valid values.
 
     Examples:
+        >>> from torchrl_hvac.envs import make_building
         >>> env = make_building("single_zone", period="august", seed=0)
         >>> env.reset()["time", "hour_of_day"]
         tensor([0.])

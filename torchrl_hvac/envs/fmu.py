@@ -36,7 +36,7 @@ from torchrl_hvac.envs.rc import gain_tables
 from torchrl_hvac.envs.tariff import TimeOfUseTariff
 from torchrl_hvac.envs.weather import MINUTES_PER_YEAR, Weather, load_weather
 
-#: Signals the env can feed to FMU inputs: name -> what it is.
+#: Signals the env can feed to FMU inputs, by name, with what each is.
 WEATHER_SIGNALS = {
     "outdoor_temperature": "outdoor dry-bulb temperature (°C, or K with temperature_unit='K')",
     "solar_irradiance": "global horizontal irradiance, W/m²",

@@ -2,9 +2,9 @@
 
 An episode starts at midnight of a start day and lasts a whole number of days. The start day is
 either fixed (``"08-01"``) or drawn uniformly, per batch element, from a window of the year (the
-training default: June 1 to September 30). Days of the week follow a calendar year
-(:attr:`Period.year`, default 2021, the paper's year); TMY weather has no year of its own, and
-February 29 never occurs.
+training default: June 1 to September 30). Days of the week follow a calendar year (the
+``year`` of a :class:`~torchrl_hvac.envs.Period`, default 2021, the paper's year); TMY weather
+has no year of its own, and February 29 never occurs.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ def day_of_year(month_day: str) -> int:
     """0-based day of the year of a ``"MM-DD"`` date.
 
     Examples:
+        >>> from torchrl_hvac.envs.period import day_of_year
         >>> day_of_year("08-01")
         212
     """
@@ -49,6 +50,7 @@ class Period:
         year: calendar year for days of the week. Defaults to ``2021``.
 
     Examples:
+        >>> from torchrl_hvac.envs import Period
         >>> Period(start="08-01", days=7).start_days()
         (212, 212)
         >>> Period.parse("train").start_days()

@@ -75,6 +75,7 @@ def zone_from_geometry(
         constructions: the envelope properties.
 
     Examples:
+        >>> from torchrl_hvac.envs.presets import Constructions, zone_from_geometry
         >>> zone = zone_from_geometry(25.0, 3.0, {180.0: (15.0, 3.0)}, Constructions())
         >>> round(zone.envelope_conductance_w_per_k, 2)  # 12 m² wall · 0.5 + 25 m² roof · 0.3
         13.5

@@ -6,7 +6,7 @@ mass. Heat flows (W):
 * air ↔ outdoors through windows and infiltration, ``window_conductance_w_per_k``;
 * mass ↔ outdoors through opaque walls and roof, ``envelope_conductance_w_per_k``;
 * air ↔ mass over interior surfaces, ``air_mass_conductance_w_per_k``;
-* air ↔ air of adjacent zones through partitions and doors, :attr:`RCParameters.adjacency`;
+* air ↔ air of adjacent zones through partitions and doors, ``RCParameters.adjacency``;
 * solar gains ``SHGC · Σ window area · facade irradiance`` and internal gains (people, lights,
   equipment on an office schedule), split between air and mass;
 * the fan coil: ``ṁ · c_p · (T_supply − T_air)``, with ``ṁ`` the chosen airflow level.
@@ -217,6 +217,8 @@ class RCNetwork:
             itself is always computed in float64). Defaults to ``torch.float32``.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_hvac.envs.rc import RCNetwork
         >>> from torchrl_hvac.envs.presets import preset_parameters
         >>> net = RCNetwork(preset_parameters("four_zone"), torch.tensor([[0.0, 0.3]] * 4))
         >>> tuple(net.transition.shape)  # 2**4 joint actions: [x_end; cooling] from [x; w]
@@ -350,7 +352,7 @@ class RCNetwork:
         Row blocks: the zone air temperature after each minute (``T·n``), the mass
         temperatures after the last (``n``) and each minute's mean cooling power (``T·n``, W);
         columns: ``[x₀ (2n); w of minute 1 (p); …; w of minute T (p)]``. Composed in float64
-        from the one-minute transition, stored in :attr:`dtype`.
+        from the one-minute transition, stored in the network's ``dtype``.
 
         Returns:
             ``[m**n, (2T + 1)·n, 2n + T·p]``.

@@ -33,6 +33,8 @@ class TimeOfUseTariff:
             ``(8, 22)``.
 
     Examples:
+        >>> import numpy as np
+        >>> from torchrl_hvac.envs import TimeOfUseTariff
         >>> tariff = TimeOfUseTariff()
         >>> tariff.price(hour_of_day=np.array([3.0, 9.0, 13.5]), day_of_week=np.array([0, 0, 0]))
         array([0.15, 0.25, 0.4 ])

@@ -69,6 +69,7 @@ class Weather:
         dhi_w_per_m2: diffuse horizontal irradiance per hour, shape ``[8760]``.
 
     Examples:
+        >>> from torchrl_hvac.envs import Weather
         >>> w = Weather.constant(outdoor_temperature_c=30.0)
         >>> float(w.minutely_outdoor_temperature()[1234])
         30.0
@@ -287,6 +288,7 @@ def load_weather(weather: str | Path | Weather | None = None) -> Weather:
         ValueError: for an unknown name (the message lists the valid ones) or a malformed file.
 
     Examples:
+        >>> from torchrl_hvac.envs import load_weather
         >>> load_weather("usa_ca_fresno").name
         'USA_CA_Fresno.Air.Terminal.723890_TMY3.epw'
     """

@@ -1,6 +1,8 @@
 """Metrics, tables and figures."""
 
-from torchrl_hvac.evaluation.evaluate import (
+from torchrl_hvac.evaluation.metrics import KPIs, kpi_table
+from torchrl_hvac.evaluation.plots import plot_zone_temperatures
+from torchrl_hvac.evaluation.run import (
     CONTROLLERS,
     PAPER_CONTROLLERS,
     LearnedParts,
@@ -8,8 +10,6 @@ from torchrl_hvac.evaluation.evaluate import (
     evaluate_bound,
     fault_sensitivity,
 )
-from torchrl_hvac.evaluation.metrics import KPIs, kpi_table
-from torchrl_hvac.evaluation.plots import plot_zone_temperatures
 
 __all__ = [
     "CONTROLLERS",

@@ -31,7 +31,7 @@ from torchrl_hvac.trainers.model_assisted import STRATEGIES, ModelAssistedConfig
 
 #: The paper's labelled-data sizes.
 SIZES = (360, 720, 1440, 2880, 5760)
-#: variant -> (strategy, rates, sign): the table's rows.
+#: The table's rows, each variant's ``(strategy, rates, sign)``.
 VARIANTS = {
     **{strategy: (strategy, "tuned", 1) for strategy in STRATEGIES},
     "mal_printed_sign": ("mal", "tuned", -1),

@@ -39,6 +39,7 @@ class KPIs:
         """Reads the ``("kpi", ...)`` entries of an unbatched env output.
 
         Examples:
+            >>> from torchrl_hvac.evaluation import KPIs
             >>> from torchrl_hvac.envs import make_building
             >>> env = make_building("single_zone", period="august", seed=0)
             >>> td = env.rollout(4)  # four 15-minute steps
@@ -70,6 +71,7 @@ def kpi_table(rows: dict[str, KPIs]) -> str:
     """A plain-text table: one row per labelled run, θ per zone, energy and cost.
 
     Examples:
+        >>> from torchrl_hvac.evaluation import KPIs, kpi_table
         >>> print(kpi_table({"onoff": KPIs([0.5, 1.0], [0.1, 0.2], 700.0, 210.0, 1440.0)}))
         run       θ zone 1 %  θ zone 2 %  energy kWh      cost $
         onoff           0.50        1.00       700.0       210.0

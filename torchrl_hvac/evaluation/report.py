@@ -24,9 +24,9 @@ from torchrl_hvac import _io
 from torchrl_hvac._io import atomic_write, versions, write_json
 from torchrl_hvac.configs import ReproduceBudgets
 from torchrl_hvac.envs import Period
-from torchrl_hvac.evaluation.evaluate import PAPER_CONTROLLERS, LearnedParts, evaluate
 from torchrl_hvac.evaluation.paper import PAPER_TABLES
 from torchrl_hvac.evaluation.plots import plot_zone_temperatures, pyplot, save_figure
+from torchrl_hvac.evaluation.run import PAPER_CONTROLLERS, LearnedParts, evaluate
 from torchrl_hvac.evaluation.sweep import TABLES, Cell, SweepSettings, grid, sweep
 from torchrl_hvac.transforms import IIDFault
 

@@ -25,7 +25,7 @@ from torchrl_hvac._io import atomic_write, progress_bar
 from torchrl_hvac.configs import MPCConfig, SweepSettings
 from torchrl_hvac.distributed import FileArg, make_engine, short_error
 from torchrl_hvac.envs import Period
-from torchrl_hvac.evaluation.evaluate import (
+from torchrl_hvac.evaluation.run import (
     CONTROLLERS,
     NEEDS,
     PAPER_CONTROLLERS,

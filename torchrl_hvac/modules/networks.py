@@ -94,6 +94,9 @@ class PredictorNet(nn.Module):
         config: the shape. Defaults to :class:`PredictorConfig` ``()``.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_hvac.configs import PredictorConfig
+        >>> from torchrl_hvac.modules import PredictorNet
         >>> net = PredictorNet(PredictorConfig(n_zones=4, k=20))
         >>> net(torch.full((3, 20, 10), 22.0)).shape
         torch.Size([3, 4])
@@ -134,6 +137,9 @@ class SelectorNet(nn.Module):
         config: the shape. Defaults to :class:`SelectorConfig` ``()``.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_hvac.configs import SelectorConfig
+        >>> from torchrl_hvac.modules import SelectorNet
         >>> net = SelectorNet(SelectorConfig(n_zones=4, k=20))
         >>> history = torch.full((3, 20, 10), 22.0)
         >>> net(history, torch.full((3, 4), 22.0), torch.full((3, 4), 35.0)).shape
@@ -207,6 +213,9 @@ class QNet(nn.Module):
         config: the shape. Defaults to :class:`QNetConfig` ``()``.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_hvac.configs import QNetConfig
+        >>> from torchrl_hvac.modules import QNet
         >>> QNet(QNetConfig(n_observations=13, n_actions=16))(torch.zeros(2, 13)).shape
         torch.Size([2, 16])
     """

@@ -42,6 +42,8 @@ class OnOffController(TensorDictModule):
         in_key: the temperature it reads. Defaults to ``("sensor","zone_temperature")``.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_hvac.modules import OnOffController
         >>> from tensordict import TensorDict
         >>> policy = OnOffController(2)
         >>> td = TensorDict({("sensor", "zone_temperature"): torch.tensor([[25.0, 22.0]]),
@@ -107,6 +109,8 @@ class PrecoolController(TensorDictModule):
         in_key: the temperature it reads. Defaults to ``("sensor","zone_temperature")``.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_hvac.modules import PrecoolController
         >>> from tensordict import TensorDict
         >>> td = TensorDict({("sensor", "zone_temperature"): torch.tensor([[21.0], [21.0]]),
         ...                  ("hvac", "airflow"): torch.zeros(2, 1),
@@ -154,6 +158,8 @@ class ConstantController(TensorDictModule):
         level: the airflow level of every zone.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_hvac.modules import ConstantController
         >>> from tensordict import TensorDict
         >>> td = TensorDict({("hvac", "airflow"): torch.zeros(3, 4)}, [3])
         >>> ConstantController(1)(td)["action"].sum().item()

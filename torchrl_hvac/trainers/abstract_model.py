@@ -44,6 +44,8 @@ class ARXModel:
             out of the fit (a sensor fault, not physics). Defaults to ``1.0``.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_hvac.trainers.abstract_model import ARXModel
         >>> from torchrl_hvac.envs import Period, make_building
         >>> from torchrl_hvac.modules import OnOffController
         >>> from torchrl_hvac.trainers.data import collect, windows

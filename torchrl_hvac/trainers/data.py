@@ -30,6 +30,7 @@ from torchrl_hvac.transforms.history import (
     max_airflow_of,
 )
 
+#: The per-minute entries :func:`collect` keeps of each trajectory.
 TRAJECTORY_KEYS = (
     keys.ACTION,
     keys.SENSOR_TEMPERATURE,
@@ -42,7 +43,7 @@ TRAJECTORY_KEYS = (
     keys.DAY_OF_WEEK,
 )
 
-#: What a window carries beside its history: the true and the sensed values at its label row.
+#: What a window carries beside its history, the true and the sensed values at its label row.
 WINDOW_LABEL_KEYS = (keys.TRUE_TEMPERATURE, keys.SENSOR_TEMPERATURE, keys.SENSOR_FAULT)
 
 
@@ -65,6 +66,7 @@ def collect(env, policy, minutes: int, *, progress: bool = True) -> TensorDictBa
 
     Examples:
         >>> from torchrl_hvac.envs import make_building
+        >>> from torchrl_hvac.trainers.data import collect
         >>> from torchrl_hvac.modules import OnOffController
         >>> env = make_building("four_zone", period="august", seed=0, step_minutes=1)
         >>> collect(env, OnOffController(4), 30, progress=False).shape
@@ -165,6 +167,7 @@ def with_faults(trajectory: TensorDictBase, *models, seed: int = 0) -> TensorDic
         seed: seeds the faults. Defaults to ``0``.
 
     Examples:
+        >>> from torchrl_hvac.trainers.data import collect, with_faults
         >>> from torchrl_hvac.envs import make_building
         >>> from torchrl_hvac.modules import OnOffController
         >>> from torchrl_hvac.transforms import IIDFault

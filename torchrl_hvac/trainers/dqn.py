@@ -82,6 +82,8 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
         (registered when ``config.eval_interval`` > 0). Call ``.train()``.
 
     Examples:
+        >>> from torchrl_hvac.configs import DQNConfig
+        >>> from torchrl_hvac.trainers.dqn import make_dqn_trainer
         >>> import tempfile
         >>> from torchrl.trainers.algorithms import DQNTrainer
         >>> cfg = DQNConfig(num_envs=2, total_frames=64, frames_per_batch=32,

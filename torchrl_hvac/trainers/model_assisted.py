@@ -91,6 +91,9 @@ class MaskedTemperatureTasks(nn.Module):
         mask_value_c: the masked reading. Defaults to ``-1.0``.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_hvac.modules import PredictorNet
+        >>> from torchrl_hvac.trainers.model_assisted import MaskedTemperatureTasks
         >>> from torchrl_hvac.configs import PredictorConfig
         >>> net = PredictorNet(PredictorConfig(n_zones=2, k=5, hidden=(16, 16, 16)))
         >>> tasks = MaskedTemperatureTasks(net, shared_layers=2)
@@ -157,6 +160,8 @@ class ModelAssistedTrainer:
         config: how to train. Defaults to :class:`ModelAssistedConfig` ``()``.
 
     Examples:
+        >>> from torchrl_hvac.configs import ModelAssistedConfig
+        >>> from torchrl_hvac.trainers.model_assisted import ModelAssistedTrainer
         >>> from torchrl_hvac.envs import Period, make_building
         >>> from torchrl_hvac.modules import OnOffController
         >>> from torchrl_hvac.trainers.data import collect, windows

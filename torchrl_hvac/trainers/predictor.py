@@ -137,6 +137,8 @@ def train_predictor(
         TrainingDiverged: if no epoch gave a finite held-out RMSE.
 
     Examples:
+        >>> from torchrl_hvac.configs import PredictorTrainingConfig
+        >>> from torchrl_hvac.trainers.predictor import train_predictor
         >>> from torchrl_hvac.envs import Period, make_building
         >>> from torchrl_hvac.modules import OnOffController
         >>> from torchrl_hvac.trainers.data import collect, windows

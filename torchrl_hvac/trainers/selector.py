@@ -156,6 +156,8 @@ def train_selector(
         TrainingDiverged: if no epoch gave a finite held-out loss.
 
     Examples:
+        >>> from torchrl_hvac.configs import SelectorTrainingConfig
+        >>> from torchrl_hvac.trainers.selector import train_selector
         >>> from torchrl_hvac.envs import Period, make_building
         >>> from torchrl_hvac.modules import OnOffController
         >>> from torchrl_hvac.trainers.data import collect, windows

@@ -21,6 +21,8 @@ class JointAction(Transform):
         levels: m. Defaults to ``2``.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_hvac.transforms import JointAction
         >>> JointAction(4).to_levels(torch.tensor([0, 1, 6, 15]))
         tensor([[0, 0, 0, 0],
                 [1, 0, 0, 0],

@@ -76,7 +76,7 @@ class FaultModel(nn.Module, abc.ABC):
 
     Subclasses implement :meth:`apply`. A model is an ``nn.Module`` whose state tensors are
     registered buffers (``[N, ...]``, first dimension the buildings, made in
-    :meth:`_allocate` with :meth:`_state`), so ``state_dict()``, ``.to()`` and copies into
+    ``_allocate`` with ``_state``), so ``state_dict()``, ``.to()`` and copies into
     ``ParallelEnv`` workers carry them; :meth:`reset` clears them per building.
 
     Keyword Args:
@@ -99,7 +99,7 @@ class FaultModel(nn.Module, abc.ABC):
         self._allocate(n_buildings, n_zones)
 
     def _allocate(self, n_buildings: int, n_zones: int) -> None:
-        """Creates the state buffers with :meth:`_state` (stateless models have none)."""
+        """Creates the state buffers with ``_state`` (stateless models have none)."""
 
     def _state(self, name: str, value: torch.Tensor) -> None:
         """Registers (or replaces) the state buffer ``name``."""
@@ -161,6 +161,7 @@ class IIDFault(FaultModel):
         zones: zones it may corrupt. Defaults to ``None`` (all).
 
     Examples:
+        >>> from torchrl_hvac.transforms import IIDFault
         >>> IIDFault(0.2)
         IIDFault(zones=None, p=0.2, low=10.0, high=40.0)
     """
@@ -393,6 +394,7 @@ class SensorFault(Transform):
         seed: seed of the transform's own generator. Defaults to ``None`` (non-deterministic).
 
     Examples:
+        >>> from torchrl_hvac.transforms import IIDFault, SensorFault
         >>> from torchrl.envs import TransformedEnv
         >>> from torchrl_hvac.envs import make_building
         >>> building = make_building("four_zone", seed=0)

@@ -15,7 +15,7 @@ from tensordict import TensorDictBase
 from torchrl_hvac import keys
 from torchrl_hvac.transforms.selector import EstimateTransform
 
-#: 1 / Φ⁻¹(3/4): makes the MAD a consistent estimate of a normal standard deviation.
+#: 1 / Φ⁻¹(3/4), which makes the MAD a consistent estimate of a normal standard deviation.
 MAD_SCALE = 1.4826
 
 
@@ -47,6 +47,8 @@ class HampelEstimate(EstimateTransform):
             Defaults to ``0.5``.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_hvac.transforms.filters import hampel
         >>> history = torch.full((1, 5, 4), 22.0)
         >>> history[0, :, 1] = torch.tensor([21.8, 22.0, 22.1, 22.2, 22.4])
         >>> hampel(history, torch.tensor([[35.0]]), 3.0, 0.5)[1]

@@ -112,6 +112,7 @@ class SensorHistory(Transform):
             Defaults to ``22.0``.
 
     Examples:
+        >>> from torchrl_hvac.transforms import SensorHistory
         >>> from torchrl.envs import TransformedEnv
         >>> from torchrl_hvac.envs import make_building
         >>> env = TransformedEnv(make_building("four_zone", seed=0), SensorHistory(20))
@@ -193,6 +194,7 @@ class DropMinuteSeries(Transform):
     removes leaves only; ``"minutes"`` is a whole sub-tensordict.)
 
     Examples:
+        >>> from torchrl_hvac.transforms import DropMinuteSeries, SensorHistory
         >>> from torchrl.envs import Compose, TransformedEnv
         >>> from torchrl_hvac.envs import make_building
         >>> env = TransformedEnv(make_building("four_zone", seed=0),

@@ -47,7 +47,7 @@ from torchrl_hvac.transforms.history import (
 from torchrl_hvac.transforms.predictor import TemperaturePredictor
 from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
 
-#: (loc, scale) per observation part: the Q-network sees (x - loc) / scale.
+#: The ``(loc, scale)`` of each observation part; the Q-network sees ``(x - loc) / scale``.
 OBSERVATION_SCALES = {
     keys.HOUR_OF_DAY: (12.0, 12.0),
     keys.ESTIMATE_TEMPERATURE: (22.0, 5.0),
@@ -139,6 +139,7 @@ def make_env(
             included: the default is the control step).
 
     Examples:
+        >>> from torchrl_hvac.transforms import make_env
         >>> from torchrl_hvac.transforms import IIDFault
         >>> env = make_env("four_zone", faults=[IIDFault(0.2)], seed=0)
         >>> td = env.rollout(3)

@@ -24,6 +24,7 @@ class TemperaturePredictor(Transform):
             :class:`~torchrl_hvac.modules.PredictorNet`.
 
     Examples:
+        >>> from torchrl_hvac.transforms import TemperaturePredictor
         >>> from torchrl_hvac.modules import PredictorConfig, PredictorNet
         >>> from torchrl_hvac.transforms import make_env
         >>> net = PredictorNet(PredictorConfig(n_zones=4, k=20))

@@ -31,6 +31,7 @@ class SensorEstimate(Transform):
         fallback_c: estimate for a NaN reading with nothing earlier. Defaults to ``22.0``.
 
     Examples:
+        >>> from torchrl_hvac.transforms import SensorEstimate
         >>> from torchrl.envs import TransformedEnv
         >>> from torchrl_hvac.envs import make_building
         >>> env = TransformedEnv(make_building("single_zone", seed=0), SensorEstimate())
@@ -137,6 +138,7 @@ class ProposalSelector(EstimateTransform):
             :class:`~torchrl_hvac.modules.SelectorNet`.
 
     Examples:
+        >>> from torchrl_hvac.transforms import ProposalSelector
         >>> from torchrl_hvac.modules import PredictorNet, SelectorNet
         >>> from torchrl_hvac.transforms import make_env
         >>> env = make_env("four_zone", predictor=PredictorNet(),

@@ -24,10 +24,11 @@ Controllers (:data:`CONTROLLERS`):
 The rules and the MPC need nothing trained; the MPC's model is the RC preset of the same name
 (on the RC backend the env's own model, on EnergyPlus and FMU an approximation).
 
-:func:`evaluate` runs one controller on one building with a list of fault models for
-``replicas`` buildings at once (one batched env: each replica has its own initial temperatures
-and its own fault draws, all reproducible from ``seed``) and returns the paper's θ per zone and
-cost (mean and spread over replicas) and BOPTEST's discomfort (K·h) and energy (kWh).
+:func:`~torchrl_hvac.evaluation.evaluate` runs one controller on one building with a list of
+fault models for ``replicas`` buildings at once (one batched env: each replica has its own
+initial temperatures and its own fault draws, all reproducible from ``seed``) and returns the
+paper's θ per zone and cost (mean and spread over replicas) and BOPTEST's discomfort (K·h) and
+energy (kWh).
 """
 
 from __future__ import annotations
@@ -238,6 +239,8 @@ def evaluate(
         replicas, and ``per_replica`` values.
 
     Examples:
+        >>> from torchrl_hvac.envs import Period
+        >>> from torchrl_hvac.evaluation import evaluate
         >>> from torchrl_hvac.transforms import IIDFault
         >>> out = evaluate("onoff", "single_zone", [IIDFault(0.1)], replicas=2,
         ...                period=Period("08-01", 1))
