@@ -1,8 +1,10 @@
 """Sphinx configuration of the torchrl-hvac documentation (``make docs``)."""
 
 import sys
+import warnings
 from pathlib import Path
 
+from docutils import nodes
 from sphinx.ext import intersphinx
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -11,6 +13,7 @@ sys.path.insert(0, str(ROOT / "docs"))
 import api_pages  # noqa: E402  (docs/api_pages.py: the API pages from the package)
 import cli_page  # noqa: E402  (docs/cli_page.py: the CLI page from the real --help)
 import inventories  # noqa: E402  (docs/inventories.py: offline intersphinx inventories)
+import results_summary  # noqa: E402  (docs/results_summary.py: the results page's summary)
 
 project = "torchrl-hvac"
 author = "torchrl-hvac developers"
@@ -27,7 +30,7 @@ extensions = [
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
-exclude_patterns = ["_build", "_generated_unused", "tutorials/README.txt"]
+exclude_patterns = ["_build", "_generated", "tutorials/README.txt"]
 myst_heading_anchors = 3
 suppress_warnings = ["myst.header"]
 
@@ -47,6 +50,9 @@ autodoc_typehints = "description"
 # Types go beside the documented parameters only, so a parameter is listed once.
 autodoc_typehints_description_target = "documented"
 autodoc_member_order = "bysource"
+# Signatures show defaults as written (``ASSETS``), not evaluated on the build machine (its
+# absolute paths).
+autodoc_preserve_defaults = True
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
 # A dataclass's "Keyword Args:" are its __init__ parameters: render them as parameters, so the
@@ -64,12 +70,21 @@ sphinx_gallery_conf = {
     "download_all_examples": False,
     "show_memory": False,
     "within_subsection_order": "FileNameSortKey",
+    # Figures also at twice the resolution, for high-density screens.
+    "image_srcset": ["2x"],
 }
+
+# TorchRL's stock DQNTrainer announces a future change of its own hook stages on every run; the
+# tutorial cannot act on it and the notice would print the build machine's paths.
+warnings.filterwarnings(
+    "ignore", message="The '(post_loss|optimizer)' hook stage", category=FutureWarning
+)
 
 
 def _generated_pages(app):
     cli_page.write(Path(app.srcdir) / "cli.md")
     api_pages.write(Path(app.srcdir))
+    results_summary.write(Path(app.srcdir))
 
 
 def _documented_spelling(app, env, node, contnode):
@@ -112,7 +127,23 @@ def _public_bases(app, name, obj, options, bases):
     bases[:] = list(dict.fromkeys(ancestor for base in list(bases) for ancestor in public(base)))
 
 
+def _figures(app, doctree):
+    """A Markdown image alone in its paragraph (the reports' figures) becomes a figure: its alt
+    text is the caption, and it links to the full-size file."""
+    for image in list(doctree.findall(nodes.image)):
+        paragraph = image.parent
+        if not isinstance(paragraph, nodes.paragraph) or len(paragraph.children) != 1:
+            continue
+        image["width"] = "100%"  # a sized image links to its full-size file
+        figure = nodes.figure("", image.deepcopy())
+        if image.get("alt"):
+            figure += nodes.caption(image["alt"], image["alt"])
+        doctree.set_id(figure)
+        paragraph.replace_self(figure)
+
+
 def setup(app):
+    app.connect("doctree-read", _figures)
     app.connect("autodoc-process-bases", _public_bases)
     app.connect("builder-inited", _generated_pages)
     app.connect("missing-reference", _documented_spelling)

@@ -116,10 +116,24 @@ def demo(settings: DemoSettings) -> int:
         "dqn reads the raw sensor, ftf the same DQN behind the predictor and selector"
     )
     print(kpi_table(kpis))
+    names = {
+        "onoff": "ON-OFF thermostat on the raw sensor",
+        "dqn": "DQN on the raw sensor",
+        "ftf": "DQN behind the predictor and selector (FTF)",
+    }
+    panels = {}
+    for label, (controller, faults) in runs.items():
+        k = kpis[label]
+        theta = sum(k.violation_rate_pct) / len(k.violation_rate_pct)
+        condition = f"IID faults p = {settings.fault_p:g}" if faults else "no faults"
+        panels[f"{names[controller]}, {condition}: θ {theta:.2f} %, {k.cost_usd:.2f} $"] = (
+            trajectories[label]
+        )
     figure = plot_zone_temperatures(
-        trajectories,
+        panels,
         settings.out / f"{settings.preset}_dqn_vs_ftf.png",
-        title=f"{settings.preset}: {settings.days} days from {settings.start}",
+        title=f"{settings.preset}, {settings.days} days from {settings.start}: true zone "
+        "temperatures (θ: mean share of minutes outside the band)",
     )
     print(f"figure: {figure}")
     return 0

@@ -71,8 +71,11 @@ print(theta)
 
 fig, ax = plt.subplots(figsize=(6, 3.5))
 for i, controller in enumerate(("dqn", "ftf")):
-    ax.bar([x + 0.35 * i for x in range(2)], [theta[controller, p] for p in (0.0, 0.4)],
-           width=0.35, label=controller.upper())
+    heights = [theta[controller, p] for p in (0.0, 0.4)]
+    bars = ax.bar([x + 0.35 * i for x in range(2)], heights, width=0.35,
+                  label=controller.upper())
+    ax.bar_label(bars, fmt="%.2f %%", fontsize=8)  # zero-height bars show their value too
+ax.margins(y=0.15)
 ax.set(xticks=[0.17, 1.17], xticklabels=["p₁ = 0", "p₁ = 0.4"],
        ylabel="θ: minutes outside 19–24 °C (%)")
 ax.legend()

@@ -54,5 +54,6 @@ for strategy in ("labelled_only", "distillation", "mal"):
     ax.plot(sizes, [rmse[strategy, s] for s in sizes], marker="o", label=strategy)
 ax.set(xscale="log", xlabel="labelled samples", ylabel="RMSE on the test day (K)")
 ax.set_xticks(list(sizes), [str(s) for s in sizes])
+ax.minorticks_off()  # the log axis's own minor labels would collide with these
 ax.legend()
 fig.tight_layout()

@@ -26,9 +26,10 @@ from torchrl_hvac.envs.presets import preset_parameters
 from torchrl_hvac.modules import OnOffController
 
 day = Period("08-02", 1)  # a Monday
+office_zones = ["Core_ZN", "Perimeter_ZN_1", "Perimeter_ZN_3"]
 office = EnergyPlusBuildingEnv(
     ref_models["small_office"],
-    zones=["Core_ZN", "Perimeter_ZN_1", "Perimeter_ZN_3"],
+    zones=office_zones,
     actuation="setpoint",
     setpoints_c=[26.0, 22.0],
     period=day,
@@ -72,9 +73,12 @@ fmu.close()
 hours = torch.arange(day.minutes) / 60
 fig, axes = plt.subplots(1, 2, figsize=(10, 3.5), sharey=True)
 for zone in range(office_day[keys.TRUE_TEMPERATURE].shape[-1]):
-    axes[0].plot(hours, office_day[keys.TRUE_TEMPERATURE][:, zone], lw=1)
+    axes[0].plot(hours, office_day[keys.TRUE_TEMPERATURE][:, zone], lw=1,
+                 label=office_zones[zone])
 axes[0].set(title="EnergyPlus small office, setpoint actuation", xlabel="hour",
             ylabel="zone air (°C)")
-axes[1].plot(hours, fmu_day["next", *keys.TRUE_TEMPERATURE][:, 0], lw=1)
+axes[0].legend(fontsize=7, ncol=2)
+axes[1].plot(hours, fmu_day["next", *keys.TRUE_TEMPERATURE][:, 0], lw=1, label="zone 1")
 axes[1].set(title="RC building as an FMU, ON-OFF", xlabel="hour")
+axes[1].legend(fontsize=7)
 fig.tight_layout()

@@ -237,7 +237,7 @@ def check_mal_claims(table: dict, sizes) -> list[dict]:
 
 def plot_mal(table: dict, sizes, path: Path) -> Path:
     """RMSE against labelled samples (log x): ours with seed spread, the paper's dashed."""
-    fig, ax = pyplot().subplots(figsize=(7, 4.5))
+    fig, ax = pyplot().subplots(figsize=(7.5, 6))
     for i, strategy in enumerate(STRATEGIES):
         color = f"C{i}"
         row = table[strategy]
@@ -262,9 +262,15 @@ def plot_mal(table: dict, sizes, path: Path) -> Path:
     ax.set_yscale("log")
     ax.xaxis.set_minor_locator(pyplot().NullLocator())
     ax.set_xticks(list(sizes), [str(s) for s in sizes])
+    # Plain kelvin on the log axis, no minor labels (mathtext 6×10⁻¹ labels read poorly).
+    low, high = ax.get_ylim()
+    ticks = [t for t in (0.03, 0.05, 0.1, 0.2, 0.4, 0.8) if low <= t <= high]
+    ax.yaxis.set_minor_formatter(pyplot().NullFormatter())
+    ax.set_yticks(ticks, [f"{t:g}" for t in ticks])
     ax.set_xlabel("labelled samples")
     ax.set_ylabel("predictor RMSE on the August week (K)")
-    ax.legend(fontsize=7, ncol=2)
+    # Below the axes: inside, it covered the curves between 720 and 1,440 samples.
+    ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
     return save_figure(fig, path)
 
 
@@ -327,7 +333,8 @@ def write_mal_report(out: Path, results: dict) -> Path:
     lines += ["", "## The paper (its four-zone EnergyPlus building)", "", header, rule]
     for strategy in STRATEGIES:
         lines.append(_row(LABELS[strategy], PAPER_MAL["strategies"][strategy]))
-    lines += ["", "## Figure", "", "![RMSE against labelled samples](mal_rmse.png)", ""]
+    lines += ["", "## Figure", "", "![Predictor RMSE against labelled samples: ours with the "
+              "spread over seeds, the paper's dashed in the same colour](mal_rmse.png)", ""]
     text = "\n".join(lines)
     return atomic_write(out / "mal.md", lambda tmp: Path(tmp).write_text(text))
 

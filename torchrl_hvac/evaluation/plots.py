@@ -1,4 +1,4 @@
-"""Figures: zone temperatures against the comfort band."""
+"""Figures: true zone temperatures against the comfort band, and how figures are saved."""
 
 from __future__ import annotations
 
@@ -32,7 +32,8 @@ def plot_zone_temperatures(
     """
     plt = pyplot()
     fig, axes = plt.subplots(
-        len(trajectories), 1, figsize=(11, 3.2 * len(trajectories)), sharex=True, squeeze=False
+        len(trajectories), 1, figsize=(11, 3.0 * len(trajectories) + 0.8), sharex=True,
+        squeeze=False,
     )
     for ax, (label, td) in zip(axes[:, 0], trajectories.items(), strict=True):
         nxt = td.get("next")
@@ -47,14 +48,17 @@ def plot_zone_temperatures(
         )
         temps = nxt.get(keys.TRUE_TEMPERATURE).numpy()
         for zone in range(temps.shape[-1]):
-            ax.plot(days, temps[:, zone], lw=0.9, label=f"zone {zone + 1}")
+            ax.plot(days, temps[:, zone], lw=0.9, label=f"zone {zone + 1} (true)")
         ax.set_ylabel("°C")
         ax.set_title(label, loc="left", fontsize=10)
-        ax.legend(loc="upper right", fontsize=7, ncol=temps.shape[-1] + 2)
     axes[-1, 0].set_xlabel("days since start")
+    # One legend for all panels, below them, where it covers no data.
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     if title:
         fig.suptitle(title)
-    return save_figure(fig, path)
+    fig.tight_layout(rect=(0, 0.6 / (3.0 * len(trajectories) + 0.8), 1, 1))
+    return save_figure(fig, path, layout=False)
 
 
 def pyplot():
@@ -67,11 +71,18 @@ def pyplot():
     return plt
 
 
-def save_figure(fig, path: str | Path) -> Path:
-    """Lays ``fig`` out, writes it as PNG atomically and closes it."""
+#: Dots per inch of the saved figures, for sharp figures on high-density screens (the docs show
+#: them at about half their pixel width).
+DPI = 200
+
+
+def save_figure(fig, path: str | Path, *, layout: bool = True) -> Path:
+    """Lays ``fig`` out (unless ``layout`` is false: the caller did), writes it as PNG
+    atomically and closes it."""
     plt = pyplot()
-    fig.tight_layout()
+    if layout:
+        fig.tight_layout()
     try:
-        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=DPI, format="png"))
     finally:
         plt.close(fig)

@@ -33,6 +33,8 @@ from torchrl_hvac.transforms import IIDFault
 PRESETS = ("single_zone", "four_zone")
 TABLE_NAMES = {(table, preset): f"{table}_{preset}" for table in TABLES for preset in PRESETS}
 LABELS = {"dqn": "DQN", "ftf": "FTF", "filter": "DQN + Hampel", "onoff": "ON-OFF"}
+PRESET_TITLES = {"single_zone": "one zone", "four_zone": "four zones"}
+FAULT_TITLES = {"iid": "IID faults", "continuous": "continuous faults"}
 
 
 def model_paths(models: Path, preset: str) -> dict[str, str]:
@@ -241,9 +243,12 @@ def write_report(out: Path, results: dict) -> Path:
     lines += [
         "## Figures",
         "",
-        "![traces](traces_four_zone_iid_0.4.png)",
+        "![The four zones' true temperatures over the first days of August under IID faults "
+        "p₁ = 0.4, with the DQN on the raw sensor (above) and behind FTF (below)]"
+        "(traces_four_zone_iid_0.4.png)",
         "",
-        "![violation curves](violation_curves.png)",
+        "![Mean θ against the fault rate: ours solid, the paper's dashed in the same colour; "
+        "symlog axis, linear below 0.1 %](violation_curves.png)",
         "",
     ]
     text = "\n".join(lines)
@@ -267,31 +272,42 @@ def dqn_training(path: str | Path) -> str:
     return text
 
 
-def plot_curves(tables: dict, path: Path) -> Path:
-    """Mean θ against p₁ and ϖ, per preset and controller (ours solid, paper dashed)."""
-    fig, axes = pyplot().subplots(2, 2, figsize=(10, 7), squeeze=False)
+def plot_curves(tables: dict, path: Path, *, backend: str = "rc") -> Path:
+    """Mean θ against p₁ and ϖ, per preset and controller: ours solid, the paper's dashed in
+    the same colour. The θ axis is symlog (linear below 0.1 %), so that FTF's near-zero θ stays
+    apart from the others' instead of collapsing onto the axis."""
+    fig, axes = pyplot().subplots(2, 2, figsize=(10, 7.8), squeeze=False)
     for col, table in enumerate(TABLES):
         for row, preset in enumerate(PRESETS):
             ax = axes[row, col]
             name = TABLE_NAMES[table, preset]
             ours = tables[name]
-            for controller in PAPER_CONTROLLERS:
+            for i, controller in enumerate(PAPER_CONTROLLERS):
                 theta = [_mean(t) for t in ours["controllers"][controller]["theta"]]
-                ax.plot(ours["x"], theta, marker="o", label=LABELS[controller])
-            for controller in ("dqn", "ftf"):
-                paper = PAPER_TABLES[name]["controllers"][controller]["theta"]
-                ax.plot(
-                    ours["x"],
-                    [_mean(t) for t in paper],
-                    ls="--",
-                    alpha=0.6,
-                    label=f"paper {LABELS[controller]}",
-                )
-            ax.set_title(name, fontsize=10)
-            ax.set_xlabel("p₁" if table == "iid" else "ϖ (minutes)")
-            ax.set_ylabel("mean θ (%)")
-    axes[0, 0].legend(fontsize=7)
-    return save_figure(fig, path)
+                color = f"C{i}"
+                label = f"ours: {LABELS[controller]}"
+                ax.plot(ours["x"], theta, marker="o", color=color, label=label)
+                if controller in ("dqn", "ftf"):
+                    paper = PAPER_TABLES[name]["controllers"][controller]["theta"]
+                    ax.plot(
+                        ours["x"],
+                        [_mean(t) for t in paper],
+                        ls="--",
+                        color=color,
+                        alpha=0.6,
+                        label=f"paper: {LABELS[controller]}",
+                    )
+            ax.set_yscale("symlog", linthresh=0.1)
+            ax.set_ylim(bottom=0)
+            ax.set_title(f"{PRESET_TITLES[preset]}, {FAULT_TITLES[table]}", fontsize=10)
+            ax.set_xlabel("p₁ (share of faulty minutes)" if table == "iid" else "ϖ (minutes)")
+            ax.set_ylabel("mean θ (%), symlog")
+    backend_name = BACKEND_NAMES.get(backend, backend)
+    fig.suptitle(f"Comfort violations under sensor faults, {backend_name} buildings")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    return save_figure(fig, path, layout=False)
 
 
 def train_controller(
@@ -544,6 +560,7 @@ def plot_results(
     plot_zone_temperatures(
         traces,
         out / "traces_four_zone_iid_0.4.png",
-        title="four_zone, first days of August: DQN (above) and FTF (below)",
+        title=f"Four zones, {BACKEND_NAMES.get(backend, backend)}, first days of August under IID "
+        "faults p₁ = 0.4: the DQN on the raw sensor (above) and behind FTF (below)",
     )
-    plot_curves(tables, out / "violation_curves.png")
+    plot_curves(tables, out / "violation_curves.png", backend=backend)

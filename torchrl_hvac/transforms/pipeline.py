@@ -110,7 +110,8 @@ def make_env(
     features: str = "paper",
     **overrides,
 ) -> HVACEnv:
-    """Builds the stack of this module's docstring on a named building.
+    """Builds the fault-tolerant stack (faults, history, estimate, joint action; see
+    :mod:`torchrl_hvac.transforms.pipeline`) on a named building.
 
     Args:
         preset: the building. Defaults to ``"four_zone"``.
