@@ -78,12 +78,16 @@ def _page(name: str) -> str:
     if not hasattr(module, "__path__"):
         return "\n".join(lines + [f".. automodule:: {name}", "   :members:", ""])
     lines += [f".. automodule:: {name}", ""]
-    exports = _exports(module)
-    if exports:
+    exports = [e for e in _exports(module) if not e.startswith("__")]
+    # Classes and functions are documented here; a constant keeps its entry (and its ``#:``
+    # comment) in the module that defines it, and is listed here with a link.
+    code = [e for e in exports if hasattr(getattr(module, e), "__qualname__")]
+    constants = {e: _defining_module(module, e) for e in exports if e not in code}
+    if code:
         lines += [f".. currentmodule:: {name}", "", ".. autosummary::", ""]
-        lines += [f"   {export}" for export in exports] + [""]
+        lines += [f"   {export}" for export in code] + [""]
         elsewhere = []
-        for export in exports:
+        for export in code:
             obj = getattr(module, export)
             documented = canonical_name(obj)
             if documented in (None, f"{name}.{export}"):
@@ -93,12 +97,15 @@ def _page(name: str) -> str:
                 elsewhere.append(f":obj:`~{documented}`")
         if elsewhere:
             lines += ["Also importable from here: " + ", ".join(elsewhere) + ".", ""]
+    if constants:
+        links = [f":data:`~{where}.{c}`" if where else f"``{c}``" for c, where in constants.items()]
+        lines += ["Constants: " + ", ".join(links) + ".", ""]
     for sub_name in [s for s in _submodules(module) if s not in PAGES]:
         sub = importlib.import_module(sub_name)
-        exported = {id(getattr(module, e)) for e in exports}
+        here = {id(getattr(module, e)) for e in code}
         skip = sorted(
             attr for attr, obj in vars(sub).items()
-            if id(obj) in exported
+            if id(obj) in here
             or (getattr(obj, "__module__", None) == sub_name
                 and canonical_name(obj) != f"{sub_name}.{attr}")
         )
@@ -108,6 +115,19 @@ def _page(name: str) -> str:
             lines += ["   :exclude-members: " + ", ".join(skip)]
         lines += [""]
     return "\n".join(lines)
+
+
+def _defining_module(package, name: str) -> str | None:
+    """The submodule of ``package`` that assigns the constant ``name`` (the one holding the
+    same object that was not imported into it), if any."""
+    value = getattr(package, name)
+    for sub_name in _submodules(package):
+        source = inspect.getsource(importlib.import_module(sub_name))
+        if getattr(importlib.import_module(sub_name), name, None) is value and (
+            f"\n{name} = " in source or f"\n{name}: " in source
+        ):
+            return sub_name
+    return None
 
 
 def _index() -> str:

@@ -61,6 +61,8 @@ napoleon_custom_sections = [("Keyword Args", "params_style")]
 
 html_theme = "furo"
 html_title = "torchrl-hvac"
+html_static_path = ["_static"]
+html_css_files = ["custom.css"]
 
 sphinx_gallery_conf = {
     "examples_dirs": "tutorials",
@@ -104,7 +106,7 @@ def _documented_spelling(app, env, node, contnode):
             if n.startswith("torchrl_hvac.") and n.endswith("." + target) and not entry.aliased
         ]
         name = matches[0] if len(matches) == 1 else None
-    if name is None and "." not in target or target.startswith(("np.", "nn.")):
+    if (name is None and "." not in target) or target.startswith(("np.", "nn.")):
         external = inventories.public_name(target)
         if external is None:
             return None

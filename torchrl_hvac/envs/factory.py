@@ -20,6 +20,7 @@ from torchrl_hvac.envs.rc import RCBuildingEnv, RCParameters
 from torchrl_hvac.envs.tariff import TimeOfUseTariff
 from torchrl_hvac.envs.weather import Weather
 
+#: The simulators :func:`make_building` can put behind the env contract.
 BACKENDS = ("rc", "fmu", "energyplus")
 __all__ = ["BACKENDS", "PRESETS", "make_building"]
 

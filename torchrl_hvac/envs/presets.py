@@ -28,6 +28,7 @@ from torchrl_hvac.envs.rc import (
 )
 
 AIR_DENSITY_KG_PER_M3 = 1.2
+#: The named buildings every backend builds.
 PRESETS = ("single_zone", "four_zone")
 
 

@@ -56,6 +56,7 @@ from torchrl_hvac.transforms import (
 )
 from torchrl_hvac.transforms.pipeline import fault_seed
 
+#: Every controller :func:`~torchrl_hvac.evaluation.evaluate` runs (this module's table).
 CONTROLLERS = (
     "bound",
     "onoff",
