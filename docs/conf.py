@@ -6,6 +6,9 @@ from pathlib import Path
 
 from docutils import nodes
 from sphinx.ext import intersphinx
+from sphinx.util import logging
+
+logger = logging.getLogger(__name__)
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "docs"))
@@ -144,7 +147,18 @@ def _figures(app, doctree):
         paragraph.replace_self(figure)
 
 
+def _no_build_paths(app, exception):
+    """Fails the build where a page shows the build machine's checkout path (a default
+    evaluated at import, a warning printed by a tutorial)."""
+    if exception is not None or app.builder.format != "html":
+        return
+    for page in Path(app.outdir).rglob("*.html"):
+        if "_modules" not in page.parts and str(ROOT) in page.read_text(errors="ignore"):
+            logger.warning("%s shows the build path %s", page.relative_to(app.outdir), ROOT)
+
+
 def setup(app):
+    app.connect("build-finished", _no_build_paths)
     app.connect("doctree-read", _figures)
     app.connect("autodoc-process-bases", _public_bases)
     app.connect("builder-inited", _generated_pages)

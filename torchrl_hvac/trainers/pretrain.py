@@ -36,7 +36,10 @@ from torchrl_hvac.trainers.selector import (
 )
 
 EVAL_START = TrainingData.eval_start
-#: The shipped weights' folder; :func:`pretrain` writes there only when told to.
+#: The shipped weights' folder (``torchrl_hvac/pretrained``); :func:`pretrain` writes there
+#: only when told to.
+#:
+#: :meta hide-value:
 SHIPPED = Path(__file__).resolve().parent.parent / "pretrained"
 
 
