@@ -1,5 +1,6 @@
 """Sphinx configuration of the torchrl-hvac documentation (``make docs``)."""
 
+import inspect
 import sys
 import warnings
 from pathlib import Path
@@ -157,7 +158,17 @@ def _no_build_paths(app, exception):
             logger.warning("%s shows the build path %s", page.relative_to(app.outdir), ROOT)
 
 
+def _init_signature(app, what, name, obj, options, signature, return_annotation):
+    """TorchRL's and tensordict's metaclasses hide a class's ``__init__`` behind
+    ``(*args, **kwargs)``; show the real parameters instead."""
+    if what != "class" or signature != "(*args, **kwargs)" or "__init__" not in vars(obj):
+        return None
+    parameters = list(inspect.signature(obj.__init__).parameters.values())[1:]
+    return str(inspect.Signature(parameters)), return_annotation
+
+
 def setup(app):
+    app.connect("autodoc-process-signature", _init_signature)
     app.connect("build-finished", _no_build_paths)
     app.connect("doctree-read", _figures)
     app.connect("autodoc-process-bases", _public_bases)

@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-#: What the DQN observes (:data:`torchrl_hvac.transforms.pipeline.FEATURES`): the paper's
-#: state, or the paper's plus what drives the bill (price, day of week, current airflow).
+#: What the DQN observes (:data:`torchrl_hvac.transforms.pipeline.FEATURES`), the paper's
+#: state or the paper's plus what drives the bill (price, day of week, current airflow).
 OBSERVATIONS = ("paper", "tariff")
 #: What the networks predict relative to, the window's median reading or the paper's T_ofs.
 REFERENCES = ("median", "fixed")
@@ -45,7 +45,7 @@ class PredictorConfig:
         reference: what the network predicts the deviation from: ``"median"`` (the window's
             median reading per zone) or ``"fixed"`` (T_ofs, the paper). Defaults to
             ``"median"``.
-        clip_k: relative readings are clipped to ±``clip_k`` K. Defaults to ``3.0``.
+        clip_k: relative readings are clipped to ± ``clip_k`` K. Defaults to ``3.0``.
     """
 
     n_zones: int = 4

@@ -6,7 +6,7 @@ import pytest
 
 from torchrl_hvac.cli import main
 from torchrl_hvac.evaluation.paper import PAPER_TABLES
-from torchrl_hvac.evaluation.report import check_claims, reduction_pct
+from torchrl_hvac.evaluation.report import check_claims, reduction_pct, table_title
 
 
 def test_reduction_pct():
@@ -55,7 +55,7 @@ def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
     assert len(table["controllers"]["ftf"]["theta"]) == 6
     assert len(table["controllers"]["ftf"]["theta"][0]) == 4
     report = (out / "report.md").read_text()
-    assert "iid_single_zone" in report and "paper FTF vs DQN" in report
+    assert "### IID faults, one zone" in report and "paper FTF vs DQN" in report
     assert assert_report_matches_results(report, results) == 2 * 4 * 6 * (2 + 5)
     assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 4
     assert {p.name for p in (out / "models").iterdir()} >= {
@@ -111,13 +111,13 @@ def assert_report_matches_results(report: str, results: dict) -> int:
             n = len(values["theta"][0])
             for zone in range(n):
                 label = "θ (%)" if n == 1 else f"θ{zone + 1} (%)"
-                printed = rows[name, controller, label]
+                printed = rows[table_title(name), controller, label]
                 for column, text in enumerate(printed):
                     theta, spread = (float(part) for part in text.split("±"))
                     assert theta == pytest.approx(values["theta"][column][zone], abs=0.0051)
                     assert spread == pytest.approx(values["theta_std"][column][zone], abs=0.0051)
                     compared += 1
-            for column, text in enumerate(rows[name, controller, "cost ($)"]):
+            for column, text in enumerate(rows[table_title(name), controller, "cost ($)"]):
                 assert float(text) == pytest.approx(values["cost"][column], abs=0.051)
                 compared += 1
     return compared

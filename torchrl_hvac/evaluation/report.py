@@ -80,10 +80,18 @@ def _fmt(value: float | None, digits: int = 2) -> str:
     return "–" if value is None else f"{value:.{digits}f}"
 
 
+def table_title(name: str) -> str:
+    """The heading of fault table ``name`` in a report: ``iid_single_zone`` is "IID faults,
+    one zone"."""
+    table, _, preset = name.partition("_")
+    fault = FAULT_TITLES.get(table, table)
+    return f"{fault[0].upper()}{fault[1:]}, {PRESET_TITLES.get(preset, preset)}"
+
+
 def _table_markdown(name: str, ours: dict, paper: dict | None) -> list[str]:
     x_name = {"p1": "p₁", "duration": "ϖ"}[ours["x_name"]]
     header = f"| | | {x_name} = " + " | ".join(f"{x:g}" for x in ours["x"]) + " |"
-    lines = [f"### {name}", "", header, "|---|---|" + "---|" * len(ours["x"])]
+    lines = [f"### {table_title(name)}", "", header, "|---|---|" + "---|" * len(ours["x"])]
     n = len(ours["controllers"]["dqn"]["theta"][0])
     for controller in ("dqn", "ftf", "filter", "onoff"):
         values = ours["controllers"][controller]
