@@ -163,7 +163,11 @@ def _init_signature(app, what, name, obj, options, signature, return_annotation)
     ``(*args, **kwargs)``; show the real parameters instead."""
     if what != "class" or signature != "(*args, **kwargs)" or "__init__" not in vars(obj):
         return None
-    parameters = list(inspect.signature(obj.__init__).parameters.values())[1:]
+    # Without annotations, as every other signature here (the types go in the descriptions).
+    parameters = [
+        p.replace(annotation=inspect.Parameter.empty)
+        for p in list(inspect.signature(obj.__init__).parameters.values())[1:]
+    ]
     return str(inspect.Signature(parameters)), return_annotation
 
 
