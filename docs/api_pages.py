@@ -3,9 +3,10 @@
 Every public object is documented once, under the name users import it by: a name a package
 lists in ``__all__`` lives on that package's page (``torchrl_hvac.transforms.SensorFault``, not
 ``torchrl_hvac.transforms.faults.SensorFault``); what a submodule defines and no package
-re-exports lives in that submodule's section of its package's page. :func:`resolve` maps the
-other spellings of a documented object (where it is defined, a package that re-exports it) to
-that name, so a cross-reference or a type hint in any spelling links to the one entry.
+re-exports lives in that submodule's section of its package's page. ``documented_name`` maps
+the other spellings of a documented object (where it is defined, a package that re-exports it)
+to that name, so ``conf.py`` links a cross-reference or a type hint in any spelling to the one
+entry.
 """
 
 import importlib
@@ -61,11 +62,7 @@ def canonical_name(obj) -> str | None:
 
 
 def _directive(obj) -> str:
-    if inspect.isclass(obj):
-        return "autoclass"
-    if callable(obj):
-        return "autofunction"
-    return "autodata"
+    return "autoclass" if inspect.isclass(obj) else "autofunction"
 
 
 def _title(text: str, underline: str) -> list[str]:
