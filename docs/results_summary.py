@@ -8,8 +8,9 @@ and what does not before the details; it is rebuilt from the reports on every do
 
 from pathlib import Path
 
+from torchrl_hvac.evaluation.report import PRESET_TITLES
+
 FAULT_REPORTS = {"RC": "results/rc/report.md", "EnergyPlus": "results/energyplus/report.md"}
-PRESETS = {"single_zone": "one zone", "four_zone": "four zones"}
 MARKS = {"yes": "yes", "**no**": "**no**"}
 
 
@@ -36,13 +37,13 @@ def claims(path: Path) -> list[tuple[str, str, str]]:
 
 
 def fault_table(root: Path) -> list[str]:
-    columns = [(backend, preset) for backend in FAULT_REPORTS for preset in PRESETS]
+    columns = [(backend, preset) for backend in FAULT_REPORTS for preset in PRESET_TITLES]
     marks: dict[str, dict] = {}
     for backend, report in FAULT_REPORTS.items():
         for claim, holds, measured in claims(root / report):
             preset, _, text = claim.partition(": ")
             marks.setdefault(text, {})[backend, preset] = mark(holds, measured)
-    header = "| claim | " + " | ".join(f"{b}, {PRESETS[p]}" for b, p in columns) + " |"
+    header = "| claim | " + " | ".join(f"{b}, {PRESET_TITLES[p]}" for b, p in columns) + " |"
     lines = [header, "|---" * (len(columns) + 1) + "|"]
     for text, row in marks.items():
         lines.append(f"| {text} | " + " | ".join(row.get(c, "") for c in columns) + " |")

@@ -124,11 +124,9 @@ def demo(settings: DemoSettings) -> int:
     panels = {}
     for label, (controller, faults) in runs.items():
         k = kpis[label]
-        theta = sum(k.violation_rate_pct) / len(k.violation_rate_pct)
         condition = f"IID faults p = {settings.fault_p:g}" if faults else "no faults"
-        panels[f"{names[controller]}, {condition}: θ {theta:.2f} %, {k.cost_usd:.2f} $"] = (
-            trajectories[label]
-        )
+        title = f"{names[controller]}, {condition}: θ {k.mean_violation_rate_pct:.2f} %"
+        panels[f"{title}, {k.cost_usd:.2f} $"] = trajectories[label]
     figure = plot_zone_temperatures(
         panels,
         settings.out / f"{settings.preset}_dqn_vs_ftf.png",

@@ -52,13 +52,9 @@ def plot_zone_temperatures(
         ax.set_ylabel("°C")
         ax.set_title(label, loc="left", fontsize=10)
     axes[-1, 0].set_xlabel("days since start")
-    # One legend for all panels, below them, where it covers no data.
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     if title:
         fig.suptitle(title)
-    fig.tight_layout(rect=(0, 0.6 / (3.0 * len(trajectories) + 0.8), 1, 1))
-    return save_figure(fig, path, layout=False)
+    return save_figure(fig, path, legend_from=axes[0, 0])
 
 
 def pyplot():
@@ -76,12 +72,25 @@ def pyplot():
 DPI = 200
 
 
-def save_figure(fig, path: str | Path, *, layout: bool = True) -> Path:
-    """Lays ``fig`` out (unless ``layout`` is false: the caller did), writes it as PNG
-    atomically and closes it."""
+#: Height of the strip under the panels that holds a figure's shared legend, in inches.
+LEGEND_STRIP_IN = 0.6
+
+
+def save_figure(fig, path: str | Path, *, legend_from=None) -> Path:
+    """Lays ``fig`` out, writes it as PNG atomically and closes it.
+
+    Keyword Args:
+        legend_from: an axes whose legend entries (the same in every panel) become one legend
+            in a strip below all panels, where it covers no data. Defaults to ``None`` (the
+            panels keep their own legends, if any).
+    """
     plt = pyplot()
-    if layout:
+    if legend_from is None:
         fig.tight_layout()
+    else:
+        handles, labels = legend_from.get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+        fig.tight_layout(rect=(0, LEGEND_STRIP_IN / fig.get_figheight(), 1, 1))
     try:
         return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=DPI, format="png"))
     finally:

@@ -312,10 +312,7 @@ def plot_curves(tables: dict, path: Path, *, backend: str = "rc") -> Path:
             ax.set_ylabel("mean θ (%), symlog")
     backend_name = BACKEND_NAMES.get(backend, backend)
     fig.suptitle(f"Comfort violations under sensor faults, {backend_name} buildings")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
-    return save_figure(fig, path, layout=False)
+    return save_figure(fig, path, legend_from=axes[0, 0])
 
 
 def train_controller(
