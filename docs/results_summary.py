@@ -1,16 +1,23 @@
 """Writes the summary at the top of the results page from the committed reports' claims.
 
-Each report (``results/*/report.md``, ``results/rc/mal.md``) opens with a ``## Claims`` table
+Each report (``results/*/report.md``, ``results/*/mal*.md``) opens with a ``## Claims`` table
 (claim | holds | measured) that ``torchrl-hvac reproduce`` wrote. The summary puts the fault
 tables' claims side by side, one column per building and backend, so a reader sees what holds
 and what does not before the details; it is rebuilt from the reports on every docs build.
 """
 
+import re
 from pathlib import Path
 
 from torchrl_hvac.evaluation.report import PRESET_TITLES
 
 FAULT_REPORTS = {"RC": "results/rc/report.md", "EnergyPlus": "results/energyplus/report.md"}
+MAL_REPORTS = {
+    "RC, four zones": "results/rc/mal.md",
+    "EnergyPlus, four zones": "results/energyplus/mal.md",
+    "EnergyPlus, one zone": "results/energyplus/mal_single_zone.md",
+    "EnergyPlus, DOE small office": "results/energyplus/mal_small_office.md",
+}
 MARKS = {"yes": "yes", "**no**": "**no**"}
 
 
@@ -36,27 +43,51 @@ def claims(path: Path) -> list[tuple[str, str, str]]:
     return rows
 
 
-def fault_table(root: Path) -> list[str]:
-    columns = [(backend, preset) for backend in FAULT_REPORTS for preset in PRESET_TITLES]
+def claims_table(reports: dict[str, str], root: Path, row_key) -> list[str]:
+    """A Markdown table of the claims of ``reports`` (``{column title: report path}``), one
+    column per report that is there; ``row_key(column, claim)`` names a claim's row, or is
+    ``None`` for a claim that is not that column's."""
+    columns = [title for title, report in reports.items() if (root / report).is_file()]
     marks: dict[str, dict] = {}
-    for backend, report in FAULT_REPORTS.items():
-        for claim, holds, measured in claims(root / report):
-            preset, _, text = claim.partition(": ")
-            marks.setdefault(text, {})[backend, preset] = mark(holds, measured)
-    header = "| claim | " + " | ".join(f"{b}, {PRESET_TITLES[p]}" for b, p in columns) + " |"
-    lines = [header, "|---" * (len(columns) + 1) + "|"]
+    for column in columns:
+        for claim, holds, measured in claims(root / reports[column]):
+            row = row_key(column, claim)
+            if row is not None:
+                marks.setdefault(row, {})[column] = mark(holds, measured)
+    lines = ["| claim | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
     for text, row in marks.items():
         lines.append(f"| {text} | " + " | ".join(row.get(c, "") for c in columns) + " |")
     return lines
+
+
+def fault_table(root: Path) -> list[str]:
+    """The fault tables' claims: ``"four_zone: FTF cuts ..."`` is the row ``FTF cuts ...`` in
+    the column of its backend and building."""
+    reports, presets = {}, {}
+    for backend, report in FAULT_REPORTS.items():
+        for preset, title in PRESET_TITLES.items():
+            reports[f"{backend}, {title}"] = report
+            presets[f"{backend}, {title}"] = preset
+
+    def row(column, claim):
+        preset, _, text = claim.partition(": ")
+        return text if preset == presets[column] else None
+
+    return claims_table(reports, root, row)
+
+
+def mal_table(root: Path) -> list[str]:
+    """The model-assisted tables' claims, without the number that differs between reports
+    ("... with 5760 (0.046 K)")."""
+    return claims_table(MAL_REPORTS, root, lambda _, claim: re.sub(r" \([0-9.]+ K\)", "", claim))
 
 
 def write(srcdir: Path) -> None:
     """Writes ``srcdir/_generated/results_summary.md``."""
     root = srcdir.parent
     lines = fault_table(root)
-    lines += ["", "Model-assisted learning (four-zone RC building):", ""]
-    lines += ["| claim | holds |", "|---|---|"]
-    lines += [f"| {c} | {mark(h, m)} |" for c, h, m in claims(root / "results/rc/mal.md")]
+    lines += ["", "Model-assisted learning (predictor RMSE against labelled data):", ""]
+    lines += mal_table(root)
     text = "\n".join(lines) + "\n"
     path = srcdir / "_generated" / "results_summary.md"
     path.parent.mkdir(exist_ok=True)

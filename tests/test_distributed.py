@@ -82,6 +82,18 @@ def test_failed_cells_are_reported_and_finished_ones_kept(tmp_path, engine):
     assert records["bad"]["value"] == 3 and records["good"]["value"] == 2
 
 
+def test_without_a_terminal_each_finished_cell_is_a_line_with_the_time_left(tmp_path, capsys):
+    jobs = {"a": (succeed, (1,)), "b": (succeed, (2,)), "c": (succeed, (3,))}
+    run_cached({"a": jobs["a"]}, tmp_path, SETTINGS, workers=1)
+    capsys.readouterr()  # pytest's stderr is not a terminal: no bar, lines
+    run_cached(jobs, tmp_path, SETTINGS, workers=1, desc="table")
+    lines = capsys.readouterr().err.splitlines()
+    assert [line.split(",")[0] for line in lines] == ["table: 2/3 cells", "table: 3/3 cells"]
+    assert lines[-1].endswith("~0 min left") and "min so far" in lines[0]
+    run_cached(jobs, tmp_path, SETTINGS, workers=1, progress=False)
+    assert capsys.readouterr().err == ""
+
+
 @pytest.mark.ray
 def test_an_evaluation_grid_on_ray_equals_the_local_run(tmp_path, capsys, local_ray):
     argv = ["evaluate", "--controller", "onoff,dqn", "--preset", "single_zone", "--x", "0,0.3"]

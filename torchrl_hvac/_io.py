@@ -56,6 +56,15 @@ def progress_bar(iterable=None, *, progress: bool = True, **kwargs):
     return tqdm(iterable, disable=disable, **kwargs)
 
 
+def stage(progress: bool, text: str, prefix: str = "reproduce") -> None:
+    """Says which stage a long run is in, on stderr, when ``progress`` and
+    :data:`SHOW_PROGRESS` (a terminal or not: a log shows it too)."""
+    import sys
+
+    if progress and SHOW_PROGRESS:
+        print(f"{prefix}: {text}", file=sys.stderr, flush=True)
+
+
 def read_torch(path: str | Path, what: str) -> dict:
     """Reads a weights-only torch file that must hold a dict; ``what`` names it in errors.
 

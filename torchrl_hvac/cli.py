@@ -58,6 +58,11 @@ def _ray_address():
     )
 
 
+#: ``--preset`` of the commands that take your own building too.
+BUILDING_HELP = "building: a preset (single_zone, four_zone) or a building spec .json"
+WEATHER_HELP = "weather name or EPW path ('' = Fresno, CA TMY3)"
+
+
 @dataclass
 class DemoSettings:
     """One August week on the four-zone RC building with IID sensor faults: the pretrained DQN
@@ -141,7 +146,9 @@ def demo(settings: DemoSettings) -> int:
 class CollectSettings:
     """Collect ON-OFF training data (the paper's 8 days) and its (history, label) windows."""
 
-    preset: str = field(default="four_zone", metadata={"help": "building preset"})
+    preset: str = field(default="four_zone", metadata={"help": BUILDING_HELP})
+    backend: str = field(default="rc", metadata={"help": "simulator of a preset"})
+    weather: str = field(default="", metadata={"help": WEATHER_HELP})
     start: str = _flag(TrainingData, "start", "first day, MM-DD (before August)")
     days: int = _flag(TrainingData, "days", "number of simulated days")
     k: int = _flag(TrainingData, "k", "history window, minutes")
@@ -152,16 +159,28 @@ class CollectSettings:
 
 def collect(settings: CollectSettings) -> int:
     from torchrl_hvac.envs import Period, make_building
+    from torchrl_hvac.envs.spec import building_name
     from torchrl_hvac.modules import OnOffController
     from torchrl_hvac.trainers.data import collect as collect_trajectory
     from torchrl_hvac.trainers.data import save_data, windows
 
     period = Period(start=settings.start, days=settings.days)
-    env = make_building(settings.preset, period=period, seed=settings.seed, step_minutes=1)
-    trajectory = collect_trajectory(env, OnOffController(env.n_zones), period.minutes)
+    env = make_building(
+        settings.preset,
+        settings.backend,
+        period=period,
+        weather=settings.weather or None,
+        seed=settings.seed,
+        step_minutes=1,
+    )
+    try:
+        trajectory = collect_trajectory(env, OnOffController(env.n_zones), period.minutes)
+    finally:
+        env.close()
     samples = windows(trajectory, k=settings.k, stride=settings.stride)
     meta = {
         **dataclasses.asdict(settings),
+        "preset": building_name(settings.preset),
         "out": str(settings.out),
         "n_zones": env.n_zones,
         "version": torchrl_hvac.__version__,
@@ -315,7 +334,7 @@ class TrainDQNSettings:
     """Train the DQN controller with TorchRL's stock DQNTrainer on fault-free buildings (one
     random June-September day per episode); writes OUT/qnet.pt and OUT/metrics.json."""
 
-    preset: str = _flag(DQNConfig, "preset", "building preset")
+    preset: str = _flag(DQNConfig, "preset", BUILDING_HELP)
     backend: str = _flag(DQNConfig, "backend", "simulator: rc, energyplus or fmu")
     init_qnet: str = field(
         default="",
@@ -413,8 +432,9 @@ class EvaluateSettings:
             "mpc_ftf; a comma list for several"
         },
     )
-    preset: str = field(default="four_zone", metadata={"help": "building preset"})
+    preset: str = field(default="four_zone", metadata={"help": BUILDING_HELP})
     backend: str = _flag(SweepSettings, "backend", "simulator: rc, energyplus or fmu")
+    weather: str = _flag(SweepSettings, "weather", WEATHER_HELP)
     faults: str = field(default="iid", metadata={"help": "iid or continuous"})
     x: str = field(
         default="0.2",
@@ -511,6 +531,7 @@ def _run_evaluation(cells: list, settings: EvaluateSettings) -> dict[str, dict]:
     grid on the engine, its records in ``--cells`` (or a scratch folder, then lost)."""
     import tempfile
 
+    from torchrl_hvac.envs.spec import building_name
     from torchrl_hvac.evaluation.report import model_paths
     from torchrl_hvac.evaluation.sweep import (
         SweepError,
@@ -522,7 +543,7 @@ def _run_evaluation(cells: list, settings: EvaluateSettings) -> dict[str, dict]:
 
     sweep_settings = SweepSettings(**_options(settings, SweepSettings))
     folder = Path(settings.models) if settings.models else Path(__file__).parent / "pretrained"
-    models = model_paths(folder, settings.preset)
+    models = model_paths(folder, building_name(settings.preset))
     if settings.qnet:
         models["qnet"] = settings.qnet
     if len(cells) == 1 and not settings.engine and not settings.cells:
@@ -556,11 +577,14 @@ def _run_evaluation(cells: list, settings: EvaluateSettings) -> dict[str, dict]:
 
 def _cell_line(cell, result: dict) -> str:
     """One printed line per cell: θ per zone ± spread, cost ± spread, energy."""
+    from torchrl_hvac.envs.spec import building_name
+
     theta = ", ".join(
         f"{t:.2f} ± {s:.2f}" for t, s in zip(result["theta"], result["theta_std"], strict=True)
     )
     line = (
-        f"{cell.controller} on {cell.preset}, {cell.table} x={cell.x:g}: θ per zone (%) {theta}"
+        f"{cell.controller} on {building_name(cell.preset)}, {cell.table} x={cell.x:g}: θ per "
+        f"zone (%) {theta}"
         f"; cost ${result['cost']:.2f} ± {result['cost_std']:.2f}; {result['energy_kwh']:.1f} kWh"
     )
     if "bound" in result:  # the row above is the plan tracked every minute
@@ -605,6 +629,20 @@ class ReproduceSettings:
     mal_seeds: int = _flag(
         ReproduceBudgets, "mal_seeds", "seeds of the model-assisted table (SEED, SEED + 1, ...)"
     )
+    mal_presets: str = field(
+        default="four_zone",
+        metadata={
+            "help": "buildings of the model-assisted table, comma-separated presets or building "
+            "spec .json files (four_zone writes mal.md, another building mal_NAME.md)"
+        },
+    )
+    mal_variants: str = field(
+        default="all",
+        metadata={
+            "help": "rows of the model-assisted table: 'all', or 'strategies' (the five "
+            "strategies without the printed-sign and paper-rate rows)"
+        },
+    )
 
 
 REPRODUCE_TABLES = ("faults", "mal", "all")
@@ -612,7 +650,8 @@ REPRODUCE_TABLES = ("faults", "mal", "all")
 
 def reproduce(settings: ReproduceSettings) -> int:
     from torchrl_hvac.distributed import ENGINES
-    from torchrl_hvac.evaluation.mal import reproduce_mal
+    from torchrl_hvac.envs import PRESETS
+    from torchrl_hvac.evaluation.mal import VARIANT_SETS, mal_stem, reproduce_mal
     from torchrl_hvac.evaluation.report import reproduce as run
 
     if settings.table not in REPRODUCE_TABLES:
@@ -621,6 +660,16 @@ def reproduce(settings: ReproduceSettings) -> int:
         raise ValueError(f"--engine must be one of {ENGINES}, got {settings.engine!r}")
     if settings.mal_seeds < 1:
         raise ValueError(f"--mal-seeds must be >= 1, got {settings.mal_seeds}")
+    mal_presets = [p.strip() for p in settings.mal_presets.split(",") if p.strip()]
+    if not mal_presets or any(p not in PRESETS and not p.endswith(".json") for p in mal_presets):
+        raise ValueError(
+            f"--mal-presets must be a comma-separated list of {tuple(PRESETS)} or building spec "
+            f".json files, got {settings.mal_presets!r}"
+        )
+    if settings.mal_variants not in VARIANT_SETS:
+        raise ValueError(
+            f"--mal-variants must be one of {tuple(VARIANT_SETS)}, got {settings.mal_variants!r}"
+        )
     command = _command_line("reproduce", settings, always=("table", "backend", "out"))
     reports = []
     if settings.table in ("faults", "all"):
@@ -639,10 +688,12 @@ def reproduce(settings: ReproduceSettings) -> int:
             command=command,
         )
         reports.append(("report.md", results))
-    if settings.table in ("mal", "all"):
+    for preset in mal_presets if settings.table in ("mal", "all") else ():
         results = reproduce_mal(
             settings.out,
             backend=settings.backend,
+            preset=preset,
+            variants=settings.mal_variants,
             seeds=range(settings.seed, settings.seed + settings.mal_seeds),
             workers=settings.workers or None,
             engine=settings.engine,
@@ -650,7 +701,7 @@ def reproduce(settings: ReproduceSettings) -> int:
             quick=settings.quick,
             command=command,
         )
-        reports.append(("mal.md", results))
+        reports.append((f"{mal_stem(preset)}.md", results))
     for name, results in reports:
         for claim in results["claims"]:
             verdict = {None: "info", True: "holds", False: "FAILS"}[claim["holds"]]
@@ -783,7 +834,7 @@ class PretrainSettings:
     """Produce the pretrained predictor and selector of a preset: collect 8 ON-OFF days, train
     both, measure them on an unseen August week, write weights and a report."""
 
-    preset: str = field(default="four_zone", metadata={"help": "building preset"})
+    preset: str = field(default="four_zone", metadata={"help": BUILDING_HELP})
     backend: str = field(default="rc", metadata={"help": "simulator the ON-OFF data come from"})
     out: Path = field(
         default=Path("runs/pretrained"), metadata={"help": "folder for weights + report"}
@@ -798,6 +849,7 @@ class PretrainSettings:
     days: int = _flag(TrainingData, "days", "training days")
     eval_days: int = _flag(TrainingData, "eval_days", "evaluation days from 08-01")
     selector_epochs: int = _flag(SelectorTrainingConfig, "epochs", "selector epochs")
+    weather: str = field(default="", metadata={"help": WEATHER_HELP})
     seed: int = field(default=0, metadata={"help": "seed of training (evaluation: seed + 1)"})
 
 
@@ -816,11 +868,12 @@ def pretrain(settings: PretrainSettings) -> int:
         selector_epochs=settings.selector_epochs,
         seed=settings.seed,
         backend=settings.backend,
+        weather=settings.weather or None,
         command=command,
         overwrite_shipped=settings.overwrite_shipped,
     )
     print(
-        f"{settings.preset}: predictor RMSE clean (K) "
+        f"{report['preset']}: predictor RMSE clean (K) "
         + ", ".join(f"{v:.3f}" for v in report["predictor"]["rmse_clean"])
     )
     for faults in ("iid_p0.3", "continuous_p0.1_d5"):

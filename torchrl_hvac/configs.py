@@ -770,6 +770,7 @@ class SweepSettings:
     mpc_forecast: str = MPCConfig.forecast
     mpc_horizon_hours: float = MPCConfig.horizon_hours
     airflow_levels: int = 0  # 0: the preset's, or what the Q-network was trained with
+    weather: str = ""  # a weather name or EPW path; "" = Fresno, CA TMY3
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ from torchrl_hvac.envs.factory import BACKENDS, make_building
 from torchrl_hvac.envs.period import Period
 from torchrl_hvac.envs.presets import PRESETS
 from torchrl_hvac.envs.rc import RCBuildingEnv, RCParameters, ZoneParameters
+from torchrl_hvac.envs.spec import BuildingSpec
 from torchrl_hvac.envs.tariff import TimeOfUseTariff
 from torchrl_hvac.envs.weather import Weather, load_weather
 
@@ -13,6 +14,7 @@ __all__ = [
     "PRESETS",
     "BuildingConfig",
     "BuildingEnv",
+    "BuildingSpec",
     "Period",
     "RCBuildingEnv",
     "RCParameters",

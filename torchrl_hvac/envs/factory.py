@@ -17,6 +17,7 @@ from torchrl_hvac.envs.fmu import rc_fmu_env
 from torchrl_hvac.envs.period import Period
 from torchrl_hvac.envs.presets import PRESETS, preset_parameters
 from torchrl_hvac.envs.rc import RCBuildingEnv, RCParameters
+from torchrl_hvac.envs.spec import BuildingSpec, resolve_building
 from torchrl_hvac.envs.tariff import TimeOfUseTariff
 from torchrl_hvac.envs.weather import Weather
 
@@ -26,7 +27,7 @@ __all__ = ["BACKENDS", "PRESETS", "make_building"]
 
 
 def make_building(
-    preset: str = "four_zone",
+    preset: str | BuildingSpec = "four_zone",
     backend: str = "rc",
     batch_size: tuple[int, ...] | torch.Size = (),
     period: str | Period = "train",
@@ -37,11 +38,14 @@ def make_building(
     step_minutes: int | None = None,
     **overrides,
 ) -> BuildingEnv:
-    """Builds a named building on a simulation backend.
+    """Builds a named building on a simulation backend, or your own building.
 
     Args:
-        preset: ``"single_zone"`` or ``"four_zone"``. Defaults to ``"four_zone"``.
-        backend: the simulator. Defaults to ``"rc"``.
+        preset: ``"single_zone"`` or ``"four_zone"``, or your own building: a
+            :class:`~torchrl_hvac.envs.BuildingSpec` or the path of its ``.json``. Defaults to
+            ``"four_zone"``.
+        backend: the simulator of a preset (a spec names its own: leave this at its default
+            or give the spec's). Defaults to ``"rc"``.
         batch_size: the batch of buildings simulated together. Defaults to ``()``.
         period: ``"train"`` (one day from a random start in June-September), ``"august"``
             (August 1-31) or a :class:`~torchrl_hvac.envs.Period`. Defaults to ``"train"``.
@@ -55,8 +59,8 @@ def make_building(
             ``"minutes"``); ``1`` for per-minute policies such as the ON-OFF thermostat.
             Defaults to ``None``: the control step, ``control_step_minutes`` (15).
         **overrides: fields of :class:`~torchrl_hvac.envs.building.BuildingConfig` (e.g.
-            ``comfort_low_c=20.0``) or of :class:`~torchrl_hvac.envs.rc.RCParameters` (e.g.
-            ``cooling_cop=4.0``).
+            ``comfort_low_c=20.0``) or, for a preset, of
+            :class:`~torchrl_hvac.envs.rc.RCParameters` (e.g. ``cooling_cop=4.0``).
 
     Raises:
         ValueError: for an unknown preset, backend, weather or override; messages list the
@@ -70,8 +74,30 @@ def make_building(
     """
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}: expected one of {list(BACKENDS)}")
-    parameters = preset_parameters(preset)
     config_fields = {f.name for f in fields(BuildingConfig)}
+    building = preset if preset in PRESETS else resolve_building(preset)
+    if isinstance(building, BuildingSpec):
+        if backend not in ("rc", building.backend):
+            raise ValueError(
+                f"building {building.name!r} is a {building.backend} building; got "
+                f"backend={backend!r}"
+            )
+        unknown = sorted(set(overrides) - config_fields)
+        if unknown:
+            raise ValueError(
+                f"unknown building option(s) {unknown} for {building.name!r}: expected fields "
+                f"of BuildingConfig {sorted(config_fields)} (its physics is its model's)"
+            )
+        return building.build(
+            weather=weather,
+            tariff=tariff,
+            period=period,
+            config=BuildingConfig(**overrides),
+            batch_size=batch_size,
+            seed=seed,
+            step_minutes=step_minutes,
+        )
+    parameters = preset_parameters(preset)
     parameter_fields = {f.name for f in fields(RCParameters)} - {"zones"}
     unknown = set(overrides) - config_fields - parameter_fields
     if unknown:

@@ -8,7 +8,8 @@ Each (size, seed) cell fits its ARX model on its own labelled windows, trains ev
 :data:`VARIANTS` (the five strategies with the tuned rates, MAL with the paper's printed sign,
 and the rate-sensitive strategies with the paper's rates) and is saved as it finishes, so an
 interrupted run resumes. :func:`reproduce_mal` writes ``mal.json``, ``mal.md`` and
-``mal_rmse.png``.
+``mal_rmse.png`` (the paper's four-zone building; another preset's or a building spec's files
+are ``mal_<name>.*``, see :func:`mal_stem`).
 """
 
 from __future__ import annotations
@@ -20,10 +21,11 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from torchrl_hvac import keys
+from torchrl_hvac import _io, keys
 from torchrl_hvac._io import atomic_write, versions, write_json
 from torchrl_hvac.configs import ReproduceBudgets
 from torchrl_hvac.distributed import FileArg
+from torchrl_hvac.envs.spec import building_name, resolve_building
 from torchrl_hvac.evaluation.paper import PAPER_MAL
 from torchrl_hvac.evaluation.plots import pyplot, save_figure
 from torchrl_hvac.evaluation.sweep import run_cached
@@ -37,6 +39,9 @@ VARIANTS = {
     "mal_printed_sign": ("mal", "tuned", -1),
     **{f"paper_rates/{s}": (s, "paper", 1) for s in ("distillation", "ru", "mal")},
 }
+#: ``--mal-variants``: every row, or only the paper's five strategies (the printed-sign and
+#: paper-rate rows are properties of the update rule, not of the building).
+VARIANT_SETS = {"all": tuple(VARIANTS), "strategies": tuple(STRATEGIES)}
 LABELS = {
     "labelled_only": "labelled data only",
     "distillation": "distillation + fine-tuning",
@@ -63,6 +68,14 @@ class MALSettings:
     eval_days: int = 7
     fault_p: float = 0.0
     quick: bool = False
+    variants: tuple[str, ...] = tuple(VARIANTS)
+
+
+def mal_stem(preset: str) -> str:
+    """The table's file stem: ``"mal"`` for the paper's four-zone building, ``"mal_<name>"``
+    for another preset or a building spec (``mal_single_zone.md``, ``mal_single_zone_cells/``)."""
+    name = building_name(preset)
+    return "mal" if name == "four_zone" else f"mal_{name}"
 
 
 def variant_config(variant: str, seed: int, settings: MALSettings, network) -> tuple[str, object]:
@@ -80,11 +93,14 @@ def variant_config(variant: str, seed: int, settings: MALSettings, network) -> t
 
 
 def record_settings(settings: MALSettings, network) -> dict:
-    """What a saved cell must have been made under to be reused: the data and every config."""
-    configs = {v: asdict(variant_config(v, 0, settings, network)[1]) for v in VARIANTS}
+    """What a saved cell must have been made under to be reused: the data and every variant's
+    config (the configs' names are the variants; a cell of every variant keeps the record
+    it had before variants could be chosen)."""
+    configs = {v: asdict(variant_config(v, 0, settings, network)[1]) for v in settings.variants}
     for config in configs.values():
         config.pop("seed")
-    return {**asdict(settings), "configs": configs}
+    data = {k: v for k, v in asdict(settings).items() if k != "variants"}
+    return {**data, "configs": configs}
 
 
 def _runs(settings: MALSettings, progress: bool) -> dict:
@@ -122,7 +138,7 @@ def run_mal_cell(size: int, seed: int, data: str, settings: MALSettings) -> dict
     network = PredictorConfig(n_zones=(features - 2) // 2, k=k)
     trainer = ModelAssistedTrainer(labelled, variant_config("mal", seed, settings, network)[1])
     variants = {}
-    for variant in VARIANTS:
+    for variant in settings.variants:
         strategy, config = variant_config(variant, seed, settings, network)
         variant_started = time.perf_counter()
         result = trainer.train(strategy, config=config)
@@ -149,10 +165,10 @@ def _stats(values: list[float]) -> tuple[float, float]:
     return mean, (sum((v - mean) ** 2 for v in values) / len(values)) ** 0.5
 
 
-def build_table(records: dict[str, dict], sizes, seeds) -> dict:
+def build_table(records: dict[str, dict], sizes, seeds, variants=tuple(VARIANTS)) -> dict:
     """``{variant: {"rmse_mean": [per size], "rmse_std": [...], "rmse": [[per seed]]}}``."""
     table = {}
-    for variant in VARIANTS:
+    for variant in variants:
         per_size = [
             [records[f"{size}-{seed}"]["variants"][variant]["rmse"] for seed in seeds]
             for size in sizes
@@ -175,7 +191,8 @@ def _rmse(value: float) -> str:
 
 
 def check_mal_claims(table: dict, sizes) -> list[dict]:
-    """The paper's claims about its table, checked on ours."""
+    """The paper's claims about its table, checked on ours (the sign and paper-rate claims
+    only where the table has those rows)."""
     mean = {variant: row["rmse_mean"] for variant, row in table.items()}
     small = [i for i, s in enumerate(sizes) if s <= 1440]
     large = [i for i, s in enumerate(sizes) if s > 1440]
@@ -213,17 +230,20 @@ def check_mal_claims(table: dict, sizes) -> list[dict]:
         helps_small and not helps_large,
         f"distillation {listing('distillation')}",
     )
-    claim(
-        "the corrected sign beats the printed sign at every size",
-        all(a < b for a, b in zip(mean["mal"], mean["mal_printed_sign"], strict=True)),
-        f"printed sign {listing('mal_printed_sign')}",
-    )
+    if "mal_printed_sign" in mean:
+        claim(
+            "the corrected sign beats the printed sign at every size",
+            all(a < b for a, b in zip(mean["mal"], mean["mal_printed_sign"], strict=True)),
+            f"printed sign {listing('mal_printed_sign')}",
+        )
     # With the paper's rates stage 2 barely moves: compare with the same run without it.
     for strategy, without in (
         ("distillation", "labelled_only"),
         ("ru", "labelled_only"),
         ("mal", "ssl"),
     ):
+        if f"paper_rates/{strategy}" not in mean:
+            continue
         paper = mean[f"paper_rates/{strategy}"]
         change = max(abs(p - b) for p, b in zip(paper, mean[without], strict=True))
         claim(
@@ -282,13 +302,31 @@ def _row(label: str, values, spreads=None) -> str:
     return f"| {label} | " + " | ".join(cells) + " |"
 
 
+def _building_line(preset: str) -> list[str]:
+    """For a building spec, what the building is (a preset is described in the docs)."""
+    building = resolve_building(preset)
+    if isinstance(building, str):
+        return []
+    options = ", ".join(f"{k} {v}" for k, v in building.options.items())
+    return ["", f"Building: `{preset}`, {building.backend} model `{building.model}` ({options})."]
+
+
 def write_mal_report(out: Path, results: dict) -> Path:
-    """``mal.md``: our table beside the paper's, the claims, the figure, how it was made."""
+    """``mal.md`` (:func:`mal_stem`): our table beside the paper's, the claims, the figure,
+    how it was made."""
+    from torchrl_hvac.evaluation.report import BACKEND_NAMES, PRESET_TITLES
+
+    stem = mal_stem(results["preset"])
     sizes = results["sizes"]
     header = "| strategy | " + " | ".join(str(s) for s in sizes) + " |"
     rule = "|---" * (len(sizes) + 1) + "|"
+    name = building_name(results["preset"])
+    building = (
+        f"{PRESET_TITLES.get(name, name)}, "
+        f"{BACKEND_NAMES.get(results['backend'], results['backend'])}"
+    )
     lines = [
-        "# Model-assisted learning: predictor RMSE against labelled data (four-zone RC)",
+        f"# Model-assisted learning: predictor RMSE against labelled data ({building})",
         "",
         f"Command: `{results['command']}`  ",
         f"Seeds: {results['seeds']} (network initialisation, synthetic batches, shuffling; the "
@@ -296,10 +334,11 @@ def write_mal_report(out: Path, results: dict) -> Path:
         f"fault-free training and test as in the paper; the cells took "
         f"{results['cell_seconds'] / 60:.0f} CPU-min on {results['workers']} workers, "
         f"{results.get('engine', 'local')} engine (cells "
-        f"already in `mal_cells/` are reused, not rerun; this invocation took "
+        f"already in `{stem}_cells/` are reused, not rerun; this invocation took "
         f"{results['wall_time_s'] / 60:.1f} min); versions "
         + ", ".join(f"{k} {v}" for k, v in results["versions"].items())
         + ".",
+        *_building_line(results["preset"]),
         "",
         "RMSE in K, mean over zones, mean ± std over seeds. A size of N is the first N windows "
         "in time order (N = 360 is the first 12 hours of July 1). Every strategy ends with the "
@@ -324,25 +363,43 @@ def write_mal_report(out: Path, results: dict) -> Path:
     lines += ["", "## Ours (tuned rates: η₁ = 0.5, η₂ = 0.3)", "", header, rule]
     table = results["table"]
     for variant in (*STRATEGIES, "mal_printed_sign"):
-        row = table[variant]
-        lines.append(_row(LABELS[variant], row["rmse_mean"], row["rmse_std"]))
-    lines += ["", "## Ours with the paper's rates (η₁ = 1e-4, η₂ = 1e-6)", "", header, rule]
-    for strategy in ("distillation", "ru", "mal"):
+        if variant in table:
+            row = table[variant]
+            lines.append(_row(LABELS[variant], row["rmse_mean"], row["rmse_std"]))
+    paper_rates = [s for s in ("distillation", "ru", "mal") if f"paper_rates/{s}" in table]
+    if paper_rates:
+        lines += ["", "## Ours with the paper's rates (η₁ = 1e-4, η₂ = 1e-6)", "", header, rule]
+    for strategy in paper_rates:
         row = table[f"paper_rates/{strategy}"]
         lines.append(_row(LABELS[strategy], row["rmse_mean"], row["rmse_std"]))
+    if len(table) < len(VARIANTS):
+        lines += [
+            "",
+            "Run with the five strategies only (`--mal-variants strategies`): the printed-sign "
+            "and paper-rate rows test the update rule, not the building, and are measured in "
+            "the RC table.",
+        ]
     lines += ["", "## The paper (its four-zone EnergyPlus building)", "", header, rule]
     for strategy in STRATEGIES:
         lines.append(_row(LABELS[strategy], PAPER_MAL["strategies"][strategy]))
-    lines += ["", "## Figure", "", "![Predictor RMSE against labelled samples: ours with the "
-              "spread over seeds, the paper's dashed in the same colour](mal_rmse.png)", ""]
+    lines += [
+        "",
+        "## Figure",
+        "",
+        "![Predictor RMSE against labelled samples: ours with the "
+        f"spread over seeds, the paper's dashed in the same colour]({stem}_rmse.png)",
+        "",
+    ]
     text = "\n".join(lines)
-    return atomic_write(out / "mal.md", lambda tmp: Path(tmp).write_text(text))
+    return atomic_write(out / f"{stem}.md", lambda tmp: Path(tmp).write_text(text))
 
 
 def reproduce_mal(
     out: str | Path,
     *,
     backend: str = "rc",
+    preset: str = "four_zone",
+    variants: str = "all",
     seeds=tuple(range(ReproduceBudgets.mal_seeds)),
     workers: int | None = None,
     engine: str = "local",
@@ -358,6 +415,11 @@ def reproduce_mal(
 
     Keyword Args:
         backend: the simulator the data come from. Defaults to ``"rc"``.
+        preset: the building: a preset, or a building spec ``.json``
+            (:class:`~torchrl_hvac.envs.BuildingSpec`). Defaults to the paper's
+            ``"four_zone"``.
+        variants: the rows, a key of :data:`VARIANT_SETS`: ``"all"``, or ``"strategies"``
+            for the five strategies only. Defaults to ``"all"``.
         seeds: training seeds. Defaults to ``(0, 1, 2)``.
         workers: processes (or local Ray CPUs); ``None`` uses every core. Defaults to ``None``.
         engine: where the cells run, ``"local"`` or ``"ray"``
@@ -378,24 +440,44 @@ def reproduce_mal(
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("give at least one seed")
+    if variants not in VARIANT_SETS:
+        raise ValueError(f"variants must be one of {tuple(VARIANT_SETS)}, got {variants!r}")
+    resolve_building(preset)  # an unknown preset or a bad spec fails here
     started = time.perf_counter()
     settings = MALSettings(
-        backend=backend, days=1 if quick else 8, eval_days=1 if quick else 7, quick=quick
+        preset=preset,
+        backend=backend,
+        days=1 if quick else 8,
+        eval_days=1 if quick else 7,
+        quick=quick,
+        variants=VARIANT_SETS[variants],
     )
+    stem = mal_stem(preset)
     sizes = (90, 180) if quick else SIZES
+    _io.stage(
+        progress,
+        f"1/3 ON-OFF data of the {preset} {backend} building: {settings.days} days from "
+        f"{settings.train_start} (labelled), {settings.eval_days} from {settings.eval_start} "
+        "(test)",
+    )
     runs = _runs(settings, progress)
     labelled, test = windows(runs["train"]), windows(runs["eval"])
     if sizes[-1] > len(labelled):
         raise ValueError(f"size {sizes[-1]} needs more than the {len(labelled)} labelled windows")
     n = test.get(keys.TRUE_TEMPERATURE).shape[-1]
     network = PredictorConfig(n, test.get(keys.HISTORY_STATES).shape[-2])
+    _io.stage(
+        progress,
+        f"2/3 the model-assisted table: {len(sizes) * len(seeds)} cells (size x seed, "
+        f"{len(settings.variants)} rows each) into {out / f'{stem}_cells'}",
+    )
     records = run_mal_cells(
         runs,
         sizes,
         seeds,
         settings,
         network,
-        out / "mal_cells",
+        out / f"{stem}_cells",
         workers=workers,
         engine=engine,
         address=address,
@@ -409,8 +491,9 @@ def reproduce_mal(
         "engine": engine,
         "wall_time_s": time.perf_counter() - started,
     }
-    plot_mal(results["table"], sizes, out / "mal_rmse.png")
-    write_json(out / "mal.json", results)
+    _io.stage(progress, f"3/3 table, figure and report: {out / f'{stem}.md'}")
+    plot_mal(results["table"], sizes, out / f"{stem}_rmse.png")
+    write_json(out / f"{stem}.json", results)
     write_mal_report(out, results)
     return results
 
@@ -455,7 +538,7 @@ def mal_results(
 
     labelled, test = windows(runs["train"]), windows(runs["eval"])
     n, k = network.n_zones, network.k
-    table = build_table(records, sizes, seeds)
+    table = build_table(records, sizes, seeds, settings.variants)
     last = test.get(keys.HISTORY_STATES)[:, -1, 1 : 1 + n] - test.get(keys.TRUE_TEMPERATURE)
     full_arx = ARXModel(n).fit(labelled[: sizes[-1]]).evaluate(runs["eval"], k)
     return {
@@ -468,8 +551,12 @@ def mal_results(
         "arx_per_size": {str(s): records[f"{s}-{seeds[0]}"]["arx"] for s in sizes},
         "last_reading_rmse": last.pow(2).mean(0).sqrt().mean().item(),
         "strategies": {s: table[s] for s in STRATEGIES},
-        "mal_printed_sign": table["mal_printed_sign"],
-        "paper_rates": {s: table[f"paper_rates/{s}"] for s in ("distillation", "ru", "mal")},
+        **({"mal_printed_sign": table["mal_printed_sign"]} if "mal_printed_sign" in table else {}),
+        "paper_rates": {
+            s: table[f"paper_rates/{s}"]
+            for s in ("distillation", "ru", "mal")
+            if f"paper_rates/{s}" in table
+        },
         "table": table,
         "claims": check_mal_claims(table, sizes),
         "paper": PAPER_MAL,

@@ -32,7 +32,10 @@ def plot_zone_temperatures(
     """
     plt = pyplot()
     fig, axes = plt.subplots(
-        len(trajectories), 1, figsize=(11, 3.0 * len(trajectories) + 0.8), sharex=True,
+        len(trajectories),
+        1,
+        figsize=(11, 3.0 * len(trajectories) + 0.8),
+        sharex=True,
         squeeze=False,
     )
     for ax, (label, td) in zip(axes[:, 0], trajectories.items(), strict=True):

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import sys
 import tempfile
 import time
 from dataclasses import asdict
@@ -434,7 +433,7 @@ def reproduce(
     models = Path(models) if models is not None else out / "models"
     started = time.perf_counter()
     replicas = 1 if quick else replicas
-    _stage(progress, f"1/3 trained parts in {models} (the missing ones are trained now)")
+    _io.stage(progress, f"1/3 trained parts in {models} (the missing ones are trained now)")
     train_missing(
         models,
         backend=backend,
@@ -449,7 +448,7 @@ def reproduce(
         replicas=replicas, seed=seed, period_days=1 if quick else 31, backend=backend
     )
     cells = grid(PRESETS)
-    _stage(progress, f"2/3 the fault sweep: {len(cells)} cells into {out / 'cells'}")
+    _io.stage(progress, f"2/3 the fault sweep: {len(cells)} cells into {out / 'cells'}")
     sweep_started = time.perf_counter()
     records = sweep(
         cells,
@@ -462,7 +461,7 @@ def reproduce(
         progress=progress,
     )
     sweep_seconds = time.perf_counter() - sweep_started
-    _stage(progress, f"3/3 tables, figures and the report in {out}")
+    _io.stage(progress, f"3/3 tables, figures and the report in {out}")
     tables = build_tables(records)
     plot_results(out, tables, models, backend=backend, seed=seed, quick=quick)
     results = {
@@ -489,12 +488,6 @@ def reproduce(
     write_json(out / "results.json", results)
     write_report(out, results)
     return results
-
-
-def _stage(progress: bool, text: str) -> None:
-    """Says which stage a long run is in (on stderr, when progress is shown)."""
-    if progress and _io.SHOW_PROGRESS:
-        print(f"reproduce: {text}", file=sys.stderr, flush=True)
 
 
 def train_missing(

@@ -46,7 +46,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl_hvac import keys
 from torchrl_hvac._io import progress_bar
 from torchrl_hvac.configs import MPCConfig, RuleConfig
-from torchrl_hvac.envs import Period, make_building
+from torchrl_hvac.envs import BuildingSpec, Period, make_building
+from torchrl_hvac.envs.spec import building_name, building_zones, resolve_building
 from torchrl_hvac.transforms import (
     DropMinuteSeries,
     FaultModel,
@@ -117,7 +118,7 @@ class LearnedParts:
 
 def _policy_env(
     controller: str,
-    preset: str,
+    preset: str | BuildingSpec,
     faults: Sequence[FaultModel],
     parts: LearnedParts,
     *,
@@ -128,10 +129,11 @@ def _policy_env(
     rules: RuleConfig,
     mpc: MPCConfig,
     building: dict,
+    weather,
 ):
     """``(env, policy, steps)`` for one evaluation run; ``building`` overrides the preset's
     settings (``airflow_levels``)."""
-    where = {"batch_size": (replicas,), "period": period, "seed": seed}
+    where = {"batch_size": (replicas,), "period": period, "seed": seed, "weather": weather}
     if isinstance(controller, nn.Module):
         env = make_env(preset, backend, faults=list(faults), **where, **building)
         return env, controller, period.minutes // env.base_env.step_minutes
@@ -148,6 +150,11 @@ def _policy_env(
         extra = {"predictor": parts.get("predictor"), "selector": parts.get("selector")}
     elif controller.endswith("filter"):
         extra = {"selector": HampelEstimate()}
+    if controller.startswith("mpc") and isinstance(preset, BuildingSpec):
+        raise ValueError(
+            f"the MPC's model is the RC preset of the same name; building {preset.name!r} has "
+            "none (evaluate the rules, dqn, ftf or filter on it)"
+        )
     if not controller.startswith("mpc"):
         building = {**_qnet_building(parts.get("qnet"), preset), **building}
     env = make_env(preset, backend, faults=list(faults), **where, **extra, **building)
@@ -162,18 +169,16 @@ def _policy_env(
     return env, actor_from_qnet(parts.get("qnet"), env), steps
 
 
-def _qnet_building(qnet: nn.Module, preset: str) -> dict:
+def _qnet_building(qnet: nn.Module, preset: str | BuildingSpec) -> dict:
     """The observation and airflow levels the Q-network was trained with: ``make_env``
     options (a checkpoint from before they were recorded observes the paper's state)."""
-    from torchrl_hvac.envs.presets import preset_parameters
-
     config = qnet.config
-    n_zones = preset_parameters(preset).n_zones
+    n_zones = building_zones(preset)
     levels = round(config.n_actions ** (1.0 / n_zones))
     if levels**n_zones != config.n_actions:
         raise ValueError(
             f"the Q-network has {config.n_actions} actions, which is no number of airflow "
-            f"levels for {preset}'s {n_zones} zones"
+            f"levels for {building_name(preset)}'s {n_zones} zones"
         )
     return {"features": getattr(config, "features", "paper"), "airflow_levels": levels}
 
@@ -195,7 +200,7 @@ def _rule(controller: str, env, rules: RuleConfig):
 @torch.no_grad()
 def evaluate(
     controller: str | nn.Module,
-    preset: str,
+    preset: str | BuildingSpec,
     faults: Sequence[FaultModel] = (),
     *,
     parts: LearnedParts | None = None,
@@ -208,6 +213,7 @@ def evaluate(
     rules: RuleConfig | None = None,
     mpc: MPCConfig | None = None,
     airflow_levels: int | None = None,
+    weather=None,
 ) -> dict:
     """Runs ``controller`` on ``preset`` over ``period`` with sensor ``faults``.
 
@@ -215,7 +221,8 @@ def evaluate(
         controller: one of :data:`CONTROLLERS`, or your own policy: a TensorDictModule
             writing the joint ``"action"`` of the :func:`~torchrl_hvac.transforms.make_env`
             stack (faults, history, raw-sensor estimate) from its ``"observation"``.
-        preset: the building.
+        preset: the building: a preset name, or your own as a
+            :class:`~torchrl_hvac.envs.BuildingSpec` (or its ``.json`` path).
         faults: fault models, fresh instances. Defaults to ``()``.
 
     Keyword Args:
@@ -233,6 +240,8 @@ def evaluate(
         airflow_levels: the building's airflow levels per zone, if not its preset's (the
             rules and the MPC take any; a DQN needs the levels it was trained with).
             Defaults to ``None``.
+        weather: a weather name, EPW path or :class:`~torchrl_hvac.envs.Weather`.
+            Defaults to ``None``: Fresno, CA TMY3.
 
     Returns:
         ``theta`` (θ per zone, %), ``theta_std``, ``theta_mean`` (over zones), ``cost`` ($),
@@ -251,15 +260,17 @@ def evaluate(
     if int(replicas) != replicas or replicas < 1:
         raise ValueError(f"replicas must be a positive integer, got {replicas}")
     period = Period.parse(period) if isinstance(period, str) else period
+    preset = resolve_building(preset)
     if controller == "bound":
-        if faults or backend != "rc":
+        if faults or backend != "rc" or not isinstance(preset, str):
             raise ValueError(
-                "the bound is the RC model's and is checked without faults: it needs "
-                f"backend='rc' and no fault models, got backend={backend!r} and {len(faults)} "
-                "fault models"
+                "the bound is the RC model's and is checked without faults: it needs a preset "
+                f"on backend='rc' and no fault models, got {building_name(preset)!r} on "
+                f"backend={backend!r} and {len(faults)} fault models"
             )
         return evaluate_bound(
             preset,
+            weather=weather,
             replicas=int(replicas),
             seed=seed,
             period=period,
@@ -278,10 +289,15 @@ def evaluate(
         rules=rules if rules is not None else RuleConfig(),
         mpc=mpc if mpc is not None else MPCConfig(),
         building={} if airflow_levels is None else {"airflow_levels": int(airflow_levels)},
+        weather=weather,
     )
     name = controller if isinstance(controller, str) else type(controller).__name__
     bar = progress_bar(
-        total=steps, desc=f"{name} on {preset}", unit="step", leave=False, progress=progress
+        total=steps,
+        desc=f"{name} on {building_name(preset)}",
+        unit="step",
+        leave=False,
+        progress=progress,
     )
     try:
         with set_exploration_type(ExplorationType.DETERMINISTIC):
@@ -305,6 +321,7 @@ def evaluate_bound(
     margin_c: float = 0.2,
     progress: bool = True,
     airflow_levels: int | None = None,
+    weather=None,
 ) -> dict:
     """The perfect-foresight bound of each replica, and its plan played in the env.
 
@@ -327,6 +344,8 @@ def evaluate_bound(
         progress: bars over the tracking runs (on a terminal only). Defaults to ``True``.
         airflow_levels: the tracker's airflow levels, if not the preset's. Defaults to
             ``None``.
+        weather: a weather name, EPW path or :class:`~torchrl_hvac.envs.Weather`.
+            Defaults to ``None``: Fresno, CA TMY3.
 
     Returns:
         the per-minute tracker's KPIs as :func:`evaluate` returns them, plus ``bound`` (the
@@ -346,6 +365,7 @@ def evaluate_bound(
             period=period,
             seed=seed,
             step_minutes=step_minutes,
+            weather=weather,
             **building,
         )
         env.reset()

@@ -15,16 +15,19 @@ import hashlib
 import json
 import os
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from tqdm.auto import tqdm
 
+from torchrl_hvac import _io
 from torchrl_hvac._io import atomic_write, progress_bar
 from torchrl_hvac.configs import MPCConfig, SweepSettings
 from torchrl_hvac.distributed import FileArg, make_engine, short_error
 from torchrl_hvac.envs import Period
+from torchrl_hvac.envs.spec import building_name
 from torchrl_hvac.evaluation.run import (
     CONTROLLERS,
     NEEDS,
@@ -67,9 +70,10 @@ class Cell:
 
     @property
     def name(self) -> str:
+        building = building_name(self.preset)
         if self.clean:
-            return f"{self.preset}-clean-{self.controller}"
-        return f"{self.preset}-{self.table}-{self.x:g}-{self.controller}"
+            return f"{building}-clean-{self.controller}"
+        return f"{building}-{self.table}-{self.x:g}-{self.controller}"
 
 
 def grid(
@@ -121,6 +125,7 @@ def run_cell(
         progress=progress,
         mpc=MPCConfig(forecast=settings.mpc_forecast, horizon_hours=settings.mpc_horizon_hours),
         airflow_levels=settings.airflow_levels or None,
+        weather=settings.weather or None,
     )
     seconds = time.perf_counter() - started
     return {
@@ -241,6 +246,7 @@ def run_cached(
     bar = progress_bar(
         total=len(jobs), initial=len(records), desc=desc, unit="cell", progress=progress
     )
+    t0 = time.perf_counter()
     calls = {name: (fn, args() if callable(args) else args) for name, (fn, args) in todo.items()}
     attempts = dict.fromkeys(calls, 0)
     failed: dict[str, str] = {}
@@ -265,6 +271,9 @@ def run_cached(
                     )
                     records[name] = record
                     bar.update(1)
+                    if bar.disable and progress:  # no bar (a log, not a terminal): a line
+                        line = _progress_line(len(records), len(jobs), len(todo), t0)
+                        _io.stage(True, line, desc)
                 elif attempts[name] <= retries:
                     tqdm.write(
                         f"{desc}: {name} failed ({short_error(error)}); "
@@ -293,6 +302,15 @@ def run_cached(
     return records
 
 
+def _progress_line(done: int, total: int, todo: int, started: float) -> str:
+    """``"5/15 cells, 12.0 min so far, ~24 min left"``: the time left from this run's pace
+    (the cells reused from disk cost nothing)."""
+    elapsed = time.perf_counter() - started
+    ran = todo - (total - done)
+    left = elapsed / ran * (total - done) if ran else 0.0
+    return f"{done}/{total} cells, {elapsed / 60:.1f} min so far, ~{left / 60:.0f} min left"
+
+
 def cell_jobs(
     cells: Sequence[Cell], parts: Callable[[str], dict[str, str]], settings: SweepSettings
 ) -> dict[str, tuple]:
@@ -314,7 +332,10 @@ def cell_jobs(
 
     def key(cell: Cell) -> dict:
         paths = parts(cell.preset)
-        return {"checkpoints": {name: digest(str(paths[name])) for name in NEEDS[cell.controller]}}
+        key = {"checkpoints": {name: digest(str(paths[name])) for name in NEEDS[cell.controller]}}
+        if cell.preset.endswith(".json"):  # a building spec: keyed on what it says
+            key["building"] = file_digest(cell.preset)
+        return key
 
     return {cell.name: (run_cell, lambda c=cell: args(c), key(cell)) for cell in cells}
 

@@ -15,7 +15,8 @@ from pathlib import Path
 from torchrl_hvac import keys
 from torchrl_hvac._io import versions, write_json
 from torchrl_hvac.configs import TrainingData
-from torchrl_hvac.envs import Period, make_building
+from torchrl_hvac.envs import BuildingSpec, Period, make_building
+from torchrl_hvac.envs.spec import building_name, resolve_building
 from torchrl_hvac.modules import (
     OnOffController,
     PredictorConfig,
@@ -44,7 +45,7 @@ SHIPPED = Path(__file__).resolve().parent.parent / "pretrained"
 
 
 def pretrain(
-    preset: str,
+    preset: str | BuildingSpec,
     out: str | Path,
     *,
     start: str = TrainingData.start,
@@ -54,6 +55,7 @@ def pretrain(
     predictor_epochs: int = PredictorTrainingConfig.epochs,
     seed: int = 0,
     backend: str = "rc",
+    weather=None,
     command: str = "",
     progress: bool = True,
     overwrite_shipped: bool = False,
@@ -61,10 +63,11 @@ def pretrain(
     """Trains and measures ``preset``'s predictor and selector; writes them under ``out``.
 
     Writes ``out/<preset>_predictor.pt``, ``out/<preset>_selector.pt`` and the report
-    ``out/<preset>.json``, which it also returns.
+    ``out/<preset>.json``, which it also returns (``<preset>`` a spec's ``name``).
 
     Args:
-        preset: the building.
+        preset: the building: a preset name, or your own as a
+            :class:`~torchrl_hvac.envs.BuildingSpec` (or its ``.json`` path).
         out: the folder.
 
     Keyword Args:
@@ -74,7 +77,10 @@ def pretrain(
         selector_epochs: selector epochs. Defaults to ``50``.
         predictor_epochs: most predictor epochs. Defaults to ``100``.
         seed: training seed; the evaluation week uses ``seed + 1``. Defaults to ``0``.
-        backend: the simulator the ON-OFF data come from. Defaults to ``"rc"``.
+        backend: the simulator the ON-OFF data come from (a spec's is its own).
+            Defaults to ``"rc"``.
+        weather: a weather name, EPW path or :class:`~torchrl_hvac.envs.Weather`, for the
+            training and the evaluation data. Defaults to ``None``: Fresno, CA TMY3.
         command: the command line to record. Defaults to ``""``.
         progress: show progress bars. Defaults to ``True``.
         overwrite_shipped: allow ``out`` to be the package's own ``pretrained`` folder
@@ -90,15 +96,21 @@ def pretrain(
             f"{str(out)!r} holds the package's shipped weights; write elsewhere, or pass "
             "overwrite_shipped=True (--overwrite-shipped) to replace them"
         )
+    preset = resolve_building(preset)
+    name = building_name(preset)
+    if isinstance(preset, BuildingSpec):
+        backend = preset.backend
     started = time.perf_counter()
     runs = {}
-    for name, period, run_seed in (
+    for run, period, run_seed in (
         ("train", Period(start=start, days=days), seed),
         ("eval", Period(start=EVAL_START, days=eval_days), seed + 1),
     ):
-        env = make_building(preset, backend, period=period, seed=run_seed, step_minutes=1)
+        env = make_building(
+            preset, backend, period=period, weather=weather, seed=run_seed, step_minutes=1
+        )
         try:
-            runs[name] = collect(
+            runs[run] = collect(
                 env, OnOffController(env.n_zones), period.minutes, progress=progress
             )
         finally:
@@ -125,9 +137,11 @@ def pretrain(
         ),
         predictor=predictor.net,
     )
-    meta = {"preset": preset, "backend": backend, "command": command, "versions": versions()}
+    meta = {"preset": name, "backend": backend, "command": command, "versions": versions()}
+    if isinstance(preset, BuildingSpec):
+        meta["building"] = {"model": preset.model, "options": preset.options}
     paths = {
-        part: save_checkpoint(out / f"{preset}_{part}.pt", result.net, meta, half=True)
+        part: save_checkpoint(out / f"{name}_{part}.pt", result.net, meta, half=True)
         for part, result in (("predictor", predictor), ("selector", selector))
     }
     # Measure what was written (float16 weights), not the in-memory float32 nets.
@@ -158,5 +172,5 @@ def pretrain(
         },
         "wall_time_s": time.perf_counter() - started,
     }
-    write_json(out / f"{preset}.json", report)
+    write_json(out / f"{name}.json", report)
     return report

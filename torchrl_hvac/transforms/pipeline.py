@@ -36,7 +36,7 @@ from torchrl.envs import (
 )
 
 from torchrl_hvac import keys
-from torchrl_hvac.envs import Period, make_building
+from torchrl_hvac.envs import BuildingEnv, BuildingSpec, Period, make_building
 from torchrl_hvac.transforms.actions import JointAction
 from torchrl_hvac.transforms.faults import FaultModel, SensorFault
 from torchrl_hvac.transforms.history import (
@@ -96,7 +96,7 @@ class HVACEnv(TransformedEnv):
 
 
 def make_env(
-    preset: str = "four_zone",
+    preset: str | BuildingSpec | BuildingEnv = "four_zone",
     backend: str = "rc",
     *,
     faults: Sequence[FaultModel] = (),
@@ -111,11 +111,14 @@ def make_env(
     **overrides,
 ) -> HVACEnv:
     """Builds the fault-tolerant stack (faults, history, estimate, joint action; see
-    :mod:`torchrl_hvac.transforms.pipeline`) on a named building.
+    :mod:`torchrl_hvac.transforms.pipeline`) on a named building, your own, or an env.
 
     Args:
-        preset: the building. Defaults to ``"four_zone"``.
-        backend: the simulator. Defaults to ``"rc"``.
+        preset: the building: a preset name, a :class:`~torchrl_hvac.envs.BuildingSpec` (or
+            its ``.json`` path), or a building env you made (then ``backend``, ``batch_size``,
+            ``period``, ``weather`` and ``overrides`` are its own and must not be given).
+            Defaults to ``"four_zone"``.
+        backend: the simulator of a preset. Defaults to ``"rc"``.
 
     Keyword Args:
         faults: fault models applied every minute. Defaults to ``()`` (no faults).
@@ -153,15 +156,32 @@ def make_env(
         raise ValueError(
             "a selector network chooses between the reading and a prediction: pass predictor= too"
         )
-    base = make_building(
-        preset,
-        backend,
-        batch_size=batch_size,
-        period=period,
-        weather=weather,
-        seed=seed,
-        **overrides,
-    )
+    if isinstance(preset, BuildingEnv):
+        given = {
+            "backend": backend != "rc",
+            "batch_size": tuple(batch_size) != (),
+            "period": period != "train",
+            "weather": weather is not None,
+            **dict.fromkeys(overrides, True),
+        }
+        given = sorted(name for name, differs in given.items() if differs)
+        if given:
+            raise ValueError(
+                f"the env given to make_env already has its {given}; set them when you build it"
+            )
+        base = preset
+        if seed is not None:
+            base.set_seed(seed)
+    else:
+        base = make_building(
+            preset,
+            backend,
+            batch_size=batch_size,
+            period=period,
+            weather=weather,
+            seed=seed,
+            **overrides,
+        )
     config = base.config
     transforms: list[Transform] = []
     if faults:
