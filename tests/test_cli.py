@@ -236,7 +236,9 @@ def test_ctrl_c_during_a_sweep_is_one_line_saying_what_is_kept(tmp_path):
     code, err = _interrupt_after_first_cell(tmp_path, "--cells", str(cells))
     lines = [line for line in err.splitlines() if line.strip()]
     assert code == 130 and "Traceback" not in err, err
-    assert len(lines) == 1, err
+    # without a terminal each finished cell is a progress line; then the one line of Ctrl-C
+    assert all(line.startswith("evaluate: ") and " cells, " in line for line in lines[:-1]), err
+    lines = lines[-1:]
     finished = len(list(cells.glob("*.json")))
     assert 1 <= finished < 4
     assert lines[0] == (

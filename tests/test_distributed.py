@@ -83,15 +83,23 @@ def test_failed_cells_are_reported_and_finished_ones_kept(tmp_path, engine):
 
 
 def test_without_a_terminal_each_finished_cell_is_a_line_with_the_time_left(tmp_path, capsys):
-    jobs = {"a": (succeed, (1,)), "b": (succeed, (2,)), "c": (succeed, (3,))}
-    run_cached({"a": jobs["a"]}, tmp_path, SETTINGS, workers=1)
-    capsys.readouterr()  # pytest's stderr is not a terminal: no bar, lines
+    jobs = {"a": (succeed, (1,)), "b": (succeed, (2,))}
     run_cached(jobs, tmp_path, SETTINGS, workers=1, desc="table")
-    lines = capsys.readouterr().err.splitlines()
-    assert [line.split(",")[0] for line in lines] == ["table: 2/3 cells", "table: 3/3 cells"]
-    assert lines[-1].endswith("~0 min left") and "min so far" in lines[0]
-    run_cached(jobs, tmp_path, SETTINGS, workers=1, progress=False)
+    lines = capsys.readouterr().err.splitlines()  # pytest's stderr is not a terminal: no bar
+    assert [line.split(",")[0] for line in lines] == ["table: 1/2 cells", "table: 2/2 cells"]
+    assert lines[-1].endswith("~0 min left at this pace") and "min so far" in lines[0]
+    run_cached(jobs, tmp_path, SETTINGS, workers=1, progress=False)  # all reused: no line
     assert capsys.readouterr().err == ""
+
+
+def test_the_time_left_counts_only_the_cells_this_run_ran():
+    import time
+
+    from torchrl_hvac.evaluation.sweep import _progress_line
+
+    # 10 cells, 4 reused from disk, 3 of the 6 to run done in 6 minutes: 6 minutes left
+    line = _progress_line(7, 10, 6, time.perf_counter() - 360)
+    assert line.startswith("7/10 cells, 6.0 min so far, ~6 min left")
 
 
 @pytest.mark.ray

@@ -1019,10 +1019,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     settings_type, run = COMMANDS[args.command]
     values = {f.name: getattr(args, f.name) for f in dataclasses.fields(settings_type)}
-    if args.quiet:
-        from torchrl_hvac import _io
+    from torchrl_hvac import _io
 
-        _io.SHOW_PROGRESS = False
+    shown = _io.SHOW_PROGRESS
+    _io.SHOW_PROGRESS = shown and not args.quiet
     try:  # Ctrl-C at any point, torch's import included, is one line
         from torchrl_hvac.distributed import ClusterError, MissingExtraError
         from torchrl_hvac.evaluation.sweep import SweepError
@@ -1036,6 +1036,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         detail = str(err) if err.args else "interrupted"
         print(f"torchrl-hvac {args.command}: {detail}", file=sys.stderr)
         return 130
+    finally:  # --quiet is this call's, not the rest of the process's (main called from code)
+        _io.SHOW_PROGRESS = shown
 
 
 if __name__ == "__main__":

@@ -92,7 +92,7 @@ def test_bad_settings_say_what_was_expected():
     model = make_building("single_zone", period=TWO_DAYS)
     with pytest.raises(ValueError, match=r"plans must be \[buildings, minutes, 1\]"):
         PlanTracker(model, np.zeros((2, 10)))
-    with pytest.raises(ValueError, match="needs backend='rc' and no fault models"):
+    with pytest.raises(ValueError, match="needs a preset on backend='rc' and no fault models"):
         evaluate("bound", "single_zone", [StuckFault(0.1, 5)], period=TWO_DAYS)
 
 

@@ -87,9 +87,25 @@ def test_make_env_takes_an_env_you_built_and_refuses_to_rebuild_it():
         make_env(base, period="august", batch_size=(2,))
 
 
+def _shipped_parts_for(spec: BuildingSpec, folder) -> LearnedParts:
+    """The shipped one-zone predictor and selector (any one-zone building's inputs) and an
+    untrained Q-network, as ``folder/<name>_<part>.pt``."""
+    import shutil
+
+    from torchrl_hvac.trainers.pretrain import SHIPPED
+
+    folder.mkdir()
+    for part in ("predictor", "selector"):
+        shutil.copy(SHIPPED / f"single_zone_{part}.pt", folder / f"{spec.name}_{part}.pt")
+    torch.manual_seed(0)
+    save_checkpoint(folder / f"{spec.name}_qnet.pt", QNet(QNetConfig(10, 2)), {})
+    return LearnedParts(
+        **{p: folder / f"{spec.name}_{p}.pt" for p in ("qnet", "predictor", "selector")}
+    )
+
+
 @pytest.mark.energyplus
-def test_the_whole_stack_runs_on_a_reference_building(tmp_path, capsys):
-    """Spec -> make_env under faults, pretrain, evaluate (rules and FTF), and the CLI."""
+def test_make_env_evaluate_and_the_cli_run_on_a_reference_building(tmp_path, capsys):
     spec_path = office().to_json(tmp_path / "office.json")
     env = make_env(str(spec_path), faults=[IIDFault(0.5)], period=DAY, seed=0)
     try:
@@ -99,24 +115,8 @@ def test_the_whole_stack_runs_on_a_reference_building(tmp_path, capsys):
     assert td[keys.OBSERVATION].shape == (4, 10) and env.action_spec.space.n == 2
     assert (td["next", keys.TRUE_TEMPERATURE] != td["next", keys.SENSOR_TEMPERATURE]).any()
 
-    from torchrl_hvac.trainers.pretrain import pretrain
-
     models = tmp_path / "models"
-    report = pretrain(
-        office(), models, days=1, eval_days=1, selector_epochs=1, predictor_epochs=2, progress=False
-    )
-    assert report["preset"] == "small_office" and report["backend"] == "energyplus"
-    assert report["building"]["options"] == OPTIONS
-    assert {p.name for p in models.iterdir()} == {
-        "small_office.json",
-        "small_office_predictor.pt",
-        "small_office_selector.pt",
-    }
-    torch.manual_seed(0)
-    save_checkpoint(models / "small_office_qnet.pt", QNet(QNetConfig(10, 2)), {})
-    parts = LearnedParts(
-        **{p: models / f"small_office_{p}.pt" for p in ("qnet", "predictor", "selector")}
-    )
+    parts = _shipped_parts_for(office(), models)
     ftf = evaluate(
         "ftf", office(), [IIDFault(0.3)], parts=parts, replicas=1, period=DAY, progress=False
     )
@@ -144,9 +144,30 @@ def test_the_whole_stack_runs_on_a_reference_building(tmp_path, capsys):
         "1",
         "--cells",
         str(tmp_path / "cells"),
+        "--weather",
+        "usa_az_phoenix",
     ]
     assert main(argv) == 0
     printed = capsys.readouterr().out
-    assert "onoff on " in printed and "ftf on " in printed
+    assert "onoff on small_office" in printed and "ftf on small_office" in printed
     names = {p.name for p in (tmp_path / "cells").iterdir()}
     assert names == {"small_office-iid-0.3-onoff.json", "small_office-iid-0.3-ftf.json"}
+
+
+@pytest.mark.slow
+@pytest.mark.energyplus
+def test_pretrain_trains_and_measures_a_reference_buildings_parts(tmp_path):
+    """(Slow: two EnergyPlus days per minute; tutorial 5 runs the same path in the docs.)"""
+    from torchrl_hvac.trainers.pretrain import pretrain
+
+    models = tmp_path / "models"
+    report = pretrain(
+        office(), models, days=1, eval_days=1, selector_epochs=1, predictor_epochs=2, progress=False
+    )
+    assert report["preset"] == "small_office" and report["backend"] == "energyplus"
+    assert report["building"]["options"] == OPTIONS
+    assert {p.name for p in models.iterdir()} == {
+        "small_office.json",
+        "small_office_predictor.pt",
+        "small_office_selector.pt",
+    }

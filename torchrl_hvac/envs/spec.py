@@ -25,12 +25,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from torchrl_hvac.envs.presets import PRESETS
+from torchrl_hvac._io import write_json
+from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv
+from torchrl_hvac.envs.fmu import FMUBuildingEnv
+from torchrl_hvac.envs.presets import PRESETS, preset_parameters
 
 #: The keywords every building env takes from :func:`~torchrl_hvac.envs.make_building`; a
 #: spec's options hold the rest.
 COMMON_KEYWORDS = ("weather", "tariff", "period", "config", "batch_size", "seed", "step_minutes")
-#: Per backend: the options a spec must give.
+#: The options a spec must give, per backend.
 REQUIRED_OPTIONS = {
     "energyplus": ("zones",),
     "fmu": ("zone_temperatures", "airflow_inputs", "max_airflow_kg_per_s"),
@@ -39,13 +42,7 @@ _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 
 
 def _env_class(backend: str):
-    if backend == "energyplus":
-        from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv
-
-        return EnergyPlusBuildingEnv
-    from torchrl_hvac.envs.fmu import FMUBuildingEnv
-
-    return FMUBuildingEnv
+    return EnergyPlusBuildingEnv if backend == "energyplus" else FMUBuildingEnv
 
 
 @dataclass(frozen=True)
@@ -175,8 +172,6 @@ class BuildingSpec:
 
     def to_json(self, path: str | Path) -> Path:
         """Writes the spec (atomically) where :meth:`from_json` reads it."""
-        from torchrl_hvac._io import write_json
-
         record = {"name": self.name, "backend": self.backend, "model": self.model}
         return write_json(path, {**record, "options": self.options})
 
@@ -206,8 +201,6 @@ def building_name(building) -> str:
 
 def building_zones(building) -> int:
     """The building's number of zones, without building it."""
-    from torchrl_hvac.envs.presets import preset_parameters
-
     building = resolve_building(building)
     if isinstance(building, BuildingSpec):
         return building.n_zones

@@ -514,9 +514,11 @@ def run_mal_cells(
 
     with tempfile.TemporaryDirectory() as scratch:
         data = str(save_data(Path(scratch) / "runs.pt", runs, {"settings": asdict(settings)}))
+        # Largest first: two workers finish together, and the time left is not a guess
+        # from the quick small cells.
         jobs = {
             f"{size}-{seed}": (run_mal_cell, (size, seed, FileArg(data), settings))
-            for size in sizes
+            for size in sorted(sizes, reverse=True)
             for seed in seeds
         }
         return run_cached(

@@ -303,12 +303,15 @@ def run_cached(
 
 
 def _progress_line(done: int, total: int, todo: int, started: float) -> str:
-    """``"5/15 cells, 12.0 min so far, ~24 min left"``: the time left from this run's pace
-    (the cells reused from disk cost nothing)."""
+    """``"5/15 cells, 12.0 min so far, ~24 min left at this pace"``: the time left from this
+    run's mean cell so far (the cells reused from disk cost nothing)."""
     elapsed = time.perf_counter() - started
     ran = todo - (total - done)
     left = elapsed / ran * (total - done) if ran else 0.0
-    return f"{done}/{total} cells, {elapsed / 60:.1f} min so far, ~{left / 60:.0f} min left"
+    return (
+        f"{done}/{total} cells, {elapsed / 60:.1f} min so far, ~{left / 60:.0f} min left at "
+        "this pace"
+    )
 
 
 def cell_jobs(
