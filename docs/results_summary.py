@@ -56,7 +56,7 @@ def claims_table(reports: dict[str, str], root: Path, row_key) -> list[str]:
                 marks.setdefault(row, {})[column] = mark(holds, measured)
     lines = ["| claim | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
     for text, row in marks.items():
-        lines.append(f"| {text} | " + " | ".join(row.get(c, "") for c in columns) + " |")
+        lines.append(f"| {text} | " + " | ".join(row.get(c, "not run") for c in columns) + " |")
     return lines
 
 

@@ -8,10 +8,10 @@ evaluation under sensor faults, with nothing of the presets: a
 takes a preset name takes it. The budgets are tiny so that the page builds in about two
 minutes; the full budgets are the same commands with a spec file in place of the preset::
 
-    torchrl-hvac pretrain --preset small_office.json --out models       # predictor + selector
-    torchrl-hvac train-dqn --preset small_office.json --out runs/dqn    # the DQN
-    torchrl-hvac evaluate --controller dqn,ftf --preset small_office.json --models models \\
-        --qnet runs/dqn/qnet.pt --faults iid --x 0.4
+    torchrl-hvac pretrain --preset small_office.json --out models    # predictor, selector
+    torchrl-hvac train-dqn --preset small_office.json --out runs/dqn
+    torchrl-hvac evaluate --controller dqn,ftf --preset small_office.json \\
+        --models models --qnet runs/dqn/qnet.pt --faults iid --x 0.4
 """
 
 # %%
@@ -59,10 +59,15 @@ print(spec_file.read_text())
 # repeating the last reading on clean data; what it is for is the minutes the reading is wrong.
 report = pretrain(office, work / "models", days=2, eval_days=1, selector_epochs=3,
                   predictor_epochs=20, progress=False)
-print("predictor RMSE, clean August day (K):", report["predictor"]["rmse_clean"])
-print("repeating the last reading (K):      ", report["predictor"]["rmse_last_reading"])
-print("selector, IID p = 0.3, picks the closer proposal:",
-      report["selector"]["iid_p0.3"]["closer_pick"])
+def rounded(values, digits=3):
+    return [round(v, digits) for v in values]
+
+
+predictor = report["predictor"]
+print("predictor RMSE, clean August day (K):", rounded(predictor["rmse_clean"]))
+print("repeating the last reading (K):      ", rounded(predictor["rmse_last_reading"]))
+print("selector under IID p = 0.3, share of picks of the closer proposal:",
+      rounded(report["selector"]["iid_p0.3"]["closer_pick"]))
 
 # %%
 # A controller
@@ -90,8 +95,8 @@ days = Period("08-02", 2)
 for controller in ("dqn", "ftf"):
     out = evaluate(controller, office, [IIDFault(0.4)], parts=parts, replicas=1,
                    period=days, progress=False)
-    print(f"{controller}: θ per zone {[round(t, 2) for t in out['theta']]} %, "
-          f"cost {out['cost']:.2f} $")
+    theta = rounded(out["theta"], 2)
+    print(f"{controller}: θ per zone {theta} %, cost {out['cost']:.2f} $")
 
 # %%
 # What the controller reads
@@ -108,10 +113,10 @@ with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
 env.close()
 hours = torch.arange(96) * 0.25
 fig, ax = plt.subplots(figsize=(8, 3.5))
-ax.plot(hours, rollout["next", *keys.SENSOR_TEMPERATURE][:, 0], lw=0.6, c="0.6",
-        label="sensor (faulty)")
-ax.plot(hours, rollout["next", *keys.ESTIMATE_TEMPERATURE][:, 0], lw=1.2, label="FTF estimate")
-ax.plot(hours, rollout["next", *keys.TRUE_TEMPERATURE][:, 0], lw=1.2, ls="--", label="truth")
+step = rollout["next"]
+ax.plot(hours, step[keys.SENSOR_TEMPERATURE][:, 0], lw=0.6, c="0.6", label="sensor")
+ax.plot(hours, step[keys.ESTIMATE_TEMPERATURE][:, 0], lw=1.2, label="FTF estimate")
+ax.plot(hours, step[keys.TRUE_TEMPERATURE][:, 0], lw=1.2, ls="--", label="truth")
 ax.set(xlabel="hour of August 2", ylabel="Core_ZN (°C)", ylim=(10, 41))
 ax.legend(ncol=3, fontsize=8)
 fig.tight_layout()
