@@ -75,7 +75,7 @@ def make_building(
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}: expected one of {list(BACKENDS)}")
     config_fields = {f.name for f in fields(BuildingConfig)}
-    building = preset if preset in PRESETS else resolve_building(preset)
+    building = resolve_building(preset)
     if isinstance(building, BuildingSpec):
         if backend not in ("rc", building.backend):
             raise ValueError(
