@@ -7,7 +7,10 @@ For each batch size it times, per simulated minute of every building:
 * ``dqn``: the full ``make_env`` stack with IID faults and the raw-sensor estimate (faults on
   the step's minutes, history, dropping the minutes, observation, joint action), stepped the
   same way;
-* ``ftf``: the same stack with the shipped predictor and selector in it.
+* ``ftf``: the same stack with the shipped predictor and selector in it, on the closed-loop
+  history (both networks every minute, :mod:`torchrl_hvac.transforms.closed_loop`);
+* ``ftf_open``: the same networks in the paper's stack (once per control step, on the raw
+  sensor window: ``closed_loop=False``).
 
 It prints simulated building-minutes per second and the ratios to ``bare``.
 
@@ -43,13 +46,18 @@ def main() -> None:
     print(f"{args.preset}, torch {torch.__version__}, {torch.get_num_threads()} threads")
     print(
         f"{'batch':>6} {'bare min/s':>12} {'dqn min/s':>12} {'ftf min/s':>12} "
-        f"{'dqn/bare':>9} {'ftf/bare':>9}"
+        f"{'open min/s':>12} {'dqn/bare':>9} {'ftf/bare':>9} {'open/bare':>9}"
     )
     for batch in args.batch:
         with torch.no_grad():
             bare = make_building(args.preset, batch_size=(batch,), period=period, seed=0)
             speeds = {"bare": minutes_per_second(bare, args.control_steps, bare.step_minutes)}
-            for name, extra in (("dqn", {}), ("ftf", parts)):
+            stacks = (
+                ("dqn", {}),
+                ("ftf", {**parts, "closed_loop": True}),
+                ("ftf_open", {**parts, "closed_loop": False}),
+            )
+            for name, extra in stacks:
                 env = make_env(
                     args.preset,
                     faults=[IIDFault(0.2)],
@@ -61,8 +69,9 @@ def main() -> None:
                 speeds[name] = minutes_per_second(env, args.control_steps, 15)
         print(
             f"{batch:>6} {speeds['bare']:>12,.0f} {speeds['dqn']:>12,.0f} "
-            f"{speeds['ftf']:>12,.0f} {speeds['dqn'] / speeds['bare']:>9.2f} "
-            f"{speeds['ftf'] / speeds['bare']:>9.2f}"
+            f"{speeds['ftf']:>12,.0f} {speeds['ftf_open']:>12,.0f} "
+            f"{speeds['dqn'] / speeds['bare']:>9.2f} {speeds['ftf'] / speeds['bare']:>9.2f} "
+            f"{speeds['ftf_open'] / speeds['bare']:>9.2f}"
         )
 
 

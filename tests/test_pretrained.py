@@ -50,7 +50,8 @@ def test_weights_are_small_enough_to_ship():
 @pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
 def test_the_shipped_weights_measure_what_their_report_says(preset):
     """Re-measures the shipped float16 weights on the report's own evaluation week (same
-    period and seed): predictor RMSE and selector quality match the numbers it records.
+    period and seed): predictor RMSE and the closed loop's estimate RMSE and let-through
+    match the numbers it records.
 
     Not to the last digit: the ON-OFF week is re-simulated, and a thermostat that switches a
     minute earlier changes the windows. The same code, re-measured in a fresh environment on
@@ -60,9 +61,9 @@ def test_the_shipped_weights_measure_what_their_report_says(preset):
     more."""
     from torchrl_hvac.envs import make_building
     from torchrl_hvac.modules import OnOffController
+    from torchrl_hvac.trainers.closed_loop import closed_loop_report
     from torchrl_hvac.trainers.data import collect, windows
     from torchrl_hvac.trainers.predictor import predictor_rmse
-    from torchrl_hvac.trainers.selector import selection_report
 
     report = pretrained.report(preset)
     week = report["eval"]
@@ -72,8 +73,16 @@ def test_the_shipped_weights_measure_what_their_report_says(preset):
     predictor, selector = pretrained.load(preset, "predictor"), pretrained.load(preset, "selector")
     rmse = predictor_rmse(predictor, windows(trajectory)).tolist()
     assert rmse == pytest.approx(report["predictor"]["rmse_clean"], rel=0.05)
-    quality = selection_report(selector, predictor, trajectory, predictor.config.k, week["seed"])
-    for faults in ("iid_p0.3", "continuous_p0.1_d5"):
-        for measure in ("closer_pick", "let_through"):
-            expected = report["selector"][faults][measure]
-            assert quality[faults][measure] == pytest.approx(expected, abs=0.005), (faults, measure)
+    assert report["closed_loop"] and selector.config.closed_loop
+    quality = closed_loop_report(
+        selector=selector,
+        predictor=predictor,
+        trajectory=trajectory,
+        k=predictor.config.k,
+        seed=week["seed"],
+    )
+    for faults in ("clean", "iid_p0.3", "continuous_p0.1_d5"):
+        got, expected = quality[faults], report["selector"][faults]
+        assert got["let_through"] == pytest.approx(expected["let_through"], abs=0.005), faults
+        rmse = got["estimate_rmse"]
+        assert rmse == pytest.approx(expected["estimate_rmse"], rel=0.1, abs=0.01), faults

@@ -61,6 +61,10 @@ def _ray_address():
 #: ``--preset`` of the commands that take your own building too.
 BUILDING_HELP = "building: a preset (single_zone, four_zone) or a building spec .json"
 WEATHER_HELP = "weather name or EPW path ('' = Fresno, CA TMY3)"
+POLICIES_HELP = (
+    "what drives the building: onoff (the paper), or a mix of onoff, thermostat, precool, "
+    "random, dqn with day weights, e.g. onoff:4,random:2,dqn:2 (one day per trajectory)"
+)
 
 
 @dataclass
@@ -154,40 +158,50 @@ class CollectSettings:
     k: int = _flag(TrainingData, "k", "history window, minutes")
     stride: int = _flag(TrainingData, "stride", "minutes between samples")
     seed: int = field(default=0, metadata={"help": "seed of the env"})
+    policies: str = _flag(TrainingData, "policies", POLICIES_HELP)
+    qnet: str = field(default="", metadata={"help": "Q-network checkpoint for 'dqn' days"})
     out: Path = field(default=Path("data.pt"), metadata={"help": "output file"})
 
 
 def collect(settings: CollectSettings) -> int:
     from torchrl_hvac.envs import Period, make_building
-    from torchrl_hvac.envs.spec import building_name
+    from torchrl_hvac.envs.spec import building_name, building_zones
     from torchrl_hvac.modules import OnOffController
     from torchrl_hvac.trainers.data import collect as collect_trajectory
-    from torchrl_hvac.trainers.data import save_data, windows
+    from torchrl_hvac.trainers.data import collect_mix, save_data, windows
 
     period = Period(start=settings.start, days=settings.days)
-    env = make_building(
-        settings.preset,
-        settings.backend,
-        period=period,
-        weather=settings.weather or None,
-        seed=settings.seed,
-        step_minutes=1,
-    )
-    try:
-        trajectory = collect_trajectory(env, OnOffController(env.n_zones), period.minutes)
-    finally:
-        env.close()
-    samples = windows(trajectory, k=settings.k, stride=settings.stride)
+    where = {"weather": settings.weather or None, "seed": settings.seed}
+    if settings.policies != "onoff":
+        trajectory = collect_mix(
+            settings.preset,
+            settings.policies,
+            settings.start,
+            settings.days,
+            backend=settings.backend,
+            qnet=settings.qnet or None,
+            **where,
+        )
+    else:
+        env = make_building(
+            settings.preset, settings.backend, period=period, step_minutes=1, **where
+        )
+        try:
+            trajectory = collect_trajectory(env, OnOffController(env.n_zones), period.minutes)
+        finally:
+            env.close()
+    samples = windows(trajectory, k=settings.k, stride=settings.stride).reshape(-1)
     meta = {
         **dataclasses.asdict(settings),
         "preset": building_name(settings.preset),
         "out": str(settings.out),
-        "n_zones": env.n_zones,
+        "n_zones": building_zones(settings.preset),
         "version": torchrl_hvac.__version__,
-        "policy": "onoff",
+        "policy": settings.policies,
     }
     save_data(settings.out, {"trajectory": trajectory, "windows": samples}, meta)
-    print(f"{trajectory.shape[-1] - 1} minutes, {samples.shape[-1]} windows -> {settings.out}")
+    minutes = trajectory.shape.numel() - (trajectory.shape[0] if trajectory.batch_dims > 1 else 1)
+    print(f"{minutes} minutes, {samples.shape[-1]} windows -> {settings.out}")
     return 0
 
 
@@ -851,6 +865,21 @@ class PretrainSettings:
     selector_epochs: int = _flag(SelectorTrainingConfig, "epochs", "selector epochs")
     weather: str = field(default="", metadata={"help": WEATHER_HELP})
     seed: int = field(default=0, metadata={"help": "seed of training (evaluation: seed + 1)"})
+    policies: str = _flag(TrainingData, "policies", POLICIES_HELP)
+    qnet: str = field(
+        default="",
+        metadata={
+            "help": "Q-network checkpoint for 'dqn' days and the DQN-driven measurement week "
+            "('' = the shipped one of an RC preset)"
+        },
+    )
+    open_loop: bool = field(
+        default=False,
+        metadata={
+            "help": "train the paper's pair, which reads the raw sensor window once per "
+            "control step, instead of the closed-loop pair (docs/predictor.md)"
+        },
+    )
 
 
 def pretrain(settings: PretrainSettings) -> int:
@@ -871,16 +900,20 @@ def pretrain(settings: PretrainSettings) -> int:
         weather=settings.weather or None,
         command=command,
         overwrite_shipped=settings.overwrite_shipped,
+        closed_loop=not settings.open_loop,
+        policies=settings.policies,
+        qnet=settings.qnet or None,
     )
     print(
         f"{report['preset']}: predictor RMSE clean (K) "
         + ", ".join(f"{v:.3f}" for v in report["predictor"]["rmse_clean"])
     )
-    for faults in ("iid_p0.3", "continuous_p0.1_d5"):
-        quality = report["selector"][faults]
+    for faults, quality in report["selector"].items():
+        if not isinstance(quality, dict) or "let_through" not in quality:
+            continue
         print(
-            f"{faults}: closer pick "
-            + ", ".join(f"{v:.4f}" for v in quality["closer_pick"])
+            f"{faults}: estimate RMSE (K) "
+            + ", ".join(f"{v:.3f}" for v in quality["estimate_rmse"])
             + "; let through "
             + ", ".join(f"{v:.4f}" for v in quality["let_through"])
         )

@@ -89,6 +89,10 @@ class SelectorConfig:
         offset_c: T_ofs, used to scale absolute temperatures. Defaults to ``22.0``.
         reference: ``"median"`` or ``"fixed"``, as in :class:`PredictorConfig`; proposals are
             measured from the same reference. Defaults to ``"median"``.
+        closed_loop: the selector was trained on closed-loop windows (cleaned histories,
+            :mod:`torchrl_hvac.transforms.closed_loop`), so
+            :func:`~torchrl_hvac.transforms.make_env` runs it there; ``False``: on the raw
+            sensor window, once per step (the paper's stack). Defaults to ``False``.
     """
 
     n_zones: int = 4
@@ -99,6 +103,7 @@ class SelectorConfig:
     stride: int = 2
     offset_c: float = 22.0
     reference: str = "median"
+    closed_loop: bool = False
 
     def __post_init__(self):
         widths = (*self.channels, *self.hidden)
@@ -178,6 +183,9 @@ class TrainingData:
         stride: minutes between windows. Defaults to ``2``.
         eval_start: first day of the measurement week. Defaults to ``"08-01"``.
         eval_days: days measured. Defaults to ``7``.
+        policies: what drives the building on the training days: ``"onoff"`` (the paper),
+            or a mix such as ``"onoff:4,random:2,dqn:2"``
+            (:func:`~torchrl_hvac.trainers.data.collect_mix`). Defaults to ``"onoff"``.
     """
 
     start: str = "07-01"
@@ -186,6 +194,7 @@ class TrainingData:
     stride: int = 2
     eval_start: str = "08-01"
     eval_days: int = 7
+    policies: str = "onoff"
 
 
 @dataclass

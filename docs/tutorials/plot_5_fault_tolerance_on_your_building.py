@@ -55,8 +55,9 @@ print(spec_file.read_text())
 # :func:`~torchrl_hvac.trainers.pretrain.pretrain` collects ON-OFF data on the building
 # (here 2 July days instead of the paper's 8), trains the predictor and the selector, writes
 # ``small_office_predictor.pt`` and ``small_office_selector.pt`` and measures them on an
-# August day the training never saw. With two days of data the predictor is no better than
-# repeating the last reading on clean data; what it is for is the minutes the reading is wrong.
+# August day the training never saw. The pair is trained for the closed-loop history (the
+# default, :mod:`torchrl_hvac.transforms.closed_loop`): the predictor on clean windows, the
+# selector on the windows the closed loop visits when most readings are faulty.
 report = pretrain(office, work / "models", days=2, eval_days=1, selector_epochs=3,
                   predictor_epochs=20, progress=False)
 def rounded(values, digits=3):
@@ -66,8 +67,8 @@ def rounded(values, digits=3):
 predictor = report["predictor"]
 print("predictor RMSE, clean August day (K):", rounded(predictor["rmse_clean"]))
 print("repeating the last reading (K):      ", rounded(predictor["rmse_last_reading"]))
-print("selector under IID p = 0.3, share of picks of the closer proposal:",
-      rounded(report["selector"]["iid_p0.3"]["closer_pick"]))
+print("closed-loop estimate under IID p = 0.3, RMSE (K):",
+      rounded(report["selector"]["iid_p0.3"]["estimate_rmse"]))
 
 # %%
 # A controller

@@ -27,9 +27,13 @@ def test_papers_own_tables_pass_the_papers_claims_where_the_paper_says_so():
     assert not claims[
         "four_zone: FTF's cost under faults stays within +15 % of its fault-free cost"
     ]
-    assert (
-        claims["four_zone: where the Hampel-filter baseline matches FTF (θ within 0.2 pp)"] is None
-    )
+    # The "filter" row is the paper's DQN here: its FTF beats it by far in every column.
+    assert claims[
+        "four_zone: FTF beats the Hampel filter (θ lower by ≥ 0.2 pp, or both ≤ 0.2 %) "
+        "in every faulty column"
+    ]
+    # The paper's own continuous-fault cuts (70–84 %) miss the ≥ 80 % target.
+    assert not claims["four_zone: FTF cuts violations vs DQN by ≥ 80 % at every ϖ ≥ 2"]
 
 
 def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):

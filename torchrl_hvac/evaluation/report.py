@@ -57,6 +57,8 @@ def build_tables(records: dict[str, dict], presets=PRESETS) -> dict:
                     "energy_kwh": [r["energy_kwh"] for r in rows],
                     "discomfort_kh": [r["discomfort_kh"] for r in rows],
                 }
+                if all("estimator" in r for r in rows):
+                    controllers[controller]["estimator"] = [r["estimator"] for r in rows]
             tables[TABLE_NAMES[table, preset]] = {
                 "x_name": x_name,
                 "x": list(xs),
@@ -103,6 +105,11 @@ def _table_markdown(name: str, ours: dict, paper: dict | None) -> list[str]:
             lines.append(f"| {LABELS[controller]} | {label} (%) | {cells} |")
         cells = " | ".join(f"{c:.1f}" for c in values["cost"])
         lines.append(f"| {LABELS[controller]} | cost ($) | {cells} |")
+    for controller in ("dqn", "ftf", "filter"):
+        errors = ours["controllers"][controller].get("estimator")
+        if errors:
+            cells = " | ".join(f"{_mean(e['estimate_rmse']):.2f}" for e in errors)
+            lines.append(f"| {LABELS[controller]} | read − truth RMSE (K) | {cells} |")
     for controller in ("ftf", "filter"):
         cells = " | ".join(
             _fmt(reduction_pct(d, f), 1) + " %"
@@ -133,8 +140,10 @@ def _table_markdown(name: str, ours: dict, paper: dict | None) -> list[str]:
 
 
 def check_claims(tables: dict) -> list[tuple[str, bool | None, str]]:
-    """The issue's claims, each ``(claim, holds, the numbers)``; ``holds`` is ``None`` for a
-    statement of fact rather than a target (where the robust filter matches FTF)."""
+    """The issues' claims, each ``(claim, holds, the numbers)``: the paper's shape (FTF cuts
+    violations, costs about what the DQN costs) at the targets of the fault-tolerance issue
+    (≥ 80 % fewer violations under IID and continuous faults, ≤ 1 % cost and ≤ 0.2 pp of θ
+    without faults, better than a Hampel filter)."""
     claims = []
     for preset in PRESETS:
         iid = tables[f"iid_{preset}"]["controllers"]
@@ -156,8 +165,8 @@ def check_claims(tables: dict) -> list[tuple[str, bool | None, str]]:
         ][2:]
         claims.append(
             (
-                f"{preset}: FTF cuts violations vs DQN by ≥ 50 % at every ϖ ≥ 2",
-                all(c is not None and c >= 50 for c in cuts),
+                f"{preset}: FTF cuts violations vs DQN by ≥ 80 % at every ϖ ≥ 2",
+                all(c is not None and c >= 80 for c in cuts),
                 ", ".join(_fmt(c, 1) for c in cuts) + " %",
             )
         )
@@ -165,8 +174,8 @@ def check_claims(tables: dict) -> list[tuple[str, bool | None, str]]:
         dqn_theta, ftf_theta = _mean(iid["dqn"]["theta"][0]), _mean(iid["ftf"]["theta"][0])
         claims.append(
             (
-                f"{preset}: without faults FTF costs ≤ 2 % more than DQN and adds ≤ 0.2 pp of θ",
-                ftf_cost <= 1.02 * dqn_cost and ftf_theta - dqn_theta <= 0.2,
+                f"{preset}: without faults FTF costs ≤ 1 % more than DQN and adds ≤ 0.2 pp of θ",
+                ftf_cost <= 1.01 * dqn_cost and ftf_theta - dqn_theta <= 0.2,
                 f"cost {dqn_cost:.1f} → {ftf_cost:.1f} $, θ {dqn_theta:.2f} → {ftf_theta:.2f} %",
             )
         )
@@ -179,6 +188,18 @@ def check_claims(tables: dict) -> list[tuple[str, bool | None, str]]:
                 f"worst {100 * worst:+.1f} %",
             )
         )
+        errors = iid["ftf"].get("estimator")
+        if errors and "predicted_rmse" in errors[0]:
+            predicted = _mean(errors[0]["predicted_rmse"])
+            last = _mean(errors[0]["last_minute_rmse"])
+            claims.append(
+                (
+                    f"{preset}: on FTF's own fault-free August, the predictor is within "
+                    "0.15 K RMSE and no worse than the newest minute of its window",
+                    predicted <= 0.15 and predicted <= last,
+                    f"predictor {predicted:.3f} K, newest minute {last:.3f} K",
+                )
+            )
         onoff_cost, onoff_theta = iid["onoff"]["cost"][0], _mean(iid["onoff"]["theta"][0])
         claims.append(
             (
@@ -192,17 +213,19 @@ def check_claims(tables: dict) -> list[tuple[str, bool | None, str]]:
         columns += [(f"ϖ={x:g}", "continuous") for x in TABLES["continuous"][1][1:]]
         ftf_mean = [_mean(t) for t in iid["ftf"]["theta"][1:] + cont["ftf"]["theta"][1:]]
         filt_mean = [_mean(t) for t in iid["filter"]["theta"][1:] + cont["filter"]["theta"][1:]]
-        matched = [
+        # FTF must beat the filter by 0.2 pp of θ, unless both are already under 0.2 %.
+        missed = [
             name
             for (name, _), f, g in zip(columns, filt_mean, ftf_mean, strict=True)
-            if f <= g + 0.2
+            if not (g <= f - 0.2 or (f <= 0.2 and g <= 0.2))
         ]
         claims.append(
             (
-                f"{preset}: where the Hampel-filter baseline matches FTF (θ within 0.2 pp)",
-                None,
-                f"{len(matched)} of {len(columns)} faulty columns: "
-                + (", ".join(matched) or "none"),
+                f"{preset}: FTF beats the Hampel filter (θ lower by ≥ 0.2 pp, or both ≤ 0.2 %) "
+                "in every faulty column",
+                not missed,
+                f"{len(columns) - len(missed)} of {len(columns)} columns"
+                + (f"; not at {', '.join(missed)}" if missed else ""),
             )
         )
     return claims
@@ -231,8 +254,12 @@ def write_report(out: Path, results: dict) -> Path:
         "",
         "θ: share of minutes the *true* zone temperature is outside 19–24 °C (mean ± std over "
         "replicas); cost: August electricity cost. DQN reads the raw sensor; FTF is the same "
-        "DQN behind the predictor and the selector; DQN + Hampel is the same DQN behind a "
-        "Hampel outlier filter; ON-OFF is the per-minute thermostat on the raw sensor. The "
+        "DQN behind the predictor and the selector (on the closed-loop history when the "
+        "selector was trained for it: both every minute, on a window of their own estimates); "
+        "DQN + Hampel is the same DQN behind a "
+        "Hampel outlier filter; ON-OFF is the per-minute thermostat on the raw sensor. "
+        "Read − truth RMSE: the temperature the controller acted on at each control step "
+        "against the true one, mean over zones (for DQN, the raw reading). The "
         "paper's rows come from its EnergyPlus buildings in Riverside, CA (Tables 3–6); ours "
         f"are our {backend} buildings in Fresno, CA, so compare shapes, not absolute values.",
         "",

@@ -47,7 +47,8 @@ from torchrl_hvac import keys
 from torchrl_hvac._io import progress_bar
 from torchrl_hvac.configs import MPCConfig, RuleConfig
 from torchrl_hvac.envs import BuildingSpec, Period, make_building
-from torchrl_hvac.envs.spec import building_name, building_zones, resolve_building
+from torchrl_hvac.envs.spec import building_name, resolve_building
+from torchrl_hvac.trainers.dqn import actor_from_qnet, qnet_env_options
 from torchrl_hvac.transforms import (
     DropMinuteSeries,
     FaultModel,
@@ -156,7 +157,7 @@ def _policy_env(
             "none (evaluate the rules, dqn, ftf or filter on it)"
         )
     if not controller.startswith("mpc"):
-        building = {**_qnet_building(parts.get("qnet"), preset), **building}
+        building = {**qnet_env_options(parts.get("qnet"), preset), **building}
     env = make_env(preset, backend, faults=list(faults), **where, **extra, **building)
     steps = period.minutes // env.base_env.step_minutes
     if controller.startswith("mpc"):
@@ -164,23 +165,7 @@ def _policy_env(
 
         model = make_building(preset, "rc", period=period, weather=env.base_env.weather, **building)
         return env, MPCController(model, config=mpc, step_minutes=env.base_env.step_minutes), steps
-    from torchrl_hvac.trainers.dqn import actor_from_qnet
-
     return env, actor_from_qnet(parts.get("qnet"), env), steps
-
-
-def _qnet_building(qnet: nn.Module, preset: str | BuildingSpec) -> dict:
-    """The observation and airflow levels the Q-network was trained with: ``make_env``
-    options (a checkpoint from before they were recorded observes the paper's state)."""
-    config = qnet.config
-    n_zones = building_zones(preset)
-    levels = round(config.n_actions ** (1.0 / n_zones))
-    if levels**n_zones != config.n_actions:
-        raise ValueError(
-            f"the Q-network has {config.n_actions} actions, which is no number of airflow "
-            f"levels for {building_name(preset)}'s {n_zones} zones"
-        )
-    return {"features": getattr(config, "features", "paper"), "airflow_levels": levels}
 
 
 def _rule(controller: str, env, rules: RuleConfig):
@@ -246,7 +231,9 @@ def evaluate(
     Returns:
         ``theta`` (θ per zone, %), ``theta_std``, ``theta_mean`` (over zones), ``cost`` ($),
         ``cost_std``, ``energy_kwh``, ``discomfort_kh`` (per zone, K·h), all means over
-        replicas, and ``per_replica`` values.
+        replicas, and ``per_replica`` values; for a controller on the
+        :func:`~torchrl_hvac.transforms.make_env` stack also ``estimator``
+        (:class:`EstimateErrors`: how far what the controller read was from the truth).
 
     Examples:
         >>> from torchrl_hvac.envs import Period
@@ -301,11 +288,16 @@ def evaluate(
     )
     try:
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            rollout, last = _run(env, policy, steps, keep=trajectory, advance=bar.update)
+            errors = EstimateErrors()
+            rollout, last = _run(
+                env, policy, steps, keep=trajectory, advance=bar.update, errors=errors
+            )
     finally:
         bar.close()
         env.close()  # EnergyPlus and FMU buildings hold processes and libraries
     out = summarize(last)
+    if errors.steps:
+        out["estimator"] = errors.summary()
     if trajectory:
         out["trajectory"] = rollout
     return out
@@ -407,13 +399,48 @@ def evaluate_bound(
     return result
 
 
-def _run(env, policy, steps: int, *, keep: bool, advance=None, first=None):
+class EstimateErrors:
+    """Accumulates, at every control step of a run, how far the controller's estimate, the
+    predictor's proposal and the window's newest minute (persistence: the previous minute's
+    reading, or its cleaned estimate on the closed-loop history) are from the true
+    temperature: the estimator's quality on the controller's own states."""
+
+    def __init__(self):
+        self.steps, self.sums = 0, {}
+
+    def add(self, step) -> None:
+        truth = step.get(keys.TRUE_TEMPERATURE, None)
+        estimate = step.get(keys.ESTIMATE_TEMPERATURE, None)
+        if truth is None or estimate is None:
+            return
+        n = truth.shape[-1]
+        values = {
+            "estimate_rmse": estimate,
+            "predicted_rmse": step.get(keys.PROPOSAL_PREDICTED, None),
+        }
+        history = step.get(keys.HISTORY_STATES, None)
+        if history is not None:
+            values["last_minute_rmse"] = history[..., -1, 1 : 1 + n]
+        for name, value in values.items():
+            if value is not None:
+                error = (value.double() - truth.double()).pow(2).reshape(-1, n).mean(0)
+                self.sums[name] = self.sums.get(name, 0.0) + error
+        self.steps += 1
+
+    def summary(self) -> dict:
+        """RMSE per zone (K) over the run's control steps and replicas, and ``steps``."""
+        out = {name: (total / self.steps).sqrt().tolist() for name, total in self.sums.items()}
+        return {**out, "steps": self.steps}
+
+
+def _run(env, policy, steps: int, *, keep: bool, advance=None, first=None, errors=None):
     """``steps`` steps of ``policy`` on ``env``: ``(rollout or None, the last step's "next")``.
 
     The rollout is what ``env.rollout(steps, policy, break_when_any_done=False)`` returns;
     without ``keep`` nothing is stored, since only the final KPIs matter (a month at T = 1 is
     GBs). ``advance(1)`` is called after each step (a progress bar's ``update``), if given;
-    ``first``, if given, is the RC state the reset must land on (checked).
+    ``first``, if given, is the RC state the reset must land on (checked); ``errors``, an
+    :class:`EstimateErrors`, sees every step.
     """
     td, kept = env.reset(), []
     if first is not None and not torch.equal(env.base_env.state_c, first):
@@ -423,6 +450,8 @@ def _run(env, policy, steps: int, *, keep: bool, advance=None, first=None):
             out, td = env.step_and_maybe_reset(policy(td))
         else:
             out = env.step(policy(td))  # no reset after the last step
+        if errors is not None:
+            errors.add(out.get("next"))
         if keep:
             kept.append(out.clone(False))
         if advance is not None:

@@ -9,12 +9,18 @@ from torchrl_hvac.modules.networks import (
     SelectorConfig,
     SelectorNet,
 )
-from torchrl_hvac.modules.rules import ConstantController, OnOffController, PrecoolController
+from torchrl_hvac.modules.rules import (
+    ConstantController,
+    OnOffController,
+    PrecoolController,
+    RandomAirflowController,
+)
 
 __all__ = [
     "ConstantController",
     "OnOffController",
     "PrecoolController",
+    "RandomAirflowController",
     "PredictorConfig",
     "PredictorNet",
     "QNet",

@@ -170,3 +170,63 @@ class ConstantController(TensorDictModule):
         if level < 0:
             raise ValueError(f"ConstantController level must be >= 0, got {level}")
         super().__init__(_Constant(int(level)), in_keys=[keys.AIRFLOW], out_keys=[keys.ACTION])
+
+
+class _RandomHold(nn.Module):
+    def __init__(self, levels: int, hold_minutes: tuple[int, int], seed: int):
+        super().__init__()
+        self.levels, self.hold_minutes = levels, hold_minutes
+        self.generator = torch.Generator().manual_seed(seed)
+        self.level, self.left = None, None
+
+    def forward(self, airflow: torch.Tensor) -> torch.Tensor:
+        if self.level is None or self.level.shape != airflow.shape:
+            self.level = torch.zeros(airflow.shape, dtype=torch.int64)
+            self.left = torch.zeros(airflow.shape, dtype=torch.int64)
+        redraw = self.left <= 0
+        if redraw.any():
+            shape = airflow.shape
+            level = torch.randint(0, self.levels, shape, generator=self.generator)
+            low, high = self.hold_minutes
+            hold = torch.randint(low, high + 1, shape, generator=self.generator)
+            self.level = torch.where(redraw, level, self.level)
+            self.left = torch.where(redraw, hold, self.left)
+        self.left = self.left - 1
+        return self.level.clone()
+
+
+class RandomAirflowController(TensorDictModule):
+    """Exploratory data collection: each zone holds a random airflow level for a random
+    number of minutes, then draws again — states no thermostat visits (long cooling below
+    the band, long drifts above it), so a predictor trained on them has seen the airflow act.
+
+    Call it once per simulated minute (a per-minute env); it keeps its draws itself, from its
+    own seeded generator. It reads ``("hvac","airflow")`` for the shape and writes
+    ``"action"``.
+
+    Keyword Args:
+        levels: number of airflow levels, 0 (off) to ``levels - 1``. Defaults to ``2``.
+        hold_minutes: ``(fewest, most)`` minutes a level is held. Defaults to ``(5, 60)``.
+        seed: seeds the draws. Defaults to ``0``.
+
+    Examples:
+        >>> import torch
+        >>> from torchrl_hvac.modules import RandomAirflowController
+        >>> from tensordict import TensorDict
+        >>> policy = RandomAirflowController(hold_minutes=(3, 3))
+        >>> td = TensorDict({("hvac", "airflow"): torch.zeros(1, 2)}, [1])
+        >>> actions = [policy(td)["action"].clone() for _ in range(6)]
+        >>> all(torch.equal(actions[0], a) for a in actions[:3])  # held 3 minutes
+        True
+    """
+
+    def __init__(self, *, levels: int = 2, hold_minutes: tuple[int, int] = (5, 60), seed: int = 0):
+        low, high = (int(v) for v in hold_minutes)
+        if levels < 2 or not 1 <= low <= high:
+            raise ValueError(
+                f"RandomAirflowController needs levels >= 2 and 1 <= fewest <= most hold "
+                f"minutes, got levels={levels}, hold_minutes={hold_minutes}"
+            )
+        super().__init__(
+            _RandomHold(levels, (low, high), seed), in_keys=[keys.AIRFLOW], out_keys=[keys.ACTION]
+        )

@@ -14,13 +14,26 @@ operation with k = 20 and s = 2, gives 11,520 / 2 = 5,760 samples.
 
 from __future__ import annotations
 
+import datetime
 from pathlib import Path
 
 import torch
 from tensordict import TensorDict, TensorDictBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_hvac import keys
 from torchrl_hvac._io import atomic_write, progress_bar, read_torch
+from torchrl_hvac.configs import RuleConfig
+from torchrl_hvac.envs import Period, make_building
+from torchrl_hvac.envs.period import MINUTES_PER_DAY, day_of_year
+from torchrl_hvac.modules import (
+    OnOffController,
+    PrecoolController,
+    RandomAirflowController,
+)
+from torchrl_hvac.modules.checkpoint import load_checkpoint
+from torchrl_hvac.trainers.dqn import actor_from_qnet, qnet_env_options
+from torchrl_hvac.transforms import make_env
 from torchrl_hvac.transforms.faults import SensorFault
 from torchrl_hvac.transforms.history import (
     FALLBACK_TEMPERATURE_C,
@@ -228,3 +241,193 @@ def load_data(path: str | Path) -> tuple[dict[str, TensorDictBase], dict]:
             f"{str(path)!r} is not a torchrl-hvac data file: bad or missing entry {err}"
         ) from None
     return data, payload["meta"]
+
+
+#: The per-minute entries every trajectory of a policy mix carries (what the predictor, the
+#: selector and the ARX model read): the keys a control step's ``("minutes", ...)`` series
+#: and a per-minute env share.
+MIX_KEYS = (
+    keys.SENSOR_TEMPERATURE,
+    keys.SENSOR_FAULT,
+    keys.TRUE_TEMPERATURE,
+    keys.AIRFLOW,
+    keys.OUTDOOR_TEMPERATURE,
+    keys.SOLAR_IRRADIANCE,
+    keys.HOUR_OF_DAY,
+)
+#: The policies a training-data mix draws from (:func:`collect_mix`): the paper's ON-OFF
+#: thermostat, the band-edge thermostat and the pre-cooling schedule (every minute), random
+#: airflow held 5–60 minutes per zone (every minute), and the DQN (every control step).
+POLICIES = ("onoff", "thermostat", "precool", "random", "dqn")
+
+
+def parse_policy_mix(text: str) -> dict[str, float]:
+    """``"onoff:4,random:2,dqn:2"`` (or ``"onoff"``) as ``{policy: weight}``.
+
+    Examples:
+        >>> from torchrl_hvac.trainers.data import parse_policy_mix
+        >>> parse_policy_mix("onoff:2,random")
+        {'onoff': 2.0, 'random': 1.0}
+    """
+    mix: dict[str, float] = {}
+    for part in str(text).split(","):
+        name, _, weight = part.strip().partition(":")
+        if name not in POLICIES:
+            raise ValueError(
+                f"unknown data policy {name!r} in {text!r}; expected names of {POLICIES}, "
+                "each with an optional :weight"
+            )
+        try:
+            value = float(weight) if weight else 1.0
+        except ValueError:
+            value = float("nan")
+        if not value > 0 or name in mix:
+            raise ValueError(
+                f"each policy of a data mix appears once with a weight > 0, got {part!r} in "
+                f"{text!r}"
+            )
+        mix[name] = value
+    return mix
+
+
+def day_policies(mix: dict[str, float], days: int) -> list[str]:
+    """Which policy drives each of ``days`` days: the weights' shares of the days (largest
+    remainder), interleaved so that every part of the period — the held-out tail too — sees
+    every policy.
+
+    Examples:
+        >>> from torchrl_hvac.trainers.data import day_policies
+        >>> day_policies({"onoff": 2, "random": 1, "dqn": 1}, 8)
+        ['onoff', 'random', 'dqn', 'onoff', 'onoff', 'random', 'dqn', 'onoff']
+    """
+    total = sum(mix.values())
+    exact = {name: days * weight / total for name, weight in mix.items()}
+    counts = {name: int(share) for name, share in exact.items()}
+    by_remainder = sorted(mix, key=lambda name: counts[name] - exact[name])
+    for name in by_remainder[: days - sum(counts.values())]:
+        counts[name] += 1
+    # Each policy's days sit at the middles of equal shares of the period.
+    slots = [
+        ((j + 0.5) / counts[name], i, name)
+        for i, name in enumerate(mix)
+        for j in range(counts[name])
+    ]
+    return [name for *_, name in sorted(slots)]
+
+
+@torch.no_grad()
+def rollout_minutes(env, policy, steps: int, *, progress: bool = True) -> TensorDictBase:
+    """A control-step policy's run as a per-minute trajectory, like :func:`collect`'s.
+
+    Args:
+        env: a control-step stack that keeps its minutes
+            (:func:`~torchrl_hvac.transforms.make_env` with ``keep_minutes=True``).
+        policy: the controller, e.g. :func:`~torchrl_hvac.trainers.dqn.actor_from_qnet`.
+        steps: control steps.
+
+    Keyword Args:
+        progress: show a progress bar. Defaults to ``True``.
+
+    Returns:
+        ``[*B, steps · T + 1]`` with :data:`MIX_KEYS` and ``("hvac","max_airflow")``: row 0
+        the reset observation, then every simulated minute.
+    """
+    max_airflow = max_airflow_of(env.full_observation_spec[keys.AIRFLOW])
+    td = env.reset()
+    rows = [td.select(*MIX_KEYS).unsqueeze(-1)]
+    for _ in progress_bar(range(int(steps)), desc="rollout", unit="step", progress=progress):
+        out = env.step(policy(td))
+        nxt = out.get("next")
+        minutes = nxt.get(keys.MINUTES, None)
+        if minutes is None:
+            raise ValueError(
+                "rollout_minutes reads each step's minutes: build the env with keep_minutes=True"
+            )
+        rows.append(minutes.select(*MIX_KEYS))
+        td = nxt
+    trajectory = torch.cat(rows, len(env.batch_size)).clone()
+    trajectory.set(keys.MAX_AIRFLOW, max_airflow.unsqueeze(-2).expand(*trajectory.shape, -1))
+    return trajectory
+
+
+def collect_mix(
+    preset,
+    mix: dict[str, float] | str,
+    start: str,
+    days: int,
+    *,
+    seed: int = 0,
+    backend: str = "rc",
+    weather=None,
+    qnet=None,
+    progress: bool = True,
+) -> TensorDictBase:
+    """Training data from a mix of policies: one day per trajectory, each from a reset.
+
+    Args:
+        preset: the building (a preset name or a :class:`~torchrl_hvac.envs.BuildingSpec`).
+        mix: ``{policy: weight}`` or its text (:func:`parse_policy_mix`); the policies are
+            :data:`POLICIES`, the days shared by :func:`day_policies`.
+        start: the first day, MM-DD.
+        days: days in all.
+
+    Keyword Args:
+        seed: day ``i`` runs with seed ``seed + i``. Defaults to ``0``.
+        backend: the simulator. Defaults to ``"rc"``.
+        weather: weather name, EPW path or Weather. Defaults to Fresno, CA TMY3.
+        qnet: the DQN's Q-network (or its checkpoint), needed when the mix has ``"dqn"``.
+        progress: show progress bars. Defaults to ``True``.
+
+    Returns:
+        ``[days, 1441]``: per day, its per-minute trajectory with :data:`MIX_KEYS` and
+        ``("hvac","max_airflow")``, in time order.
+    """
+    mix = parse_policy_mix(mix) if isinstance(mix, str) else dict(mix)
+    if "dqn" in mix and qnet is None:
+        raise ValueError("a data mix with 'dqn' needs the Q-network (qnet=...)")
+    if "dqn" in mix and not isinstance(qnet, torch.nn.Module):
+        qnet, _ = load_checkpoint(qnet, kind="qnet")
+    first = day_of_year(start)
+    trajectories = []
+    for i, policy in enumerate(day_policies(mix, int(days))):
+        day = _REFERENCE_DAY + datetime.timedelta(days=first + i)
+        where = {"period": Period(day.strftime("%m-%d"), 1), "seed": seed + i, "weather": weather}
+        if policy == "dqn":
+            env = make_env(
+                preset, backend, keep_minutes=True, **where, **qnet_env_options(qnet, preset)
+            )
+            try:
+                with set_exploration_type(ExplorationType.DETERMINISTIC):
+                    steps = MINUTES_PER_DAY // env.base_env.step_minutes
+                    actor = actor_from_qnet(qnet, env)
+                    run = rollout_minutes(env, actor, steps, progress=progress)
+            finally:
+                env.close()
+        else:
+            env = make_building(preset, backend, step_minutes=1, **where)
+            try:
+                rule = _data_rule(policy, env.n_zones, env.config.airflow_levels, seed + i)
+                run = collect(env, rule, MINUTES_PER_DAY, progress=progress)
+            finally:
+                env.close()
+            run = run.select(*MIX_KEYS, keys.MAX_AIRFLOW)
+        trajectories.append(run)
+    return torch.stack(trajectories)
+
+
+#: Day 0 of the calendar :func:`collect_mix` counts its days from (a non-leap year).
+_REFERENCE_DAY = datetime.date(2021, 1, 1)
+
+
+def _data_rule(policy: str, n_zones: int, levels: int, seed: int):
+    """The per-minute policy ``policy`` of :data:`POLICIES` (all but ``"dqn"``)."""
+    if policy == "onoff":
+        return OnOffController(n_zones, levels=levels)
+    if policy == "thermostat":
+        rules = RuleConfig()
+        return OnOffController(
+            n_zones, on_above=rules.on_above_c, off_below=rules.off_below_c, levels=levels
+        )
+    if policy == "precool":
+        return PrecoolController(n_zones, levels=levels)
+    return RandomAirflowController(levels=levels, seed=seed)

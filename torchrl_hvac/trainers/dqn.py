@@ -35,6 +35,7 @@ from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 from torchrl_hvac import _io, keys
 from torchrl_hvac.configs import COLLECTORS, LOGGERS, DQNConfig  # noqa: F401  (re-exported)
 from torchrl_hvac.envs import Period
+from torchrl_hvac.envs.spec import building_name, building_zones
 from torchrl_hvac.modules.checkpoint import load_checkpoint, save_checkpoint
 from torchrl_hvac.modules.networks import QNet, QNetConfig, seeded
 from torchrl_hvac.transforms.pipeline import make_env
@@ -370,3 +371,18 @@ def train_dqn(config: DQNConfig | None = None) -> DQNResult:
         "wall_time_s": time.perf_counter() - started,
     }
     return DQNResult(actor=actor, metrics=metrics)
+
+
+def qnet_env_options(qnet: torch.nn.Module, preset) -> dict:
+    """The observation and airflow levels the Q-network was trained with, as
+    :func:`~torchrl_hvac.transforms.make_env` options for ``preset`` (a checkpoint from
+    before they were recorded observes the paper's state)."""
+    config = qnet.config
+    n_zones = building_zones(preset)
+    levels = round(config.n_actions ** (1.0 / n_zones))
+    if levels**n_zones != config.n_actions:
+        raise ValueError(
+            f"the Q-network has {config.n_actions} actions, which is no number of airflow "
+            f"levels for {building_name(preset)}'s {n_zones} zones"
+        )
+    return {"features": getattr(config, "features", "paper"), "airflow_levels": levels}

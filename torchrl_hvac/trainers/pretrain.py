@@ -12,7 +12,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from torchrl_hvac import keys
+from torchrl_hvac import _io, keys
+from torchrl_hvac import pretrained as shipped
 from torchrl_hvac._io import versions, write_json
 from torchrl_hvac.configs import TrainingData
 from torchrl_hvac.envs import BuildingSpec, Period, make_building
@@ -24,7 +25,8 @@ from torchrl_hvac.modules import (
     load_checkpoint,
     save_checkpoint,
 )
-from torchrl_hvac.trainers.data import collect, windows
+from torchrl_hvac.trainers.closed_loop import closed_loop_report, closed_loop_windows
+from torchrl_hvac.trainers.data import collect, collect_mix, windows
 from torchrl_hvac.trainers.predictor import (
     PredictorTrainingConfig,
     predictor_rmse,
@@ -42,6 +44,16 @@ EVAL_START = TrainingData.eval_start
 #:
 #: :meta hide-value:
 SHIPPED = Path(__file__).resolve().parent.parent / "pretrained"
+#: How :func:`pretrain` departs from the paper's training when ``closed_loop``: the predictor
+#: sees clean windows (its history is cleaned at run time, so it may lean on the last minute);
+#: the selector trains on closed-loop windows every fourth minute (17,280 for the paper's 8
+#: days: six fault settings from clean to p = 0.9), its extra readings faulty with p = 0.5.
+#: docs/predictor.md has the measurements.
+CLOSED_LOOP_TRAINING = {
+    "predictor": {"fault_p": 0.0},
+    "windows": {"stride": 4},
+    "selector": {"fault_p": 0.5},
+}
 
 
 def pretrain(
@@ -59,6 +71,9 @@ def pretrain(
     command: str = "",
     progress: bool = True,
     overwrite_shipped: bool = False,
+    closed_loop: bool = True,
+    policies: str = TrainingData.policies,
+    qnet=None,
 ) -> dict:
     """Trains and measures ``preset``'s predictor and selector; writes them under ``out``.
 
@@ -85,6 +100,19 @@ def pretrain(
         progress: show progress bars. Defaults to ``True``.
         overwrite_shipped: allow ``out`` to be the package's own ``pretrained`` folder
             (``make pretrained`` does). Defaults to ``False``.
+        closed_loop: train the pair for the closed-loop history
+            (:mod:`torchrl_hvac.transforms.closed_loop`): the predictor on clean windows, the
+            selector on the windows the closed loop visits (:data:`CLOSED_LOOP_TRAINING`),
+            both measured in closed loop; ``False``: the paper's pair for the raw sensor
+            window (predictor under P_pre = 0.1 faults, the paper's selector pairs).
+            Defaults to ``True``.
+        policies: what drives the building on the training days, a mix as
+            ``"onoff:4,random:2,dqn:2"`` (:func:`~torchrl_hvac.trainers.data.collect_mix`,
+            one day per trajectory); ``"onoff"`` is the paper's ON-OFF run over the whole
+            period. Defaults to ``"onoff"``.
+        qnet: the DQN (a Q-network or its checkpoint) for ``"dqn"`` in ``policies``, and to
+            measure the pair on an August week the DQN drives; ``None``: the shipped one of
+            a preset on the RC backend, if there is one. Defaults to ``None``.
 
     Raises:
         ValueError: if ``out`` is the shipped weights' folder and ``overwrite_shipped`` is not
@@ -101,11 +129,27 @@ def pretrain(
     if isinstance(preset, BuildingSpec):
         backend = preset.backend
     started = time.perf_counter()
+    if qnet is None and isinstance(preset, str) and backend == "rc":
+        if preset in shipped.available():
+            qnet = shipped.load(preset, "qnet")
     runs = {}
     for run, period, run_seed in (
         ("train", Period(start=start, days=days), seed),
         ("eval", Period(start=EVAL_START, days=eval_days), seed + 1),
     ):
+        if run == "train" and policies != "onoff":
+            runs[run] = collect_mix(
+                preset,
+                policies,
+                start,
+                days,
+                seed=seed,
+                backend=backend,
+                weather=weather,
+                qnet=qnet,
+                progress=progress,
+            )
+            continue
         env = make_building(
             preset, backend, period=period, weather=weather, seed=run_seed, step_minutes=1
         )
@@ -115,7 +159,20 @@ def pretrain(
             )
         finally:
             env.close()
-    train = windows(runs["train"])
+    if qnet is not None:
+        _io.stage(progress, "an August week the DQN drives, to measure the pair on", "pretrain")
+        runs["eval_dqn"] = collect_mix(
+            preset,
+            "dqn",
+            EVAL_START,
+            eval_days,
+            seed=seed + 1,
+            backend=backend,
+            weather=weather,
+            qnet=qnet,
+            progress=progress,
+        )
+    train = windows(runs["train"]).reshape(-1)
     k, features = train.get(keys.HISTORY_STATES).shape[-2:]
     n_zones = (features - 2) // 2
     predictor = train_predictor(
@@ -125,19 +182,33 @@ def pretrain(
             epochs=predictor_epochs,
             seed=seed,
             progress=progress,
+            **(CLOSED_LOOP_TRAINING["predictor"] if closed_loop else {}),
         ),
     )
+    if closed_loop:
+        stage = "selector data: the closed loop played over the training days"
+        _io.stage(progress, stage, "pretrain")
+        selector_data = closed_loop_windows(
+            predictor.net, runs["train"], k=k, seed=seed, **CLOSED_LOOP_TRAINING["windows"]
+        )
     selector = train_selector(
-        train,
+        selector_data if closed_loop else train,
         SelectorTrainingConfig(
-            network=SelectorConfig(n_zones, k),
+            network=SelectorConfig(n_zones, k, closed_loop=closed_loop),
             epochs=selector_epochs,
             seed=seed,
             progress=progress,
+            **(CLOSED_LOOP_TRAINING["selector"] if closed_loop else {}),
         ),
-        predictor=predictor.net,
+        predictor=None if closed_loop else predictor.net,
     )
-    meta = {"preset": name, "backend": backend, "command": command, "versions": versions()}
+    meta = {
+        "preset": name,
+        "backend": backend,
+        "closed_loop": closed_loop,
+        "command": command,
+        "versions": versions(),
+    }
     if isinstance(preset, BuildingSpec):
         meta["building"] = {"model": preset.model, "options": preset.options}
     paths = {
@@ -146,31 +217,53 @@ def pretrain(
     }
     # Measure what was written (float16 weights), not the in-memory float32 nets.
     loaded = {part: load_checkpoint(path, kind=part)[0] for part, path in paths.items()}
-    evaluation = windows(runs["eval"])
-    last_reading = evaluation.get(keys.HISTORY_STATES)[:, -1, 1 : 1 + n_zones]
+    quality = closed_loop_report if closed_loop else selection_report
     report = {
         **meta,
-        "train": {"start": start, "days": days, "seed": seed, "windows": len(train)},
+        "train": {
+            "start": start,
+            "days": days,
+            "seed": seed,
+            "windows": len(train),
+            "policies": policies,
+        },
         "eval": {"start": EVAL_START, "days": eval_days, "seed": seed + 1},
         "predictor": {
-            "rmse_clean": predictor_rmse(loaded["predictor"], evaluation).tolist(),
-            "rmse_iid_p0.1": predictor_rmse(
-                loaded["predictor"], evaluation, fault_p=0.1, seed=seed + 1
-            ).tolist(),
-            "rmse_last_reading": (last_reading - evaluation.get(keys.TRUE_TEMPERATURE))
-            .pow(2)
-            .mean(0)
-            .sqrt()
-            .tolist(),
+            **_predictor_numbers(loaded["predictor"], runs["eval"], seed + 1),
             "training": {k: v for k, v in predictor.metrics.items() if k != "train/loss"},
         },
         "selector": {
-            **selection_report(loaded["selector"], loaded["predictor"], runs["eval"], k, seed + 1),
+            **quality(loaded["selector"], loaded["predictor"], runs["eval"], k, seed + 1),
             "training": {
                 k: v for k, v in selector.metrics.items() if k not in ("train/loss", "val/loss")
             },
         },
-        "wall_time_s": time.perf_counter() - started,
     }
+    if "eval_dqn" in runs:
+        # The same week, driven by the DQN: the states the pair meets under control.
+        report["dqn_week"] = {
+            "predictor": _predictor_numbers(loaded["predictor"], runs["eval_dqn"], seed + 1),
+            "selector": quality(
+                loaded["selector"], loaded["predictor"], runs["eval_dqn"], k, seed + 1
+            ),
+        }
+    report["wall_time_s"] = time.perf_counter() - started
     write_json(out / f"{name}.json", report)
     return report
+
+
+def _predictor_numbers(predictor, trajectory, seed: int) -> dict[str, list[float]]:
+    """Predictor RMSE per zone on a clean trajectory's windows (one or a day's batch): clean,
+    with IID faults p = 0.1 in the window, and the last reading's (persistence)."""
+    evaluation = windows(trajectory).reshape(-1)
+    n = evaluation.get(keys.TRUE_TEMPERATURE).shape[-1]
+    last_reading = evaluation.get(keys.HISTORY_STATES)[:, -1, 1 : 1 + n]
+    return {
+        "rmse_clean": predictor_rmse(predictor, evaluation).tolist(),
+        "rmse_iid_p0.1": predictor_rmse(predictor, evaluation, fault_p=0.1, seed=seed).tolist(),
+        "rmse_last_reading": (last_reading - evaluation.get(keys.TRUE_TEMPERATURE))
+        .pow(2)
+        .mean(0)
+        .sqrt()
+        .tolist(),
+    }

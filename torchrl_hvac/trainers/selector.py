@@ -20,6 +20,13 @@ selector that case, so given a predictor :func:`train_selector` adds ``predicted
 pairs per window: (raw reading under P_sel IID faults, the predictor's output on the faulty
 history), labelled the same way. ``predicted_pairs=0`` (or no predictor) trains the paper's
 pairs only; docs/predictor.md measures both.
+
+A selector for the closed-loop history (``SelectorConfig(closed_loop=True)``) trains on the
+windows the closed loop visits (:func:`~torchrl_hvac.trainers.closed_loop.closed_loop_windows`,
+which carry the cleaned history, the minute's reading and the closed loop's prediction) instead
+of the paper's pairs: per window, the recorded (reading, prediction) pair and
+``predicted_pairs − 1`` more with the reading redrawn as a fault with probability P_sel, the
+history as recorded (a cleaned window has no faults to add).
 """
 
 from __future__ import annotations
@@ -60,6 +67,30 @@ class SelectorPairs:
 def closer_label(first: torch.Tensor, second: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
     """1 where ``second`` is strictly closer to ``truth`` than ``first``, else 0."""
     return ((second - truth).abs() < (first - truth).abs()).long()
+
+
+def closed_loop_pairs(
+    samples: TensorDictBase, config: SelectorTrainingConfig, generator: torch.Generator
+) -> SelectorPairs:
+    """One epoch's pairs from closed-loop windows ``[L]`` (see the module docstring)."""
+    history = samples.get(keys.HISTORY_STATES)
+    truth = samples.get(keys.TRUE_TEMPERATURE)
+    predicted = samples.get(keys.PROPOSAL_PREDICTED)
+    span = config.fault_high_c - config.fault_low_c
+    firsts = [samples.get(keys.SENSOR_TEMPERATURE)]
+    for _ in range(max(config.predicted_pairs, 1) - 1):
+        draw = config.fault_low_c + span * torch.rand(truth.shape, generator=generator)
+        faulty = torch.rand(truth.shape, generator=generator) < config.fault_p
+        firsts.append(torch.where(faulty, draw, truth))
+    replicas = len(firsts)
+    first = torch.cat(firsts)
+    second = predicted.repeat(replicas, 1)
+    return SelectorPairs(
+        history.repeat(replicas, 1, 1),
+        first,
+        second,
+        closer_label(first, second, truth.repeat(replicas, 1)),
+    )
 
 
 def make_pairs(
@@ -145,7 +176,10 @@ def train_selector(
 
     Keyword Args:
         predictor: a trained predictor for the run-time pairs. Defaults to ``None`` (the
-            paper's three pair types only).
+            paper's three pair types only). A closed-loop selector
+            (``config.network.closed_loop``) needs none: its ``samples`` come from
+            :func:`~torchrl_hvac.trainers.closed_loop.closed_loop_windows` and carry the
+            predictions.
 
     Returns:
         The network with the best held-out loss and its metrics, ``train/loss``, ``val/loss``
@@ -178,21 +212,32 @@ def train_selector(
     generator = torch.Generator().manual_seed(config.seed)
     net = seeded(lambda: SelectorNet(network), config.seed)
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
-    val_pairs = make_pairs(
-        histories[split:],
-        labels[split:],
-        config,
-        torch.Generator().manual_seed(config.seed + 1),
-        predictor,
-    )
-    pairs_per_epoch = split * (
-        2 * config.normal_pairs
-        + config.faulty_pairs
-        + (config.predicted_pairs if predictor is not None else 0)
-    )
+    if network.closed_loop:
+        if keys.PROPOSAL_PREDICTED not in samples.keys(True):
+            raise ValueError(
+                "a closed-loop selector trains on closed_loop_windows(...) samples, which "
+                f"carry {keys.PROPOSAL_PREDICTED}; these windows do not"
+            )
+
+        def pairs_of(rows: slice, gen: torch.Generator) -> SelectorPairs:
+            return closed_loop_pairs(samples[rows], config, gen)
+
+        per_window = max(config.predicted_pairs, 1)
+    else:
+
+        def pairs_of(rows: slice, gen: torch.Generator) -> SelectorPairs:
+            return make_pairs(histories[rows], labels[rows], config, gen, predictor)
+
+        per_window = (
+            2 * config.normal_pairs
+            + config.faulty_pairs
+            + (config.predicted_pairs if predictor is not None else 0)
+        )
+    val_pairs = pairs_of(slice(split, None), torch.Generator().manual_seed(config.seed + 1))
+    pairs_per_epoch = split * per_window
 
     def run_epoch(epoch: int, advance) -> dict[str, float]:
-        pairs = make_pairs(histories[:split], labels[:split], config, generator, predictor)
+        pairs = pairs_of(slice(None, split), generator)
         net.train()
         total = 0.0
         for batch in torch.randperm(len(pairs), generator=generator).split(config.batch_size):
@@ -231,7 +276,8 @@ def train_selector(
         "train_windows": split,
         "val_windows": len(samples) - split,
         "pairs_per_window": len(val_pairs) // (len(samples) - split),
-        "predicted_pairs": predictor is not None and config.predicted_pairs > 0,
+        "predicted_pairs": (predictor is not None or network.closed_loop)
+        and config.predicted_pairs > 0,
     }
     return SelectorResult(net=net, metrics=metrics)
 
@@ -300,7 +346,9 @@ def selection_report(
     settings = {"iid_p0.3": [IIDFault(0.3)], "continuous_p0.1_d5": [ContinuousFault(0.1, 5)]}
     return {
         name: selection_quality(
-            selector, predictor, windows(with_faults(trajectory, *models, seed=seed), k=k)
+            selector,
+            predictor,
+            windows(with_faults(trajectory, *models, seed=seed), k=k).reshape(-1),
         )
         for name, models in settings.items()
     }

@@ -1,6 +1,7 @@
 """TensorDict transforms: sensor faults, history, estimates, joint action, the canonical stack."""
 
 from torchrl_hvac.transforms.actions import JointAction
+from torchrl_hvac.transforms.closed_loop import ClosedLoopEstimate
 from torchrl_hvac.transforms.faults import (
     BiasFault,
     ContinuousFault,
@@ -20,6 +21,7 @@ from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
 
 __all__ = [
     "BiasFault",
+    "ClosedLoopEstimate",
     "ContinuousFault",
     "DriftFault",
     "DropMinuteSeries",

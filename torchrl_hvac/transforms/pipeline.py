@@ -38,6 +38,7 @@ from torchrl.envs import (
 from torchrl_hvac import keys
 from torchrl_hvac.envs import BuildingEnv, BuildingSpec, Period, make_building
 from torchrl_hvac.transforms.actions import JointAction
+from torchrl_hvac.transforms.closed_loop import ClosedLoopEstimate
 from torchrl_hvac.transforms.faults import FaultModel, SensorFault
 from torchrl_hvac.transforms.history import (
     DEFAULT_WINDOW_MINUTES,
@@ -108,6 +109,8 @@ def make_env(
     seed: int | None = None,
     history: int = DEFAULT_WINDOW_MINUTES,
     features: str = "paper",
+    closed_loop: bool | None = None,
+    keep_minutes: bool = False,
     **overrides,
 ) -> HVACEnv:
     """Builds the fault-tolerant stack (faults, history, estimate, joint action; see
@@ -139,6 +142,14 @@ def make_env(
         features: what ``"observation"`` holds, a name of :data:`FEATURES`: ``"paper"``
             (1 + n + 1 + 1 + 2h entries) or ``"tariff"`` (2 + n more: price, day of week and
             each zone's airflow). Defaults to ``"paper"``.
+        closed_loop: run the predictor and the selector every minute on a history of their
+            own estimates (:class:`~torchrl_hvac.transforms.ClosedLoopEstimate`) instead of
+            once per step on the raw readings (the paper's stack); needs both networks.
+            Defaults to ``None``: as the selector was trained
+            (:attr:`~torchrl_hvac.configs.SelectorConfig.closed_loop`).
+        keep_minutes: keep the step's per-minute series (``"minutes"``) in the outputs, for
+            a rollout read minute by minute (:func:`~torchrl_hvac.trainers.data.rollout_minutes`);
+            a replay buffer should not get them. Defaults to ``False``.
         **overrides: passed to :func:`~torchrl_hvac.envs.make_building` (``step_minutes``
             included: the default is the control step).
 
@@ -186,16 +197,15 @@ def make_env(
     transforms: list[Transform] = []
     if faults:
         transforms.append(SensorFault(*faults, seed=None if seed is None else fault_seed(seed)))
-    transforms += [SensorHistory(history), DropMinuteSeries()]
-    if predictor is not None:
-        if not isinstance(predictor, Transform):
-            predictor = TemperaturePredictor(predictor)
-        transforms.append(predictor)
-    if selector is None:
-        selector = SensorEstimate()
-    elif not isinstance(selector, Transform):
-        selector = ProposalSelector(selector)
-    transforms.append(selector)
+    if closed_loop is None:
+        net = selector.module if isinstance(selector, ProposalSelector) else selector
+        closed_loop = bool(getattr(getattr(net, "config", None), "closed_loop", False))
+    drop = [] if keep_minutes else [DropMinuteSeries()]
+    if closed_loop:
+        transforms += [_closed_loop(predictor, selector, history), *drop]
+    else:
+        transforms += [SensorHistory(history), *drop]
+        transforms += _estimate_transforms(predictor, selector)
     loc, scale = _observation_scales(base, features)
     transforms += [
         CatTensors(list(FEATURES[features]), out_key=keys.OBSERVATION, del_keys=False, sort=False),
@@ -205,6 +215,38 @@ def make_env(
         StepCounter(),
     ]
     return HVACEnv(base, Compose(*transforms))
+
+
+def _estimate_transforms(predictor, selector) -> list[Transform]:
+    """The open-loop predictor (if any) and the estimate transform, networks wrapped."""
+    transforms = []
+    if predictor is not None:
+        if not isinstance(predictor, Transform):
+            predictor = TemperaturePredictor(predictor)
+        transforms.append(predictor)
+    if selector is None:
+        selector = SensorEstimate()
+    elif not isinstance(selector, Transform):
+        selector = ProposalSelector(selector)
+    return [*transforms, selector]
+
+
+def _closed_loop(predictor, selector, k: int) -> ClosedLoopEstimate:
+    """The closed-loop transform from the networks (or the transforms that wrap them)."""
+    nets = []
+    for name, part, wrapper in (
+        ("predictor", predictor, TemperaturePredictor),
+        ("selector", selector, ProposalSelector),
+    ):
+        if isinstance(part, wrapper):
+            part = part.module
+        if not isinstance(part, torch.nn.Module):
+            raise ValueError(
+                f"closed_loop=True runs the predictor and the selector networks itself: pass "
+                f"both as networks, got {name}={type(part).__name__}"
+            )
+        nets.append(part)
+    return ClosedLoopEstimate(*nets, k=k)
 
 
 def _observation_scales(base, features: str) -> tuple[torch.Tensor, torch.Tensor]:

@@ -1,0 +1,182 @@
+"""The closed-loop history: rejected readings never enter it, re-anchoring, reset, make_env."""
+
+import pytest
+import torch
+from torch import nn
+from torchrl.envs.utils import check_env_specs
+
+from tests.transforms.common import TransformContract
+from torchrl_hvac import keys
+from torchrl_hvac.envs import Period
+from torchrl_hvac.modules import PredictorConfig, PredictorNet, SelectorConfig, SelectorNet
+from torchrl_hvac.transforms import (
+    ClosedLoopEstimate,
+    IIDFault,
+    SensorFault,
+    SensorHistory,
+    make_env,
+)
+from torchrl_hvac.transforms.closed_loop import Reanchor, clean_minutes, start_window
+from torchrl_hvac.transforms.history import backfill
+
+
+class Persistence(nn.Module):
+    """Predicts each zone's last temperature in the window."""
+
+    def __init__(self, n_zones: int):
+        super().__init__()
+        self.n_zones = n_zones
+
+    def forward(self, window):
+        return window[..., -1, 1 : 1 + self.n_zones]
+
+
+class Gate(nn.Module):
+    """Takes the prediction when the reading is more than ``tolerance`` K from it."""
+
+    def __init__(self, tolerance: float = 1.0):
+        super().__init__()
+        self.tolerance = tolerance
+
+    def forward(self, window, first, second):
+        distance = (first - second).abs()
+        return torch.stack([self.tolerance - distance, torch.zeros_like(distance)], -1)
+
+
+def _rows(readings):
+    """History rows [1, T, 4] of one zone (hour 12, outdoor 30, airflow 0) from readings."""
+    t = len(readings)
+    rows = torch.zeros(1, t, 4)
+    rows[0, :, 0] = 12.0
+    rows[0, :, 1] = torch.tensor(readings)
+    rows[0, :, 2] = 30.0
+    return rows
+
+
+def _window(temperature, k=20):
+    row = _rows([temperature])[:, 0]
+    return backfill(row, k)
+
+
+def test_a_rejected_reading_never_enters_the_history():
+    rows = _rows([22.0, 35.0, 22.0, float("nan"), 22.0])
+    history, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, None)
+    assert history[0, 20:, 1].tolist() == [22.0] * 5
+    assert series["use_predicted"][0, :, 0].tolist() == [False, True, False, True, False]
+    assert series["estimate"].shape == (1, 5, 1)
+
+
+def test_readings_that_agree_with_one_another_reanchor_a_drifted_window():
+    # The window says 25 °C; the sensor says 22 °C every minute (and it is right).
+    rows = _rows([22.0] * 8)
+    rule = Reanchor(minutes=10, agree=5, tolerance_k=0.25)
+    _, _, stuck = clean_minutes(Persistence(1), Gate(), _window(25.0), rows, None, None)
+    assert stuck["estimate"][0, :, 0].tolist() == [25.0] * 8
+    _, residuals, fixed = clean_minutes(Persistence(1), Gate(), _window(25.0), rows, None, rule)
+    # Five rejected readings agree; the sixth is taken, and the window moves onto it.
+    assert fixed["estimate"][0, :, 0].tolist() == [25.0] * 5 + [22.0] * 3
+    assert fixed["use_predicted"][0, :, 0].tolist() == [True] * 5 + [False] * 3
+    assert residuals.shape == (1, 10, 1)
+
+
+def test_random_faults_do_not_reanchor():
+    generator = torch.Generator().manual_seed(0)
+    readings = (10 + 30 * torch.rand(200, generator=generator)).tolist()
+    rows = _rows(readings)
+    _, _, plain = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, None)
+    _, _, guarded = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None)
+    assert torch.equal(plain["estimate"], guarded["estimate"])
+
+
+def test_start_window_believes_only_plausible_readings():
+    row = torch.tensor([[12.0, 23.0, 35.0, float("nan"), 30.0, 0.0, 0.0, 0.0]])
+    window, believed = start_window(row, 5, 22.0, (15.0, 30.0))
+    assert believed.tolist() == [[True, False, False]]
+    assert window[0, :, 1:4].tolist() == [[23.0, 22.0, 22.0]] * 5
+    assert window.shape == (1, 5, 8)
+
+
+def _nets(k=20):
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(0)
+        predictor = PredictorNet(PredictorConfig(n_zones=4, k=k, hidden=(32,)))
+        config = SelectorConfig(4, k, channels=(8,) * 4, hidden=(16,), closed_loop=True)
+        selector = SelectorNet(config)
+    return predictor, selector
+
+
+class TestClosedLoopContract(TransformContract):
+    def make_transform(self):
+        return [SensorFault(IIDFault(0.3), seed=0), ClosedLoopEstimate(*_nets())]
+
+
+def test_the_step_cleans_every_minute_of_the_block():
+    env = make_env(
+        "four_zone",
+        faults=[IIDFault(0.5)],
+        predictor=Persistence(4),
+        selector=Gate(),
+        closed_loop=True,
+        period=Period("08-01", 1),
+        seed=0,
+    )
+    td = env.rollout(6)
+    # The history the controller's step saw holds no fault: readings were replaced.
+    history = td["next", keys.HISTORY_STATES][..., 1:5]
+    truth = td["next", keys.TRUE_TEMPERATURE]
+    assert (history - truth.unsqueeze(-2)).abs().max() < 3.0
+    assert td["next", keys.PROPOSAL_USE_PREDICTED].any()
+    estimate = td["next", keys.ESTIMATE_TEMPERATURE]
+    reading = td["next", keys.SENSOR_TEMPERATURE]
+    used = td["next", keys.PROPOSAL_USE_PREDICTED]
+    assert torch.equal(estimate[~used], reading[~used])
+
+
+def test_make_env_follows_the_selector_it_is_given():
+    predictor, selector = _nets()
+    closed = make_env("four_zone", predictor=predictor, selector=selector, seed=0)
+    assert any(isinstance(t, ClosedLoopEstimate) for t in closed.transform)
+    assert not any(isinstance(t, SensorHistory) for t in closed.transform)
+    paper = make_env("four_zone", predictor=predictor, selector=selector, closed_loop=False)
+    assert not any(isinstance(t, ClosedLoopEstimate) for t in paper.transform)
+    check_env_specs(closed, seed=0)
+
+
+def test_partial_reset_keeps_the_other_buildings_windows():
+    predictor, selector = _nets()
+    env = make_env(
+        "four_zone",
+        predictor=predictor,
+        selector=selector,
+        batch_size=(2,),
+        seed=0,
+        period=Period("08-01", 1),
+    )
+    td = env.rollout(3, break_when_any_done=False)
+    before = td[:, -1]["next", keys.HISTORY_STATES].clone()
+    step = td[:, -1]["next"].clone()
+    step.set("_reset", torch.tensor([[True], [False]]))
+    after = env.reset(step)[keys.HISTORY_STATES]
+    assert torch.equal(after[1], before[1])
+    assert not torch.equal(after[0], before[0])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"selector": None}, "pass both as networks"),
+        ({"history": 10}, "k=20-minute windows"),
+    ],
+)
+def test_bad_closed_loop_stacks_say_what_is_wrong(kwargs, message):
+    predictor, selector = _nets()
+    arguments = {"predictor": predictor, "selector": selector, "closed_loop": True, **kwargs}
+    with pytest.raises(ValueError, match=message):
+        make_env("four_zone", **arguments)
+
+
+def test_bad_reanchor_and_plausible_band_are_refused():
+    with pytest.raises(ValueError, match="agree <= minutes"):
+        Reanchor(minutes=3, agree=5)
+    with pytest.raises(ValueError, match="low < high"):
+        ClosedLoopEstimate(*_nets(), plausible_c=(30.0, 15.0))

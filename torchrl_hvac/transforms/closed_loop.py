@@ -1,0 +1,303 @@
+"""Closed-loop history: the predictor and the selector read the *estimates*, not the raw readings.
+
+The paper's stack (:class:`~torchrl_hvac.transforms.SensorHistory` →
+:class:`~torchrl_hvac.transforms.TemperaturePredictor` →
+:class:`~torchrl_hvac.transforms.ProposalSelector`) feeds the predictor the raw sensor window,
+so once most of the window is faulty the prediction follows the faults (docs/predictor.md:
+half the violations left at IID p₁ = 0.8). Here every simulated minute is cleaned as it
+arrives: the predictor reads the last k *cleaned* minutes, the selector chooses between the
+minute's raw reading and that prediction, and the chosen value — not the raw reading — is what
+enters the window for the next minute. A rejected fault never reaches the history, so the
+window stays on the true temperature however many readings are faulty, as long as the selector
+keeps rejecting them; and because the window is clean, the predictor can lean on the last
+minute and beat persistence on clean data.
+
+:func:`clean_minutes` is the loop (offline and online share it); :class:`ClosedLoopEstimate`
+is the transform that runs it over each step's minutes and writes the same keys as the
+three-transform stack, so everything downstream (observation, DQN) is unchanged:
+``make_env(..., predictor=..., selector=..., closed_loop=True)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+from torchrl.data import Binary, Composite, Unbounded
+from torchrl.envs import Transform
+from torchrl.envs.transforms.utils import _get_reset
+
+from torchrl_hvac import keys
+from torchrl_hvac.transforms.history import (
+    DEFAULT_WINDOW_MINUTES,
+    FALLBACK_TEMPERATURE_C,
+    backfill,
+    history_row,
+    history_rows,
+    max_airflow_of,
+)
+from torchrl_hvac.transforms.selector import select
+
+#: The readings believed at reset, °C: a wider band than any zone is held in, narrower than
+#: the paper's fault values (uniform in 10–40 °C).
+PLAUSIBLE_C = (15.0, 30.0)
+
+
+@dataclass(frozen=True)
+class Reanchor:
+    """When the closed loop trusts the readings again after rejecting them.
+
+    A closed loop that has drifted more than the selector's tolerance away from the truth
+    would reject every healthy reading from then on (it judges them by its own estimate).
+    The readings themselves say when that happened: healthy readings agree with one another
+    (relative to the estimate, whose shape follows the building's dynamics), faults drawn
+    at random do not. When a rejected reading has at least ``agree`` earlier readings of the
+    last ``minutes`` within ``tolerance_k`` of it (each measured from the estimate of its own
+    minute), the zone's window is shifted onto it and the reading is taken.
+
+    Keyword Args:
+        minutes: how far back the readings are compared. Defaults to ``30``.
+        agree: earlier readings that must agree. Defaults to ``5``.
+        tolerance_k: how closely they must agree, K. Defaults to ``0.4``.
+    """
+
+    minutes: int = 30
+    agree: int = 5
+    tolerance_k: float = 0.4
+
+    def __post_init__(self):
+        if self.minutes < 1 or not 1 <= self.agree <= self.minutes or not self.tolerance_k > 0:
+            raise ValueError(
+                f"Reanchor needs minutes >= 1, 1 <= agree <= minutes and tolerance_k > 0, got "
+                f"{self.minutes}, {self.agree}, {self.tolerance_k}"
+            )
+
+
+#: The re-anchoring rule the closed loop runs by default.
+DEFAULT_REANCHOR = Reanchor()
+
+
+@torch.no_grad()
+def clean_minutes(
+    predictor: nn.Module,
+    selector: nn.Module,
+    window: torch.Tensor,
+    rows: torch.Tensor,
+    residuals: torch.Tensor | None = None,
+    reanchor: Reanchor | None = DEFAULT_REANCHOR,
+) -> tuple[torch.Tensor, torch.Tensor | None, dict[str, torch.Tensor]]:
+    """Cleans minutes ``rows`` ``[N, T, 2+2n]`` one at a time after the cleaned ``window``
+    ``[N, k, 2+2n]``.
+
+    For each minute: the predictor reads the window, the selector picks the minute's raw
+    reading (NaN: always the prediction) or the prediction, and the row enters the window
+    with the chosen temperature in place of the reading. With ``reanchor``, ``residuals``
+    ``[N, M, n]`` carries each recent reading minus its minute's estimate (NaN: none), and a
+    rejected reading that enough of them agree with is taken (:class:`Reanchor`).
+
+    Returns:
+        ``(history, residuals, series)``: the window followed by the cleaned rows,
+        ``[N, k + T, 2+2n]``; the residuals after the last minute; and ``series`` with
+        ``"predicted"``, ``"use_predicted"`` and ``"estimate"``, each ``[N, T, n]``.
+    """
+    n, k = (rows.shape[-1] - 2) // 2, window.shape[1]
+    history = torch.cat([window, rows], 1)
+    if reanchor is not None and residuals is None:
+        residuals = rows.new_full((rows.shape[0], reanchor.minutes, n), float("nan"))
+    predicted, used, estimates = [], [], []
+    for t in range(rows.shape[1]):
+        window = history[:, t : t + k]
+        guess = predictor(window).clone()  # its own tensor: the window moves on
+        reading = rows[:, t, 1 : 1 + n]
+        use, estimate = select(selector, window, reading, guess)
+        if reanchor is not None:
+            offset = reading - guess
+            agree = ((residuals - offset.unsqueeze(1)).abs() <= reanchor.tolerance_k).sum(1)
+            shift = use & ~reading.isnan() & (agree >= reanchor.agree)
+            if shift.any():
+                delta = torch.where(shift, offset, 0.0)
+                history[:, t + 1 : t + k, 1 : 1 + n] += delta.unsqueeze(1)
+                residuals = residuals - delta.unsqueeze(1)
+                use, estimate = use & ~shift, torch.where(shift, reading, estimate)
+            residuals = torch.cat([residuals[:, 1:], (reading - estimate).unsqueeze(1)], 1)
+        history[:, t + k, 1 : 1 + n] = estimate
+        predicted.append(guess)
+        used.append(use)
+        estimates.append(estimate)
+    # What each minute output (re-anchoring later moves the window, not what was said).
+    series = {
+        "predicted": torch.stack(predicted, 1),
+        "use_predicted": torch.stack(used, 1),
+        "estimate": torch.stack(estimates, 1),
+    }
+    return history, residuals, series
+
+
+def start_window(
+    row: torch.Tensor, k: int, fallback_c: float, plausible_c: tuple[float, float]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(window [N, k, F], believed [N, n])``: a window back-filled from one row ``[N, F]``
+    with each reading outside ``plausible_c`` (NaN included) replaced by ``fallback_c``."""
+    n = (row.shape[-1] - 2) // 2
+    reading = row[:, 1 : 1 + n]
+    low, high = plausible_c
+    believed = (reading >= low) & (reading <= high)
+    row = row.clone()
+    row[:, 1 : 1 + n] = torch.where(believed, reading, fallback_c)
+    return backfill(row, k), believed
+
+
+class ClosedLoopEstimate(Transform):
+    """The predictor and the selector on a closed-loop history, minute by minute.
+
+    Replaces ``SensorHistory → TemperaturePredictor → ProposalSelector``: it keeps the k-minute
+    window of *cleaned* minutes (each minute's row with the selected temperature in place of
+    the reading, see :mod:`torchrl_hvac.transforms.closed_loop`), runs the two networks on
+    every minute of a step's ``("minutes", ...)`` series, and writes, for the step's last
+    minute, ``("history","states")`` (the cleaned window before it),
+    ``("proposal","predicted")``, ``("proposal","use_predicted")`` and
+    ``("estimate","zone_temperature")``.
+
+    At reset there is no earlier minute to check the reading against; the window is
+    back-filled with the reset reading where it lies in ``plausible_c`` and with
+    ``fallback_c`` elsewhere (a NaN reading included), so that one wild reading at start-up
+    does not become the reference every later reading is judged by.
+
+    Args:
+        predictor: maps ``[*B, k, 2+2n]`` windows to ``[*B, n]`` (a
+            :class:`~torchrl_hvac.modules.PredictorNet`).
+        selector: maps ``(window, raw, predicted)`` to ``[*B, n, 2]`` logits (a
+            :class:`~torchrl_hvac.modules.SelectorNet`).
+
+    Keyword Args:
+        k: window length in minutes; must match the networks'. Defaults to ``20``.
+        fallback_c: the start-up estimate of a zone whose reset reading is implausible.
+            Defaults to ``22.0``.
+        plausible_c: the readings believed at reset, ``(low, high)`` °C.
+            Defaults to ``(15.0, 30.0)``.
+        reanchor: when rejected readings that agree with one another are taken after all
+            (:class:`Reanchor`); ``None`` never. Defaults to ``Reanchor()``.
+
+    Examples:
+        >>> from torchrl_hvac import pretrained
+        >>> from torchrl_hvac.transforms import IIDFault, make_env
+        >>> env = make_env("four_zone", faults=[IIDFault(0.8)], seed=0, closed_loop=True,
+        ...                predictor=pretrained.load("four_zone", "predictor"),
+        ...                selector=pretrained.load("four_zone", "selector"))
+        >>> td = env.rollout(4)
+        >>> td["next", "estimate", "zone_temperature"].shape
+        torch.Size([4, 4])
+    """
+
+    def __init__(
+        self,
+        predictor: nn.Module,
+        selector: nn.Module,
+        *,
+        k: int = DEFAULT_WINDOW_MINUTES,
+        fallback_c: float = FALLBACK_TEMPERATURE_C,
+        plausible_c: tuple[float, float] = PLAUSIBLE_C,
+        reanchor: Reanchor | None = DEFAULT_REANCHOR,
+    ):
+        if int(k) != k or k < 1:
+            raise ValueError(f"history length k must be a positive integer, got {k}")
+        low, high = (float(v) for v in plausible_c)
+        if not low < high:
+            raise ValueError(f"plausible_c must be (low, high) with low < high, got {plausible_c}")
+        for name, net in (("predictor", predictor), ("selector", selector)):
+            net_k = getattr(getattr(net, "config", None), "k", k)
+            if net_k != k:
+                raise ValueError(
+                    f"the {name} reads k={net_k}-minute windows, the history has k={k}"
+                )
+        super().__init__(
+            in_keys=[keys.SENSOR_TEMPERATURE],
+            out_keys=[
+                keys.HISTORY_STATES,
+                keys.PROPOSAL_PREDICTED,
+                keys.PROPOSAL_USE_PREDICTED,
+                keys.ESTIMATE_TEMPERATURE,
+            ],
+        )
+        self.predictor, self.selector = predictor.eval(), selector.eval()
+        self.k, self.fallback_c, self.plausible_c = int(k), float(fallback_c), (low, high)
+        self.register_buffer("_states", None)
+        self.register_buffer("_last_used", None)
+        self.register_buffer("_residuals", None)
+        self.reanchor = reanchor
+        self.register_buffer("_max_airflow", None, persistent=False)
+
+    def _max_airflow_kg_per_s(self) -> torch.Tensor:
+        if self._max_airflow is None:
+            high = max_airflow_of(self.parent.full_observation_spec[keys.AIRFLOW])
+            self._max_airflow = high.reshape(-1, high.shape[-1])[0].clamp_min(1e-9)
+        return self._max_airflow
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        row = history_row(tensordict_reset, self._max_airflow_kg_per_s())
+        n = (row.shape[-1] - 2) // 2
+        # k + 1 rows: the k minutes before the newest (the output), then the newest.
+        states, believed = start_window(row, self.k + 1, self.fallback_c, self.plausible_c)
+        partial = tensordict is not None and tensordict.get(keys.RESET, None) is not None
+        if partial and self._states is not None and self._states.shape == states.shape:
+            mask = _get_reset(keys.RESET, tensordict)
+            states = torch.where(mask.reshape(-1, 1, 1), states, self._states)
+            believed = torch.where(mask.reshape(-1, 1), believed, ~self._last_used)
+            if self._residuals is not None:
+                self._residuals = self._residuals.masked_fill(mask.reshape(-1, 1, 1), float("nan"))
+        else:
+            self._residuals = None
+        self._states = states
+        estimate = states[:, -1, 1 : 1 + n]
+        return self._write(tensordict_reset, estimate, ~believed, estimate)
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        series = next_tensordict.get(keys.MINUTES, None) is not None
+        rows = history_rows(
+            next_tensordict, self._max_airflow_kg_per_s(), series=series, owner=self
+        )
+        self.predictor.eval()
+        self.selector.eval()
+        history, self._residuals, cleaned = clean_minutes(
+            self.predictor,
+            self.selector,
+            self._states[:, 1:],
+            rows,
+            self._residuals,
+            self.reanchor,
+        )
+        self._states = history[:, -(self.k + 1) :]
+        last = {name: value[:, -1] for name, value in cleaned.items()}
+        return self._write(
+            next_tensordict, last["predicted"], last["use_predicted"], last["estimate"]
+        )
+
+    def _write(self, td, predicted, use_predicted, estimate) -> TensorDictBase:
+        self._last_used = use_predicted
+        batch, n = td.batch_size, estimate.shape[-1]
+        window = self._states[:, :-1]
+        td.set(keys.HISTORY_STATES, window.reshape(*batch, *window.shape[1:]))
+        td.set(keys.PROPOSAL_PREDICTED, predicted.reshape(*batch, n))
+        td.set(keys.PROPOSAL_USE_PREDICTED, use_predicted.reshape(*batch, n))
+        return td.set(keys.ESTIMATE_TEMPERATURE, estimate.reshape(*batch, n))
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        raise RuntimeError(
+            "ClosedLoopEstimate is stateful: append it to an env, it has no offline use "
+            "(clean_minutes is the offline loop)"
+        )
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        n = observation_spec[keys.SENSOR_TEMPERATURE].shape[-1]
+        shape = observation_spec.shape
+        observation_spec[keys.HISTORY_STATES] = Unbounded(shape=(*shape, self.k, 2 + 2 * n))
+        observation_spec[keys.PROPOSAL_PREDICTED] = Unbounded(shape=(*shape, n))
+        observation_spec[keys.PROPOSAL_USE_PREDICTED] = Binary(
+            n=n, shape=(*shape, n), dtype=torch.bool
+        )
+        observation_spec[keys.ESTIMATE_TEMPERATURE] = Unbounded(shape=(*shape, n))
+        return observation_spec
