@@ -246,15 +246,7 @@ def load_data(path: str | Path) -> tuple[dict[str, TensorDictBase], dict]:
 #: The per-minute entries every trajectory of a policy mix carries (what the predictor, the
 #: selector and the ARX model read): the keys a control step's ``("minutes", ...)`` series
 #: and a per-minute env share.
-MIX_KEYS = (
-    keys.SENSOR_TEMPERATURE,
-    keys.SENSOR_FAULT,
-    keys.TRUE_TEMPERATURE,
-    keys.AIRFLOW,
-    keys.OUTDOOR_TEMPERATURE,
-    keys.SOLAR_IRRADIANCE,
-    keys.HOUR_OF_DAY,
-)
+MIX_KEYS = tuple(key for key in TRAJECTORY_KEYS if key not in (keys.ACTION, keys.DAY_OF_WEEK))
 #: The policies a training-data mix draws from (:func:`collect_mix`): the paper's ON-OFF
 #: thermostat, the band-edge thermostat and the pre-cooling schedule (every minute), random
 #: airflow held 5–60 minutes per zone (every minute), and the DQN (every control step).

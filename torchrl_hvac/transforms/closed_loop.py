@@ -33,10 +33,10 @@ from torchrl_hvac import keys
 from torchrl_hvac.transforms.history import (
     DEFAULT_WINDOW_MINUTES,
     FALLBACK_TEMPERATURE_C,
+    _ScalesAirflow,
     backfill,
     history_row,
     history_rows,
-    max_airflow_of,
 )
 from torchrl_hvac.transforms.selector import select
 
@@ -149,7 +149,7 @@ def start_window(
     return backfill(row, k), believed
 
 
-class ClosedLoopEstimate(Transform):
+class ClosedLoopEstimate(_ScalesAirflow, Transform):
     """The predictor and the selector on a closed-loop history, minute by minute.
 
     Replaces ``SensorHistory → TemperaturePredictor → ProposalSelector``: it keeps the k-minute
@@ -228,12 +228,6 @@ class ClosedLoopEstimate(Transform):
         self.register_buffer("_residuals", None)
         self.reanchor = reanchor
         self.register_buffer("_max_airflow", None, persistent=False)
-
-    def _max_airflow_kg_per_s(self) -> torch.Tensor:
-        if self._max_airflow is None:
-            high = max_airflow_of(self.parent.full_observation_spec[keys.AIRFLOW])
-            self._max_airflow = high.reshape(-1, high.shape[-1])[0].clamp_min(1e-9)
-        return self._max_airflow
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase

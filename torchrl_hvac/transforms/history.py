@@ -95,7 +95,18 @@ def fill_missing(row: torch.Tensor, previous: torch.Tensor, n_zones: int) -> tor
     return row
 
 
-class SensorHistory(Transform):
+class _ScalesAirflow:
+    """For transforms that build history rows: the zones' maximum airflow ``[n]``, read once
+    from the parent env's bounded spec (the transform registers ``_max_airflow``)."""
+
+    def _max_airflow_kg_per_s(self) -> torch.Tensor:
+        if self._max_airflow is None:
+            high = max_airflow_of(self.parent.full_observation_spec[keys.AIRFLOW])
+            self._max_airflow = high.reshape(-1, high.shape[-1])[0].clamp_min(1e-9)
+        return self._max_airflow
+
+
+class SensorHistory(_ScalesAirflow, Transform):
     """Keeps the ``k`` minutes before the current one in ``("history","states")``.
 
     Place it after any :class:`~torchrl_hvac.transforms.SensorFault`, so that it records every
@@ -135,12 +146,6 @@ class SensorHistory(Transform):
         # Registered buffers (set on first use): state_dict, .to() and batched envs see them.
         self.register_buffer("_states", None)
         self.register_buffer("_max_airflow", None, persistent=False)
-
-    def _max_airflow_kg_per_s(self) -> torch.Tensor:
-        if self._max_airflow is None:
-            high = max_airflow_of(self.parent.full_observation_spec[keys.AIRFLOW])
-            self._max_airflow = high.reshape(-1, high.shape[-1])[0].clamp_min(1e-9)
-        return self._max_airflow
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
