@@ -74,7 +74,9 @@ def test_closed_loop_quality_counts_what_the_gate_let_through(trajectory):
     assert report["clean"]["estimate_rmse"][0] < 0.1
 
 
+@pytest.mark.slow
 def test_pretrain_trains_the_closed_loop_pair_on_a_policy_mix(tmp_path):
+    """(Slow: 25 s. The docs build runs pretrain's closed-loop path in tutorial 5.)"""
     from torchrl_hvac.modules import load_checkpoint
     from torchrl_hvac.trainers.pretrain import pretrain
 

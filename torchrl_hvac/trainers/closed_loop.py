@@ -7,8 +7,8 @@ faulty minutes (a one-step model rolled out). :func:`closed_loop_windows` plays 
 loop over a clean trajectory under sensor faults — the predictor on the cleaned window, a
 faulty reading replaced by the prediction (the ideal selector, which knows the fault flags)
 — and returns every visited window with the truth, the raw reading and the prediction: the
-predictor trains on them to correct its own drift, the selector to judge a reading against a
-cleaned window (DAgger-style rounds in :func:`train_closed_loop`).
+selector trains on them to judge a reading against a cleaned window (the predictor trains on
+clean windows: training it on its own closed-loop windows made it worse, docs/predictor.md).
 """
 
 from __future__ import annotations
@@ -32,8 +32,8 @@ from torchrl_hvac.transforms.closed_loop import (
 from torchrl_hvac.transforms.faults import ContinuousFault, FaultModel, IIDFault
 from torchrl_hvac.transforms.history import FALLBACK_TEMPERATURE_C, backfill, history_row
 
-#: The fault settings a closed-loop round plays, one copy of the trajectory each: clean, IID
-#: from light to mostly faulty.
+#: The IID fault rates the closed loop is played at (one copy of the trajectory each), from
+#: clean to mostly faulty.
 DEFAULT_FAULT_RATES = (0.0, 0.2, 0.4, 0.6, 0.8, 0.9)
 
 

@@ -40,8 +40,8 @@ from torchrl_hvac.transforms.history import (
 )
 from torchrl_hvac.transforms.selector import select
 
-#: The readings believed at reset, °C: a wider band than any zone is held in, narrower than
-#: the paper's fault values (uniform in 10–40 °C).
+#: The readings believed at reset (°C), a wider band than any zone is held in and narrower
+#: than the paper's fault values (uniform in 10–40 °C).
 PLAUSIBLE_C = (15.0, 30.0)
 
 

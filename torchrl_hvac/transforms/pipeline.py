@@ -145,8 +145,8 @@ def make_env(
         closed_loop: run the predictor and the selector every minute on a history of their
             own estimates (:class:`~torchrl_hvac.transforms.ClosedLoopEstimate`) instead of
             once per step on the raw readings (the paper's stack); needs both networks.
-            Defaults to ``None``: as the selector was trained
-            (:attr:`~torchrl_hvac.configs.SelectorConfig.closed_loop`).
+            Defaults to ``None``: as the selector was trained (``closed_loop`` of its
+            :class:`~torchrl_hvac.configs.SelectorConfig`).
         keep_minutes: keep the step's per-minute series (``"minutes"``) in the outputs, for
             a rollout read minute by minute (:func:`~torchrl_hvac.trainers.data.rollout_minutes`);
             a replay buffer should not get them. Defaults to ``False``.
