@@ -36,7 +36,9 @@ def test_papers_own_tables_pass_the_papers_claims_where_the_paper_says_so():
     assert not claims["four_zone: FTF cuts violations vs DQN by ≥ 80 % at every ϖ ≥ 2"]
 
 
+@pytest.mark.slow
 def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
+    """(Slow: 128 s, most of it the 22 closed-loop FTF cells; `pytest -m slow` runs it.)"""
     out = tmp_path / "rc"
     assert main(["reproduce", "--quick", "--out", str(out), "--workers", "2"]) == 0
     for name in (
