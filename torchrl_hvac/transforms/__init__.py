@@ -1,6 +1,12 @@
-"""TensorDict transforms: sensor faults, history, estimates, joint action, the canonical stack."""
+"""TensorDict transforms: sensor faults and attacks, history, estimates, joint action, the stack."""
 
 from torchrl_hvac.transforms.actions import JointAction
+from torchrl_hvac.transforms.attacks import (
+    AdversarialAttack,
+    HoldAttack,
+    RampAttack,
+    ReplayAttack,
+)
 from torchrl_hvac.transforms.closed_loop import ClosedLoopEstimate
 from torchrl_hvac.transforms.faults import (
     BiasFault,
@@ -20,6 +26,7 @@ from torchrl_hvac.transforms.predictor import TemperaturePredictor
 from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
 
 __all__ = [
+    "AdversarialAttack",
     "BiasFault",
     "ClosedLoopEstimate",
     "ContinuousFault",
@@ -29,9 +36,12 @@ __all__ = [
     "FaultModel",
     "HVACEnv",
     "HampelEstimate",
+    "HoldAttack",
     "IIDFault",
     "JointAction",
     "ProposalSelector",
+    "RampAttack",
+    "ReplayAttack",
     "SensorEstimate",
     "SensorFault",
     "SensorHistory",
