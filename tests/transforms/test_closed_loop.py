@@ -69,14 +69,35 @@ def test_a_rejected_reading_never_enters_the_history():
 def test_readings_that_agree_with_one_another_reanchor_a_drifted_window():
     # The window says 25 °C; the sensor says 22 °C every minute (and it is right).
     rows = _rows([22.0] * 8)
-    rule = Reanchor(minutes=10, agree=5, tolerance_k=0.25)
+    rule = Reanchor(minutes=10, agree=5, tolerance_k=0.25, flat_k=0.0)
     _, _, stuck = clean_minutes(Persistence(1), Gate(), _window(25.0), rows, None, None)
     assert stuck["estimate"][0, :, 0].tolist() == [25.0] * 8
-    _, residuals, fixed = clean_minutes(Persistence(1), Gate(), _window(25.0), rows, None, rule)
+    _, memory, fixed = clean_minutes(Persistence(1), Gate(), _window(25.0), rows, None, rule)
     # Five rejected readings agree; the sixth is taken, and the window moves onto it.
     assert fixed["estimate"][0, :, 0].tolist() == [25.0] * 5 + [22.0] * 3
     assert fixed["use_predicted"][0, :, 0].tolist() == [True] * 5 + [False] * 3
-    assert residuals.shape == (1, 10, 1)
+    assert memory.residuals.shape == memory.readings.shape == (1, 10, 1)
+    assert memory.rejected.tolist() == [[0.0]]
+
+
+def test_a_flat_reading_never_reanchors_a_moving_one_does():
+    # The window says 25 °C and the zone warms 0.05 K a minute (the persistence "predictor"
+    # cannot know); a held sensor says 22.0 every minute, a healthy one 22 + 0.05 t.
+    rule = Reanchor(minutes=10, agree=5, tolerance_k=0.25, flat_k=0.01)
+    held = _rows([22.0] * 8)
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(25.0), held, None, rule)
+    assert series["use_predicted"][0, :, 0].all()
+    moving = _rows([22.0 + 0.05 * t for t in range(8)])
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(25.0), moving, None, rule)
+    assert series["use_predicted"][0, :, 0].tolist() == [True] * 5 + [False] * 3
+
+
+def test_a_drift_budget_delays_reanchoring_until_the_estimate_could_have_drifted_that_far():
+    # 3 K apart: with 0.1 K a minute, the readings are taken once 0.25 + 0.1 m >= 3 (m = 28).
+    rows = _rows([22.0] * 32)
+    rule = Reanchor(minutes=40, agree=5, tolerance_k=0.25, flat_k=0.0, drift_k_per_minute=0.1)
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(25.0), rows, None, rule)
+    assert series["use_predicted"][0, :, 0].tolist() == [True] * 28 + [False] * 4
 
 
 def test_random_faults_do_not_reanchor():
@@ -178,5 +199,9 @@ def test_bad_closed_loop_stacks_say_what_is_wrong(kwargs, message):
 def test_bad_reanchor_and_plausible_band_are_refused():
     with pytest.raises(ValueError, match="agree <= minutes"):
         Reanchor(minutes=3, agree=5)
+    with pytest.raises(ValueError, match="span_minutes <= minutes and flat_k >= 0, got 40"):
+        Reanchor(span_minutes=40)
+    with pytest.raises(ValueError, match="drift_k_per_minute must be > 0 or None, got -0.1"):
+        Reanchor(drift_k_per_minute=-0.1)
     with pytest.raises(ValueError, match="low < high"):
         ClosedLoopEstimate(*_nets(), plausible_c=(30.0, 15.0))

@@ -48,6 +48,7 @@ from torchrl_hvac._io import progress_bar
 from torchrl_hvac.configs import MPCConfig, RuleConfig
 from torchrl_hvac.envs import BuildingSpec, Period, make_building
 from torchrl_hvac.envs.spec import building_name, resolve_building
+from torchrl_hvac.evaluation.detection import DetectionCounter
 from torchrl_hvac.trainers.dqn import actor_from_qnet, qnet_env_options
 from torchrl_hvac.transforms import (
     DropMinuteSeries,
@@ -158,6 +159,8 @@ def _policy_env(
         )
     if not controller.startswith("mpc"):
         building = {**qnet_env_options(parts.get("qnet"), preset), **building}
+    # The estimators' per-minute decisions feed the detection metrics (DetectionCounter).
+    where["keep_minutes"] = bool(faults) and bool(extra)
     env = make_env(preset, backend, faults=list(faults), **where, **extra, **building)
     steps = period.minutes // env.base_env.step_minutes
     if controller.startswith("mpc"):
@@ -233,7 +236,11 @@ def evaluate(
         ``cost_std``, ``energy_kwh``, ``discomfort_kh`` (per zone, K·h), all means over
         replicas, and ``per_replica`` values; for a controller on the
         :func:`~torchrl_hvac.transforms.make_env` stack also ``estimator``
-        (:class:`EstimateErrors`: how far what the controller read was from the truth).
+        (:class:`EstimateErrors`: how far what the controller read was from the truth), and
+        for one behind an estimator that rejects readings (``ftf``, ``filter``, ``mpc_ftf``,
+        ``mpc_filter``) under faults ``detection``
+        (:class:`~torchrl_hvac.evaluation.detection.DetectionCounter`: precision, recall,
+        detection delay).
 
     Examples:
         >>> from torchrl_hvac.envs import Period
@@ -288,9 +295,15 @@ def evaluate(
     )
     try:
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            errors = EstimateErrors()
+            errors, detection = EstimateErrors(), DetectionCounter()
             rollout, last = _run(
-                env, policy, steps, keep=trajectory, advance=bar.update, errors=errors
+                env,
+                policy,
+                steps,
+                keep=trajectory,
+                advance=bar.update,
+                errors=errors,
+                detection=detection,
             )
     finally:
         bar.close()
@@ -298,6 +311,8 @@ def evaluate(
     out = summarize(last)
     if errors.steps:
         out["estimator"] = errors.summary()
+    if detection.counts["episodes"] or detection.counts["fp"]:
+        out["detection"] = detection.summary()
     if trajectory:
         out["trajectory"] = rollout
     return out
@@ -433,14 +448,17 @@ class EstimateErrors:
         return {**out, "steps": self.steps}
 
 
-def _run(env, policy, steps: int, *, keep: bool, advance=None, first=None, errors=None):
+def _run(
+    env, policy, steps: int, *, keep: bool, advance=None, first=None, errors=None, detection=None
+):
     """``steps`` steps of ``policy`` on ``env``: ``(rollout or None, the last step's "next")``.
 
     The rollout is what ``env.rollout(steps, policy, break_when_any_done=False)`` returns;
     without ``keep`` nothing is stored, since only the final KPIs matter (a month at T = 1 is
     GBs). ``advance(1)`` is called after each step (a progress bar's ``update``), if given;
     ``first``, if given, is the RC state the reset must land on (checked); ``errors``, an
-    :class:`EstimateErrors`, sees every step.
+    :class:`EstimateErrors`, and ``detection``, a
+    :class:`~torchrl_hvac.evaluation.detection.DetectionCounter`, see every step.
     """
     td, kept = env.reset(), []
     if first is not None and not torch.equal(env.base_env.state_c, first):
@@ -452,6 +470,8 @@ def _run(env, policy, steps: int, *, keep: bool, advance=None, first=None, error
             out = env.step(policy(td))  # no reset after the last step
         if errors is not None:
             errors.add(out.get("next"))
+        if detection is not None:
+            detection.add(out.get("next"))
         if keep:
             kept.append(out.clone(False))
         if advance is not None:

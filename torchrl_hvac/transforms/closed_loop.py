@@ -57,15 +57,45 @@ class Reanchor:
     last ``minutes`` within ``tolerance_k`` of it (each measured from the estimate of its own
     minute), the zone's window is shifted onto it and the reading is taken.
 
+    Readings that agree with one another are not always right: an attacker who holds a
+    plausible value, or walks it slowly, writes readings that agree with the last few. Two
+    conditions keep such lies out (:mod:`torchrl_hvac.transforms.attacks`): the agreeing
+    readings must include one at least ``span_minutes`` old (an offset that held for a
+    quarter of an hour, not the last minutes of a slow walk), and the readings must have
+    moved by at least ``flat_k`` across the agreeing minutes (a reading that stays put while
+    the zone's estimate moves is a stuck or held sensor, not a healthy one: the standard
+    flat-line rule of building fault detection). With ``drift_k_per_minute``, a reading is
+    also taken only if it is within ``tolerance_k + drift_k_per_minute × m`` of the estimate,
+    m the minutes since the zone last took a reading (the estimate can only drift while it
+    runs on its own predictions).
+
     Keyword Args:
         minutes: how far back the readings are compared. Defaults to ``30``.
         agree: earlier readings that must agree. Defaults to ``5``.
         tolerance_k: how closely they must agree, K. Defaults to ``0.4``.
+        span_minutes: the oldest agreeing reading must be at least this old, minutes; ``1``
+            for any. Defaults to ``1``.
+        flat_k: the least the readings must move across the agreeing minutes, K; ``0`` for no
+            flat-line rule. Defaults to ``0.001``: a simulated zone's temperature moves more
+            than that in 10 minutes 99 % of the time, a held value not at all. For a sensor
+            that quantizes (0.1 K steps), set it to ``0``, or its readings of a steady zone are
+            flat lines.
+        flat_minutes: with ``flat_k``, a reading is also rejected, whatever the selector
+            says, when it and the zone's readings of the ``flat_minutes − 1`` minutes before
+            it lie within ``flat_k`` of one another (a flat line); ``0`` never. Defaults to
+            ``10``.
+        drift_k_per_minute: how fast the estimate may drift on its own, K per minute, or
+            ``None`` for no limit (any offset the readings agree on is taken). Defaults to
+            ``None``.
     """
 
     minutes: int = 30
     agree: int = 5
     tolerance_k: float = 0.4
+    span_minutes: int = 1
+    flat_k: float = 0.001
+    flat_minutes: int = 10
+    drift_k_per_minute: float | None = None
 
     def __post_init__(self):
         if self.minutes < 1 or not 1 <= self.agree <= self.minutes or not self.tolerance_k > 0:
@@ -73,10 +103,87 @@ class Reanchor:
                 f"Reanchor needs minutes >= 1, 1 <= agree <= minutes and tolerance_k > 0, got "
                 f"{self.minutes}, {self.agree}, {self.tolerance_k}"
             )
+        if not 1 <= self.span_minutes <= self.minutes or self.flat_k < 0:
+            raise ValueError(
+                f"Reanchor needs 1 <= span_minutes <= minutes and flat_k >= 0, got "
+                f"{self.span_minutes}, {self.flat_k}"
+            )
+        if self.flat_minutes and not 2 <= self.flat_minutes <= self.minutes + 1:
+            raise ValueError(
+                f"Reanchor's flat_minutes must be 0 or in [2, minutes + 1], got {self.flat_minutes}"
+            )
+        if self.drift_k_per_minute is not None and not self.drift_k_per_minute > 0:
+            raise ValueError(
+                f"Reanchor's drift_k_per_minute must be > 0 or None, got {self.drift_k_per_minute}"
+            )
 
 
 #: The re-anchoring rule the closed loop runs by default.
 DEFAULT_REANCHOR = Reanchor()
+
+
+@dataclass
+class LoopMemory:
+    """What the closed loop remembers of each zone beyond its window, for re-anchoring.
+
+    Args:
+        residuals: ``[N, M, n]``, each of the last M readings minus its minute's estimate
+            (NaN: no reading), oldest first.
+        readings: ``[N, M, n]``, those readings.
+        rejected: ``[N, n]``, minutes since the zone last took a reading.
+    """
+
+    residuals: torch.Tensor
+    readings: torch.Tensor
+    rejected: torch.Tensor
+
+    @classmethod
+    def empty(cls, count: int, minutes: int, n: int, like: torch.Tensor) -> LoopMemory:
+        """A memory of ``count`` buildings with nothing in it."""
+        blank = like.new_full((count, minutes, n), float("nan"))
+        return cls(blank, blank.clone(), like.new_zeros(count, n))
+
+    def forget(self, mask: torch.Tensor) -> LoopMemory:
+        """This memory with the buildings where ``mask`` ``[N]`` is True emptied."""
+        mask = mask.reshape(-1, 1, 1)
+        return LoopMemory(
+            self.residuals.masked_fill(mask, float("nan")),
+            self.readings.masked_fill(mask, float("nan")),
+            self.rejected.masked_fill(mask[..., 0], 0.0),
+        )
+
+    def remember(self, residual: torch.Tensor, reading: torch.Tensor, used: torch.Tensor):
+        """Appends one minute (its residual and reading ``[N, n]``, whether the prediction was
+        used) and drops the oldest."""
+        self.residuals = torch.cat([self.residuals[:, 1:], residual.unsqueeze(1)], 1)
+        self.readings = torch.cat([self.readings[:, 1:], reading.unsqueeze(1)], 1)
+        self.rejected = torch.where(used, self.rejected + 1, 0.0)
+
+
+def _flat(rule: Reanchor, memory: LoopMemory, reading) -> torch.Tensor:
+    """``[N, n]``: where ``reading`` and the ``flat_minutes − 1`` before it form a flat line."""
+    if not rule.flat_minutes or rule.flat_k <= 0:
+        return torch.zeros_like(reading, dtype=torch.bool)
+    recent = torch.cat([memory.readings[:, 1 - rule.flat_minutes :], reading.unsqueeze(1)], 1)
+    spread = recent.amax(1) - recent.amin(1)  # NaN (a missing reading) is never flat
+    return spread < rule.flat_k
+
+
+def _reanchored(rule: Reanchor, memory: LoopMemory, reading, offset) -> torch.Tensor:
+    """``[N, n]``: where the rejected ``reading`` (``offset`` from the prediction) is taken."""
+    agreeing = (memory.residuals - offset.unsqueeze(1)).abs() <= rule.tolerance_k  # [N, M, n]
+    ok = ~reading.isnan() & (agreeing.sum(1) >= rule.agree)
+    minutes = agreeing.shape[1]
+    if rule.span_minutes > 1:  # position j is minutes − j minutes old
+        ok &= agreeing[:, : minutes - rule.span_minutes + 1].any(1)
+    if rule.flat_k > 0:
+        inf = memory.readings.new_tensor(float("inf"))
+        high = torch.where(agreeing, memory.readings, -inf).amax(1).maximum(reading)
+        low = torch.where(agreeing, memory.readings, inf).amin(1).minimum(reading)
+        ok &= high - low >= rule.flat_k
+    if rule.drift_k_per_minute is not None:
+        ok &= offset.abs() <= rule.tolerance_k + rule.drift_k_per_minute * memory.rejected
+    return ok
 
 
 @torch.no_grad()
@@ -85,27 +192,29 @@ def clean_minutes(
     selector: nn.Module,
     window: torch.Tensor,
     rows: torch.Tensor,
-    residuals: torch.Tensor | None = None,
+    memory: LoopMemory | None = None,
     reanchor: Reanchor | None = DEFAULT_REANCHOR,
-) -> tuple[torch.Tensor, torch.Tensor | None, dict[str, torch.Tensor]]:
+) -> tuple[torch.Tensor, LoopMemory | None, dict[str, torch.Tensor]]:
     """Cleans minutes ``rows`` ``[N, T, 2+2n]`` one at a time after the cleaned ``window``
     ``[N, k, 2+2n]``.
 
     For each minute: the predictor reads the window, the selector picks the minute's raw
     reading (NaN: always the prediction) or the prediction, and the row enters the window
-    with the chosen temperature in place of the reading. With ``reanchor``, ``residuals``
-    ``[N, M, n]`` carries each recent reading minus its minute's estimate (NaN: none), and a
-    rejected reading that enough of them agree with is taken (:class:`Reanchor`).
+    with the chosen temperature in place of the reading. With ``reanchor``, ``memory``
+    (:class:`LoopMemory`, ``None``: empty) carries the recent readings and their offsets from
+    the estimate, and a rejected reading that enough of them agree with is taken
+    (:class:`Reanchor`).
 
     Returns:
-        ``(history, residuals, series)``: the window followed by the cleaned rows,
-        ``[N, k + T, 2+2n]``; the residuals after the last minute; and ``series`` with
-        ``"predicted"``, ``"use_predicted"`` and ``"estimate"``, each ``[N, T, n]``.
+        ``(history, memory, series)``: the window followed by the cleaned rows,
+        ``[N, k + T, 2+2n]``; the memory after the last minute (``None`` without
+        ``reanchor``); and ``series`` with ``"predicted"``, ``"use_predicted"`` and
+        ``"estimate"``, each ``[N, T, n]``.
     """
     n, k = (rows.shape[-1] - 2) // 2, window.shape[1]
     history = torch.cat([window, rows], 1)
-    if reanchor is not None and residuals is None:
-        residuals = rows.new_full((rows.shape[0], reanchor.minutes, n), float("nan"))
+    if reanchor is not None and memory is None:
+        memory = LoopMemory.empty(rows.shape[0], reanchor.minutes, n, rows)
     predicted, used, estimates = [], [], []
     for t in range(rows.shape[1]):
         window = history[:, t : t + k]
@@ -113,15 +222,16 @@ def clean_minutes(
         reading = rows[:, t, 1 : 1 + n]
         use, estimate = select(selector, window, reading, guess)
         if reanchor is not None:
+            flat = _flat(reanchor, memory, reading)
+            use, estimate = use | flat, torch.where(flat, guess, estimate)
             offset = reading - guess
-            agree = ((residuals - offset.unsqueeze(1)).abs() <= reanchor.tolerance_k).sum(1)
-            shift = use & ~reading.isnan() & (agree >= reanchor.agree)
+            shift = use & ~flat & _reanchored(reanchor, memory, reading, offset)
             if shift.any():
                 delta = torch.where(shift, offset, 0.0)
                 history[:, t + 1 : t + k, 1 : 1 + n] += delta.unsqueeze(1)
-                residuals = residuals - delta.unsqueeze(1)
+                memory.residuals = memory.residuals - delta.unsqueeze(1)
                 use, estimate = use & ~shift, torch.where(shift, reading, estimate)
-            residuals = torch.cat([residuals[:, 1:], (reading - estimate).unsqueeze(1)], 1)
+            memory.remember(reading - estimate, reading, use)
         history[:, t + k, 1 : 1 + n] = estimate
         predicted.append(guess)
         used.append(use)
@@ -132,7 +242,7 @@ def clean_minutes(
         "use_predicted": torch.stack(used, 1),
         "estimate": torch.stack(estimates, 1),
     }
-    return history, residuals, series
+    return history, memory, series
 
 
 def start_window(
@@ -158,7 +268,10 @@ class ClosedLoopEstimate(_ScalesAirflow, Transform):
     every minute of a step's ``("minutes", ...)`` series, and writes, for the step's last
     minute, ``("history","states")`` (the cleaned window before it),
     ``("proposal","predicted")``, ``("proposal","use_predicted")`` and
-    ``("estimate","zone_temperature")``.
+    ``("estimate","zone_temperature")``; every minute's decision and estimate go under
+    ``("minutes", "proposal", "use_predicted")`` and ``("minutes", "estimate",
+    "zone_temperature")`` (kept with ``make_env(keep_minutes=True)``, for the detection
+    metrics of :mod:`torchrl_hvac.evaluation.detection`).
 
     At reset there is no earlier minute to check the reading against; the window is
     back-filled with the reset reading where it lies in ``plausible_c`` and with
@@ -225,7 +338,7 @@ class ClosedLoopEstimate(_ScalesAirflow, Transform):
         self.k, self.fallback_c, self.plausible_c = int(k), float(fallback_c), (low, high)
         self.register_buffer("_states", None)
         self.register_buffer("_last_used", None)
-        self.register_buffer("_residuals", None)
+        self._memory: LoopMemory | None = None
         self.reanchor = reanchor
         self.register_buffer("_max_airflow", None, persistent=False)
 
@@ -241,12 +354,13 @@ class ClosedLoopEstimate(_ScalesAirflow, Transform):
             mask = _get_reset(keys.RESET, tensordict)
             states = torch.where(mask.reshape(-1, 1, 1), states, self._states)
             believed = torch.where(mask.reshape(-1, 1), believed, ~self._last_used)
-            if self._residuals is not None:
-                self._residuals = self._residuals.masked_fill(mask.reshape(-1, 1, 1), float("nan"))
+            if self._memory is not None:
+                self._memory = self._memory.forget(mask)
         else:
-            self._residuals = None
+            self._memory = None
         self._states = states
         estimate = states[:, -1, 1 : 1 + n]
+        self._write_minutes(tensordict_reset, ~believed.unsqueeze(1), estimate.unsqueeze(1))
         return self._write(tensordict_reset, estimate, ~believed, estimate)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
@@ -256,15 +370,12 @@ class ClosedLoopEstimate(_ScalesAirflow, Transform):
         )
         self.predictor.eval()
         self.selector.eval()
-        history, self._residuals, cleaned = clean_minutes(
-            self.predictor,
-            self.selector,
-            self._states[:, 1:],
-            rows,
-            self._residuals,
-            self.reanchor,
+        history, self._memory, cleaned = clean_minutes(
+            self.predictor, self.selector, self._states[:, 1:], rows, self._memory, self.reanchor
         )
         self._states = history[:, -(self.k + 1) :]
+        if series:
+            self._write_minutes(next_tensordict, cleaned["use_predicted"], cleaned["estimate"])
         last = {name: value[:, -1] for name, value in cleaned.items()}
         return self._write(
             next_tensordict, last["predicted"], last["use_predicted"], last["estimate"]
@@ -278,6 +389,18 @@ class ClosedLoopEstimate(_ScalesAirflow, Transform):
         td.set(keys.PROPOSAL_PREDICTED, predicted.reshape(*batch, n))
         td.set(keys.PROPOSAL_USE_PREDICTED, use_predicted.reshape(*batch, n))
         return td.set(keys.ESTIMATE_TEMPERATURE, estimate.reshape(*batch, n))
+
+    def _write_minutes(self, td, use_predicted, estimate) -> None:
+        """Each minute's decision and estimate under ``("minutes", ...)``, if the step has
+        its minutes (``[N, T, n]``; a reset's one row ``[N, 1, n]`` is repeated over them)."""
+        minutes = td.get(keys.MINUTES, None)
+        if minutes is None:
+            return
+        shape = minutes.get(keys.SENSOR_TEMPERATURE).shape
+        minutes.set(
+            keys.PROPOSAL_USE_PREDICTED, use_predicted.expand(-1, shape[-2], -1).reshape(shape)
+        )
+        minutes.set(keys.ESTIMATE_TEMPERATURE, estimate.expand(-1, shape[-2], -1).reshape(shape))
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         raise RuntimeError(
@@ -294,4 +417,9 @@ class ClosedLoopEstimate(_ScalesAirflow, Transform):
             n=n, shape=(*shape, n), dtype=torch.bool
         )
         observation_spec[keys.ESTIMATE_TEMPERATURE] = Unbounded(shape=(*shape, n))
+        if keys.MINUTES in observation_spec.keys():
+            minutes = observation_spec[keys.MINUTES]
+            series = minutes[keys.SENSOR_TEMPERATURE].shape
+            minutes[keys.PROPOSAL_USE_PREDICTED] = Binary(n=n, shape=series, dtype=torch.bool)
+            minutes[keys.ESTIMATE_TEMPERATURE] = Unbounded(shape=series)
         return observation_spec
