@@ -449,10 +449,18 @@ class EvaluateSettings:
     preset: str = field(default="four_zone", metadata={"help": BUILDING_HELP})
     backend: str = _flag(SweepSettings, "backend", "simulator: rc, energyplus or fmu")
     weather: str = _flag(SweepSettings, "weather", WEATHER_HELP)
-    faults: str = field(default="iid", metadata={"help": "iid or continuous"})
+    faults: str = field(
+        default="iid",
+        metadata={
+            "help": "iid, continuous, or an attack on zone 0: hold, ramp, replay, adversarial"
+        },
+    )
     x: str = field(
         default="0.2",
-        metadata={"help": "p1 (iid) or duration in minutes (continuous); a comma list for several"},
+        metadata={
+            "help": "p1 (iid) or duration in minutes (continuous, attacks); a comma list for "
+            "several"
+        },
     )
     replicas: int = _flag(SweepSettings, "replicas", "buildings run at once")
     days: int = _flag(SweepSettings, "period_days", "days from 08-01")
@@ -520,10 +528,10 @@ def _evaluation_cells(settings: EvaluateSettings) -> list:
     """The grid ``evaluate`` runs: controllers × x, each checked."""
     from torchrl_hvac.distributed import ENGINES
     from torchrl_hvac.evaluation.run import CONTROLLERS
-    from torchrl_hvac.evaluation.sweep import TABLES, Cell
+    from torchrl_hvac.evaluation.sweep import FAULT_TABLES, Cell
 
-    if settings.faults not in TABLES:
-        raise ValueError(f"--faults must be one of {list(TABLES)}, got {settings.faults!r}")
+    if settings.faults not in FAULT_TABLES:
+        raise ValueError(f"--faults must be one of {list(FAULT_TABLES)}, got {settings.faults!r}")
     if settings.engine not in ("", *ENGINES):
         raise ValueError(f"--engine must be one of {ENGINES} (or ''), got {settings.engine!r}")
     from torchrl_hvac.configs import FORECASTS
@@ -607,6 +615,10 @@ def _cell_line(cell, result: dict) -> str:
             f" (the bound's plan tracked every minute)\n  bound ${result['bound']:.2f}; the plan "
             f"held per control step: cost ${held['cost']:.2f}, θ mean {held['theta_mean']:.2f} %"
         )
+    if "detection" in result:
+        from torchrl_hvac.evaluation.detection import detection_text
+
+        line += "\n  " + detection_text(result["detection"])
     return line
 
 
@@ -614,9 +626,13 @@ def _cell_line(cell, result: dict) -> str:
 class ReproduceSettings:
     """From nothing to the paper's tables: the four fault tables (train what is missing --
     predictor, selector, DQN -- run the fault sweep in parallel, write report.md, results.json,
-    figures) and the model-assisted learning table (mal.md, mal.json, mal_rmse.png)."""
+    figures), the attack table (plausible-value attacks on one zone with detection metrics:
+    attacks.md, attacks.json) and the model-assisted learning table (mal.md, mal.json,
+    mal_rmse.png)."""
 
-    table: str = field(default="all", metadata={"help": "which tables: 'faults', 'mal' or 'all'"})
+    table: str = field(
+        default="all", metadata={"help": "which tables: 'faults', 'attacks', 'mal' or 'all'"}
+    )
     backend: str = field(default="rc", metadata={"help": "simulator backend"})
     out: Path = field(default=Path("results/rc"), metadata={"help": "results folder"})
     models: str = field(
@@ -659,7 +675,7 @@ class ReproduceSettings:
     )
 
 
-REPRODUCE_TABLES = ("faults", "mal", "all")
+REPRODUCE_TABLES = ("faults", "attacks", "mal", "all")
 
 
 def reproduce(settings: ReproduceSettings) -> int:
@@ -686,22 +702,29 @@ def reproduce(settings: ReproduceSettings) -> int:
         )
     command = _command_line("reproduce", settings, always=("table", "backend", "out"))
     reports = []
+    sweep = {  # what the fault and the attack tables are run with
+        "backend": settings.backend,
+        "models": settings.models or None,
+        "quick": settings.quick,
+        "replicas": settings.replicas,
+        "seed": settings.seed,
+        "workers": settings.workers or None,
+        "engine": settings.engine,
+        "address": settings.ray_address or None,
+        "command": command,
+    }
     if settings.table in ("faults", "all"):
         results = run(
             settings.out,
-            backend=settings.backend,
-            models=settings.models or None,
-            quick=settings.quick,
-            replicas=settings.replicas,
-            seed=settings.seed,
-            workers=settings.workers or None,
-            engine=settings.engine,
-            address=settings.ray_address or None,
             dqn_frames=settings.dqn_frames,
             finetune_frames=settings.finetune_frames,
-            command=command,
+            **sweep,
         )
         reports.append(("report.md", results))
+    if settings.table in ("attacks", "all"):
+        from torchrl_hvac.evaluation.attacks import reproduce_attacks
+
+        reports.append(("attacks.md", reproduce_attacks(settings.out, **sweep)))
     for preset in mal_presets if settings.table in ("mal", "all") else ():
         results = reproduce_mal(
             settings.out,

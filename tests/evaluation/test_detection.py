@@ -3,6 +3,7 @@
 import pytest
 import torch
 from tensordict import TensorDict
+from torchrl.envs.utils import check_env_specs
 
 from torchrl_hvac import keys, pretrained
 from torchrl_hvac.envs import Period
@@ -74,6 +75,7 @@ def test_closed_loop_stack_writes_every_minutes_decision_when_it_keeps_the_minut
         predictor=pretrained.load("single_zone", "predictor"),
         selector=pretrained.load("single_zone", "selector"),
     )
+    check_env_specs(env)  # the per-minute decisions are in the spec
     td = env.rollout(6)
     series = td["next", keys.MINUTES, *keys.PROPOSAL_USE_PREDICTED]
     assert series.shape == (6, 15, 1)

@@ -38,7 +38,7 @@ def test_papers_own_tables_pass_the_papers_claims_where_the_paper_says_so():
 
 @pytest.mark.slow
 def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
-    """(Slow: 128 s, most of it the 22 closed-loop FTF cells; `pytest -m slow` runs it.)"""
+    """(Slow: about 2.5 min, most of it the 30 closed-loop FTF cells; `pytest -m slow` runs it.)"""
     out = tmp_path / "rc"
     assert main(["reproduce", "--quick", "--out", str(out), "--workers", "2"]) == 0
     for name in (
@@ -49,6 +49,8 @@ def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
         "mal.md",
         "mal.json",
         "mal_rmse.png",
+        "attacks.md",
+        "attacks.json",
     ):
         assert (out / name).stat().st_size > 0, name
     results = json.loads((out / "results.json").read_text())
@@ -63,7 +65,17 @@ def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "### IID faults, one zone" in report and "paper FTF vs DQN" in report
     assert assert_report_matches_results(report, results) == 2 * 4 * 6 * (2 + 5)
-    assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 4
+    # 11 fault cells per controller and preset, and 4 attacks for DQN, Hampel and FTF
+    assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 4 + 2 * 4 * 3
+    attacks = json.loads((out / "attacks.json").read_text())
+    assert set(attacks["tables"]["four_zone"]["ftf"]) == {
+        "none",
+        "hold",
+        "ramp",
+        "replay",
+        "adversarial",
+    }
+    assert "## four_zone" in (out / "attacks.md").read_text()
     assert {p.name for p in (out / "models").iterdir()} >= {
         "four_zone_qnet.pt",
         "four_zone_predictor.pt",

@@ -492,14 +492,7 @@ def reproduce(
     tables = build_tables(records)
     plot_results(out, tables, models, backend=backend, seed=seed, quick=quick)
     results = {
-        "command": command,
-        "versions": versions(),
-        "seeds": [seed],
-        "replicas": replicas,
-        "period": f"{settings.period_start} + {settings.period_days} days",
-        "backend": backend,
-        "sweep": asdict(settings),
-        "models": {preset: model_paths(models, preset) for preset in PRESETS},
+        **run_record(command, settings, models),
         "dqn_training": {
             preset: dqn_training(model_paths(models, preset)["qnet"]) for preset in PRESETS
         },
@@ -515,6 +508,22 @@ def reproduce(
     write_json(out / "results.json", results)
     write_report(out, results)
     return results
+
+
+def run_record(command: str, settings: SweepSettings, models: Path) -> dict:
+    """How a sweep's report was made: the command, versions, seeds, period, backend, the
+    sweep's settings and the checkpoints of each preset (the head of ``results.json`` and
+    ``attacks.json``)."""
+    return {
+        "command": command,
+        "versions": versions(),
+        "seeds": [settings.seed],
+        "replicas": settings.replicas,
+        "period": f"{settings.period_start} + {settings.period_days} days",
+        "backend": settings.backend,
+        "sweep": asdict(settings),
+        "models": {preset: model_paths(models, preset) for preset in PRESETS},
+    }
 
 
 def train_missing(

@@ -2,7 +2,8 @@
 
 A cell is (preset, table, x, controller): table ``"iid"`` sweeps p₁ over
 {0, 0.1, 0.2, 0.4, 0.6, 0.8}, table ``"continuous"`` sweeps the duration ϖ over {0, …, 5}
-at p₂ = 0.1 (ϖ = 0 and p₁ = 0 are the same fault-free run, evaluated once). Each finished
+at p₂ = 0.1 (ϖ = 0 and p₁ = 0 are the same fault-free run, evaluated once); the attack
+tables (:data:`ATTACK_TABLES`) run 2-hour plausible-value attacks on one zone. Each finished
 cell is written atomically to ``out/cells/<name>.json`` with what it ran under: the sweep
 settings, the package version and the content hash (SHA-256) of every checkpoint it used. A
 rerun skips the cells already done under all three, so an interrupted sweep resumes, and a cell
@@ -35,7 +36,15 @@ from torchrl_hvac.evaluation.run import (
     LearnedParts,
     evaluate,
 )
-from torchrl_hvac.transforms import ContinuousFault, FaultModel, IIDFault
+from torchrl_hvac.transforms import (
+    AdversarialAttack,
+    ContinuousFault,
+    FaultModel,
+    HoldAttack,
+    IIDFault,
+    RampAttack,
+    ReplayAttack,
+)
 
 #: The paper's continuous-fault start probability p₂.
 CONTINUOUS_P = 0.1
@@ -44,6 +53,25 @@ TABLES = {
     "iid": ("p1", (0.0, 0.1, 0.2, 0.4, 0.6, 0.8)),
     "continuous": ("duration", (0, 1, 2, 3, 4, 5)),
 }
+#: The plausible-value attacks (:mod:`torchrl_hvac.transforms.attacks`), each a table whose x
+#: is the attack's length in minutes; their settings are the models' defaults.
+ATTACKS = {
+    "hold": HoldAttack,
+    "ramp": RampAttack,
+    "replay": ReplayAttack,
+    "adversarial": AdversarialAttack,
+}
+#: An attack starts with this probability per minute while none runs: one every 8 hours on
+#: average, so 2-hour attacks cover a fifth of the month.
+ATTACK_P = 1 / 480
+#: The attacked zones: one, the first.
+ATTACK_ZONES = (0,)
+#: How long an attack lasts in the attack tables, minutes.
+ATTACK_MINUTES = 120
+#: The attack tables: the fault-free run and 2-hour attacks.
+ATTACK_TABLES = {name: ("duration", (0, ATTACK_MINUTES)) for name in ATTACKS}
+#: Every table a cell can come from.
+FAULT_TABLES = {**TABLES, **ATTACK_TABLES}
 
 
 def fault_models(table: str, x: float) -> list[FaultModel]:
@@ -52,7 +80,9 @@ def fault_models(table: str, x: float) -> list[FaultModel]:
         return [IIDFault(float(x))] if x > 0 else []
     if table == "continuous":
         return [ContinuousFault(CONTINUOUS_P, int(x))] if x > 0 else []
-    raise ValueError(f"unknown fault table {table!r}; expected one of {list(TABLES)}")
+    if table in ATTACKS:
+        return [ATTACKS[table](ATTACK_P, int(x), zones=ATTACK_ZONES)] if x > 0 else []
+    raise ValueError(f"unknown fault table {table!r}; expected one of {list(FAULT_TABLES)}")
 
 
 @dataclass(frozen=True)
@@ -88,9 +118,11 @@ def grid(
     cells, seen = [], set()
     for preset in presets:
         for table in tables:
-            if table not in TABLES:
-                raise ValueError(f"unknown fault table {table!r}; expected one of {list(TABLES)}")
-            for x in TABLES[table][1]:
+            if table not in FAULT_TABLES:
+                raise ValueError(
+                    f"unknown fault table {table!r}; expected one of {list(FAULT_TABLES)}"
+                )
+            for x in FAULT_TABLES[table][1]:
                 for controller in controllers:
                     cell = Cell(preset, table, x, controller)
                     if cell.name not in seen:

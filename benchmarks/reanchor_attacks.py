@@ -1,0 +1,101 @@
+"""FTF under the paper's faults and the plausible attacks, one re-anchoring rule at a time.
+
+The table behind the closed loop's re-anchoring rule (docs/predictor.md, "Plausible attacks
+and the re-anchoring rule"): the shipped DQN behind the shipped predictor and selector on the
+July validation week (07-15 to 07-21; August is the test month), θ per zone (%), cost and the
+detection metrics, for each rule given::
+
+    python benchmarks/reanchor_attacks.py --preset single_zone
+    python benchmarks/reanchor_attacks.py --preset four_zone --rules "before;shipped" \\
+        --scenarios clean,hold,adversarial
+
+A rule is ``before`` (no flat-line rule), ``shipped`` (``Reanchor()``) or ``Reanchor`` keyword
+arguments (``"flat_k=0.01,flat_minutes=0"``). About 25 s per scenario and rule on 2 cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from unittest import mock
+
+import torch
+
+from torchrl_hvac.envs import Period
+from torchrl_hvac.evaluation import LearnedParts, evaluate
+from torchrl_hvac.evaluation.report import model_paths
+from torchrl_hvac.evaluation.sweep import ATTACK_MINUTES, ATTACK_P, ATTACK_ZONES, ATTACKS
+from torchrl_hvac.transforms import ClosedLoopEstimate, ContinuousFault, IIDFault
+from torchrl_hvac.transforms.closed_loop import Reanchor
+
+RULES = {"before": "flat_k=0.0,flat_minutes=0", "shipped": ""}
+
+
+def scenarios() -> dict:
+    """Scenario name -> a function making fresh fault models."""
+    out = {
+        "clean": lambda: [],
+        "iid0.8": lambda: [IIDFault(0.8)],
+        "continuous5": lambda: [ContinuousFault(0.1, 5)],
+    }
+    for name, model in ATTACKS.items():
+        out[name] = lambda model=model: [model(ATTACK_P, ATTACK_MINUTES, zones=ATTACK_ZONES)]
+    return out
+
+
+def rule_of(text: str) -> Reanchor:
+    """A :class:`Reanchor` from a rule name or ``key=value`` pairs."""
+    text = RULES.get(text, text)
+    settings = {}
+    for pair in filter(None, (p.strip() for p in text.split(","))):
+        key, _, value = pair.partition("=")
+        settings[key] = float(value) if "." in value or "e" in value else int(value)
+    return Reanchor(**settings)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="single_zone")
+    parser.add_argument("--rules", default="before;shipped", help="';'-separated rules")
+    parser.add_argument("--scenarios", default=",".join(scenarios()))
+    parser.add_argument("--start", default="07-15")
+    parser.add_argument("--days", type=int, default=7)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    parts = model_paths(Path(__file__).parents[1] / "torchrl_hvac" / "pretrained", args.preset)
+    known = scenarios()
+    chosen = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    unknown = [s for s in chosen if s not in known]
+    if unknown:
+        parser.error(f"unknown scenarios {unknown}; expected some of {list(known)}")
+    print(f"FTF on {args.preset}, {args.start} + {args.days} days, 3 replicas, seed 0")
+    for text in args.rules.split(";"):
+        rule = rule_of(text)
+        defaults = {**ClosedLoopEstimate.__init__.__kwdefaults__, "reanchor": rule}
+        with mock.patch.object(ClosedLoopEstimate.__init__, "__kwdefaults__", defaults):
+            for name in chosen:
+                started = time.perf_counter()
+                out = evaluate(
+                    "ftf",
+                    args.preset,
+                    known[name](),
+                    parts=LearnedParts(**parts),
+                    period=Period(args.start, args.days),
+                    progress=False,
+                )
+                found = out.get("detection") or {}
+                recall = found.get("recall")
+                theta = ", ".join(f"{t:.2f}" for t in out["theta"])
+                print(
+                    f"{text:>12} {name:>12}: θ {theta} %, ${out['cost']:.2f}, estimate RMSE "
+                    + ", ".join(f"{e:.3f}" for e in out["estimator"]["estimate_rmse"])
+                    + " K, recall "
+                    + ("–" if recall is None else f"{100 * recall:.1f} %")
+                    + f" ({time.perf_counter() - started:.0f} s)",
+                    flush=True,
+                )
+
+
+if __name__ == "__main__":
+    main()
