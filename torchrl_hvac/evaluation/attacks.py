@@ -33,11 +33,10 @@ from torchrl_hvac.evaluation.sweep import (
     sweep,
 )
 
-#: The controllers of the attack table: the DQN on the raw sensor, behind the Hampel filter and
-#: behind FTF.
+#: The controllers of the attack table (the DQN on the raw sensor, behind the Hampel filter and
+#: behind FTF).
 ATTACK_CONTROLLERS = ("dqn", "filter", "ftf")
-#: The fault-tolerance target: FTF's θ in the attacked zone within this many points of its
-#: fault-free θ.
+#: How many points FTF's θ in the attacked zone may exceed its fault-free θ (the target).
 TOLERANCE_PP = 1.0
 _LABELS = {"dqn": "DQN", "filter": "DQN + Hampel", "ftf": "FTF"}
 _PRESETS = ("single_zone", "four_zone")

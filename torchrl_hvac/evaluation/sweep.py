@@ -61,14 +61,14 @@ ATTACKS = {
     "replay": ReplayAttack,
     "adversarial": AdversarialAttack,
 }
-#: An attack starts with this probability per minute while none runs: one every 8 hours on
-#: average, so 2-hour attacks cover a fifth of the month.
+#: The probability per minute that an attack starts while none runs (one every 8 hours on
+#: average, so 2-hour attacks cover a fifth of the month).
 ATTACK_P = 1 / 480
-#: The attacked zones: one, the first.
+#: The attacked zones (one, the first).
 ATTACK_ZONES = (0,)
 #: How long an attack lasts in the attack tables, minutes.
 ATTACK_MINUTES = 120
-#: The attack tables: the fault-free run and 2-hour attacks.
+#: The attack tables, each with the fault-free run and 2-hour attacks.
 ATTACK_TABLES = {name: ("duration", (0, ATTACK_MINUTES)) for name in ATTACKS}
 #: Every table a cell can come from.
 FAULT_TABLES = {**TABLES, **ATTACK_TABLES}
