@@ -58,16 +58,16 @@ class Reanchor:
     minute), the zone's window is shifted onto it and the reading is taken.
 
     Readings that agree with one another are not always right: an attacker who holds a
-    plausible value, or walks it slowly, writes readings that agree with the last few. Two
-    conditions keep such lies out (:mod:`torchrl_hvac.transforms.attacks`): the agreeing
-    readings must include one at least ``span_minutes`` old (an offset that held for a
-    quarter of an hour, not the last minutes of a slow walk), and the readings must have
-    moved by at least ``flat_k`` across the agreeing minutes (a reading that stays put while
-    the zone's estimate moves is a stuck or held sensor, not a healthy one: the standard
-    flat-line rule of building fault detection). With ``drift_k_per_minute``, a reading is
-    also taken only if it is within ``tolerance_k + drift_k_per_minute × m`` of the estimate,
-    m the minutes since the zone last took a reading (the estimate can only drift while it
-    runs on its own predictions).
+    plausible value (:mod:`torchrl_hvac.transforms.attacks`) writes readings that agree
+    perfectly. By default the readings must have moved by at least ``flat_k`` across the
+    agreeing minutes, and a reading that has not moved for ``flat_minutes`` is rejected
+    whatever the selector says: a sensor that stays put while a zone's temperature moves is
+    stuck or held (the flat-line rule of building fault detection). Two stricter conditions
+    are there to be measured, off by default because they keep healthy readings out too long
+    and the predictor, run on its own outputs, drifts meanwhile (docs/predictor.md): the
+    agreeing readings must include one at least ``span_minutes`` old, and, with
+    ``drift_k_per_minute``, a reading is taken only within ``tolerance_k +
+    drift_k_per_minute × m`` of the estimate, m the minutes since the zone last took one.
 
     Keyword Args:
         minutes: how far back the readings are compared. Defaults to ``30``.
