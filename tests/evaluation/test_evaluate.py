@@ -1,17 +1,28 @@
 """evaluate() against hand-computed numbers, and the sweep grid and cache."""
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
 from tensordict.nn import TensorDictModule
 
+import torchrl_hvac
 from torchrl_hvac import keys
 from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.evaluation import LearnedParts, evaluate, fault_sensitivity
-from torchrl_hvac.evaluation.sweep import Cell, SweepSettings, file_digest, grid, sweep
+from torchrl_hvac.evaluation.report import model_paths
+from torchrl_hvac.evaluation.sweep import (
+    Cell,
+    SweepSettings,
+    cell_jobs,
+    file_digest,
+    grid,
+    sweep,
+)
 from torchrl_hvac.modules import QNet, QNetConfig, save_checkpoint
 from torchrl_hvac.transforms import IIDFault
+from torchrl_hvac.transforms.closed_loop import DEFAULT_REANCHOR
 
 DAY = Period(start="08-01", days=1)
 
@@ -117,3 +128,12 @@ def test_a_cell_saved_by_another_package_version_is_not_reused(tmp_path, monkeyp
     monkeypatch.setattr(torchrl_hvac, "__version__", "99.0")
     again = sweep(cells, lambda preset: {}, tmp_path, settings, workers=1, progress=False)
     assert again["single_zone-clean-onoff"]["version"] == "99.0"
+
+
+def test_cells_behind_the_closed_loop_are_keyed_on_its_reanchoring_rule():
+    shipped = Path(torchrl_hvac.__file__).parent / "pretrained"
+    cells = [Cell("single_zone", "hold", 120, "ftf"), Cell("single_zone", "hold", 120, "dqn")]
+    jobs = cell_jobs(cells, lambda preset: model_paths(shipped, preset), SweepSettings())
+    ftf_key, dqn_key = (jobs[cell.name][2] for cell in cells)
+    assert ftf_key["reanchor"]["flat_minutes"] == DEFAULT_REANCHOR.flat_minutes
+    assert "reanchor" not in dqn_key

@@ -5,9 +5,10 @@ A cell is (preset, table, x, controller): table ``"iid"`` sweeps p₁ over
 at p₂ = 0.1 (ϖ = 0 and p₁ = 0 are the same fault-free run, evaluated once); the attack
 tables (:data:`ATTACK_TABLES`) run 2-hour plausible-value attacks on one zone. Each finished
 cell is written atomically to ``out/cells/<name>.json`` with what it ran under: the sweep
-settings, the package version and the content hash (SHA-256) of every checkpoint it used. A
-rerun skips the cells already done under all three, so an interrupted sweep resumes, and a cell
-whose models, settings or package version changed runs again.
+settings, the package version and the content hash (SHA-256) of every checkpoint it used (and
+the closed loop's re-anchoring rule for the cells behind it). A rerun skips the cells already
+done under all of them, so an interrupted sweep resumes, and a cell whose models, settings,
+rule or package version changed runs again.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from torchrl_hvac.transforms import (
     RampAttack,
     ReplayAttack,
 )
+from torchrl_hvac.transforms.closed_loop import DEFAULT_REANCHOR
 
 #: The paper's continuous-fault start probability p₂.
 CONTINUOUS_P = 0.1
@@ -350,7 +352,10 @@ def cell_jobs(
     cells: Sequence[Cell], parts: Callable[[str], dict[str, str]], settings: SweepSettings
 ) -> dict[str, tuple]:
     """:func:`run_cached` jobs for ``cells``: each gets the checkpoints its controller needs,
-    as :class:`~torchrl_hvac.distributed.FileArg`, and is keyed on their content hashes."""
+    as :class:`~torchrl_hvac.distributed.FileArg`, and is keyed on their content hashes (and,
+    behind the predictor and selector, on the closed loop's re-anchoring rule,
+    :data:`~torchrl_hvac.transforms.closed_loop.DEFAULT_REANCHOR`: a new default reruns those
+    cells)."""
     digests: dict[str, str] = {}
 
     def digest(path: str) -> str:
@@ -368,6 +373,8 @@ def cell_jobs(
     def key(cell: Cell) -> dict:
         paths = parts(cell.preset)
         key = {"checkpoints": {name: digest(str(paths[name])) for name in NEEDS[cell.controller]}}
+        if "selector" in NEEDS[cell.controller]:  # the closed loop's rule is code, not weights
+            key["reanchor"] = asdict(DEFAULT_REANCHOR)
         if cell.preset.endswith(".json"):  # a building spec: keyed on what it says
             key["building"] = file_digest(cell.preset)
         return key
