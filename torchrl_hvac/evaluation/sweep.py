@@ -354,8 +354,8 @@ def cell_jobs(
     """:func:`run_cached` jobs for ``cells``: each gets the checkpoints its controller needs,
     as :class:`~torchrl_hvac.distributed.FileArg`, and is keyed on their content hashes (and,
     behind the predictor and selector, on the closed loop's re-anchoring rule,
-    :data:`~torchrl_hvac.transforms.closed_loop.DEFAULT_REANCHOR`: a new default reruns those
-    cells)."""
+    the default :class:`~torchrl_hvac.transforms.closed_loop.Reanchor`: a new default reruns
+    those cells)."""
     digests: dict[str, str] = {}
 
     def digest(path: str) -> str:
