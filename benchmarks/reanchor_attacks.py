@@ -11,6 +11,8 @@ detection metrics, for each rule given::
 
 A rule is ``before`` (no flat-line rule), ``shipped`` (``Reanchor()``) or ``Reanchor`` keyword
 arguments (``"flat_k=0.01,flat_minutes=0"``). About 25 s per scenario and rule on 2 cores.
+``--flatness`` first prints how often a healthy reading is a flat line: the share of 10-minute
+windows of the shipped DQN's fault-free week whose readings move less than 0.001 K and 0.01 K.
 """
 
 from __future__ import annotations
@@ -54,6 +56,30 @@ def rule_of(text: str) -> Reanchor:
     return Reanchor(**settings)
 
 
+@torch.no_grad()
+def flatness(preset: str, period: Period, minutes: int = 10) -> None:
+    """Prints, per zone, the share of ``minutes``-long windows of fault-free readings (the
+    shipped DQN in control) that move less than 0.001 K and 0.01 K."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from torchrl_hvac import pretrained
+    from torchrl_hvac.trainers.dqn import actor_from_qnet
+    from torchrl_hvac.transforms import make_env
+
+    env = make_env(preset, period=period, seed=0, batch_size=(3,), keep_minutes=True)
+    actor = actor_from_qnet(pretrained.load(preset, "qnet"), env)
+    steps = period.minutes // env.base_env.step_minutes
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        rollout = env.rollout(steps, actor, break_when_any_done=False)
+    readings = rollout["next", "minutes", "sensor", "zone_temperature"]
+    readings = readings.reshape(readings.shape[0], -1, readings.shape[-1])
+    windows = readings.unfold(1, minutes, 1)  # [replicas, windows, zones, minutes]
+    spread = windows.amax(-1) - windows.amin(-1)
+    for threshold in (0.001, 0.01):
+        shares = ", ".join(f"{100 * v:.1f}" for v in (spread < threshold).float().mean((0, 1)))
+        print(f"{minutes}-minute windows moving < {threshold} K, per zone: {shares} %")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="single_zone")
@@ -61,8 +87,11 @@ def main() -> None:
     parser.add_argument("--scenarios", default=",".join(scenarios()))
     parser.add_argument("--start", default="07-15")
     parser.add_argument("--days", type=int, default=7)
+    parser.add_argument("--flatness", action="store_true", help="print flat-line shares first")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.flatness:
+        flatness(args.preset, Period(args.start, args.days))
     parts = model_paths(Path(__file__).parents[1] / "torchrl_hvac" / "pretrained", args.preset)
     known = scenarios()
     chosen = [s.strip() for s in args.scenarios.split(",") if s.strip()]

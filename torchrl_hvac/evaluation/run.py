@@ -297,13 +297,7 @@ def evaluate(
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             errors, detection = EstimateErrors(), DetectionCounter()
             rollout, last = _run(
-                env,
-                policy,
-                steps,
-                keep=trajectory,
-                advance=bar.update,
-                errors=errors,
-                detection=detection,
+                env, policy, steps, keep=trajectory, advance=bar.update, watch=(errors, detection)
             )
     finally:
         bar.close()
@@ -448,17 +442,15 @@ class EstimateErrors:
         return {**out, "steps": self.steps}
 
 
-def _run(
-    env, policy, steps: int, *, keep: bool, advance=None, first=None, errors=None, detection=None
-):
+def _run(env, policy, steps: int, *, keep: bool, advance=None, first=None, watch=()):
     """``steps`` steps of ``policy`` on ``env``: ``(rollout or None, the last step's "next")``.
 
     The rollout is what ``env.rollout(steps, policy, break_when_any_done=False)`` returns;
     without ``keep`` nothing is stored, since only the final KPIs matter (a month at T = 1 is
     GBs). ``advance(1)`` is called after each step (a progress bar's ``update``), if given;
-    ``first``, if given, is the RC state the reset must land on (checked); ``errors``, an
-    :class:`EstimateErrors`, and ``detection``, a
-    :class:`~torchrl_hvac.evaluation.detection.DetectionCounter`, see every step.
+    ``first``, if given, is the RC state the reset must land on (checked); each of ``watch``
+    (an :class:`EstimateErrors`, a :class:`~torchrl_hvac.evaluation.detection.DetectionCounter`)
+    is given every step's ``"next"`` (``add``).
     """
     td, kept = env.reset(), []
     if first is not None and not torch.equal(env.base_env.state_c, first):
@@ -468,10 +460,8 @@ def _run(
             out, td = env.step_and_maybe_reset(policy(td))
         else:
             out = env.step(policy(td))  # no reset after the last step
-        if errors is not None:
-            errors.add(out.get("next"))
-        if detection is not None:
-            detection.add(out.get("next"))
+        for watcher in watch:
+            watcher.add(out.get("next"))
         if keep:
             kept.append(out.clone(False))
         if advance is not None:
