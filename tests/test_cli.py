@@ -304,6 +304,12 @@ def test_pretrain_will_not_overwrite_the_shipped_weights_unasked(tmp_path, capsy
     assert parsed_default("pretrain", "out").parts[0] == "runs"
 
 
+def test_pretrain_refuses_attacks_for_the_open_loop_pair(tmp_path, capsys):
+    assert main(["pretrain", "--out", str(tmp_path), "--open-loop", "--attacks"]) == 2
+    assert "trains the closed-loop selector on attacks" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
 def _stderr_on_a_terminal(*args):
     """A command's stderr when it is a terminal (a pseudo-terminal), as a user sees it."""
     import fcntl

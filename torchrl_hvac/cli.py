@@ -903,6 +903,13 @@ class PretrainSettings:
             "control step, instead of the closed-loop pair (docs/predictor.md)"
         },
     )
+    attacks: bool = field(
+        default=False,
+        metadata={
+            "help": "the closed-loop selector also trains on the plausible-value attacks "
+            "(hold, ramp, replay, adversarial; docs/predictor.md)"
+        },
+    )
 
 
 def pretrain(settings: PretrainSettings) -> int:
@@ -926,6 +933,7 @@ def pretrain(settings: PretrainSettings) -> int:
         closed_loop=not settings.open_loop,
         policies=settings.policies,
         qnet=settings.qnet or None,
+        attacks=settings.attacks,
     )
     print(
         f"{report['preset']}: predictor RMSE clean (K) "

@@ -12,6 +12,7 @@ from torchrl_hvac.trainers.closed_loop import (
     closed_loop_quality,
     closed_loop_report,
     closed_loop_windows,
+    training_faults,
 )
 from torchrl_hvac.trainers.data import collect, windows, with_faults
 from torchrl_hvac.trainers.selector import closed_loop_pairs, train_selector
@@ -37,6 +38,36 @@ def test_closed_loop_windows_hold_predictions_where_readings_were_faulty(traject
     # Minute-major order: consecutive windows of one setting are one minute apart.
     hours = out.get(keys.HISTORY_STATES)[0::2, -1, 0]
     assert torch.allclose(hours[1:50] - hours[:49], torch.full((49,), 1 / 60), atol=1e-4)
+
+
+def test_training_faults_add_one_copy_per_attack(trajectory, monkeypatch):
+    from torchrl_hvac.trainers import closed_loop
+
+    assert [type(s[0]).__name__ for s in training_faults(attacks=True)[-4:]] == [
+        "HoldAttack",
+        "RampAttack",
+        "ReplayAttack",
+        "AdversarialAttack",
+    ]
+    assert len(training_faults(attacks=True)) == len(training_faults()) + 4
+    # Frequent attacks and a short replay lag, so that 400 minutes show each of them.
+    monkeypatch.setitem(closed_loop.ATTACK_TRAINING, "p", 0.05)
+    monkeypatch.setitem(closed_loop.ATTACK_TRAINING, "replay_lag_minutes", 100)
+    attacks = training_faults(attacks=True)[-4:]
+    out = closed_loop_windows(Persistence(1), trajectory, attacks, k=5, stride=1, segments=1)
+    out = out.reshape(-1, 4)  # minute-major, one column per attack
+    fault = out.get(keys.SENSOR_FAULT)[..., 0]
+    assert (fault.float().mean(0) > 0.3).all()
+    reading = out.get(keys.SENSOR_TEMPERATURE)[..., 0]
+    truth = out.get(keys.TRUE_TEMPERATURE)[..., 0]
+    held = reading[:, 0][fault[:, 0]]
+    assert ((held >= 21.0) & (held <= 23.0)).all()
+    assert ((reading - truth).abs()[fault] > 0.0).float().mean() > 0.9
+    # The ideal selector keeps the attacked readings out of the windows: the next window's
+    # newest minute holds the prediction instead.
+    newest = out.get(keys.HISTORY_STATES)[1:, :, -1, 1]
+    kept = (newest - reading[:-1]).abs()[fault[:-1]] < 1e-6
+    assert kept.float().mean() < 0.05
 
 
 def test_closed_loop_windows_refuse_a_trajectory_too_short(trajectory):

@@ -22,6 +22,12 @@ from torch import nn
 from torchrl_hvac import keys
 from torchrl_hvac.trainers.data import with_faults
 from torchrl_hvac.trainers.selector import _finite_rmse
+from torchrl_hvac.transforms.attacks import (
+    AdversarialAttack,
+    HoldAttack,
+    RampAttack,
+    ReplayAttack,
+)
 from torchrl_hvac.transforms.closed_loop import (
     DEFAULT_REANCHOR,
     PLAUSIBLE_C,
@@ -35,6 +41,29 @@ from torchrl_hvac.transforms.history import FALLBACK_TEMPERATURE_C, backfill, hi
 #: The IID fault rates the closed loop is played at (one copy of the trajectory each), from
 #: clean to mostly faulty.
 DEFAULT_FAULT_RATES = (0.0, 0.2, 0.4, 0.6, 0.8, 0.9)
+#: How often and how long the plausible-value attacks of training_faults(attacks=True) run.
+#: 2-hour attacks on every zone, one starting every 4 hours on average (about a third of the
+#: minutes attacked), the replay 12 hours back (a training piece is one day, so a day's lag
+#: would replay nothing).
+ATTACK_TRAINING = {"p": 1 / 240, "duration": 120, "replay_lag_minutes": 720}
+
+
+def training_faults(attacks: bool = False) -> list[list[FaultModel]]:
+    """The fault settings the closed loop is played under for the selector's training data:
+    IID faults at :data:`DEFAULT_FAULT_RATES`, and with ``attacks`` one copy more per
+    plausible-value attack (:mod:`torchrl_hvac.transforms.attacks`, at
+    :data:`ATTACK_TRAINING`)."""
+    settings = [[IIDFault(p)] if p > 0 else [] for p in DEFAULT_FAULT_RATES]
+    if attacks:
+        p, minutes = ATTACK_TRAINING["p"], ATTACK_TRAINING["duration"]
+        lag = ATTACK_TRAINING["replay_lag_minutes"]
+        settings += [
+            [HoldAttack(p, minutes)],
+            [RampAttack(p, minutes)],
+            [ReplayAttack(p, minutes, lag_minutes=lag)],
+            [AdversarialAttack(p, minutes)],
+        ]
+    return settings
 
 
 @torch.no_grad()
@@ -58,8 +87,8 @@ def closed_loop_windows(
     Args:
         predictor: the predictor network.
         trajectory: ``[T + 1]`` clean trajectory.
-        faults: fault-model lists, one copy of the trajectory each. Defaults to IID faults at
-            :data:`DEFAULT_FAULT_RATES`.
+        faults: fault-model lists, one copy of the trajectory each. Defaults to
+            :func:`training_faults` ``()``: IID faults at :data:`DEFAULT_FAULT_RATES`.
 
     Keyword Args:
         k: the window. Defaults to ``20``.
@@ -74,7 +103,7 @@ def closed_loop_windows(
         ``("proposal","predicted")``.
     """
     if faults is None:
-        faults = [[IIDFault(p)] if p > 0 else [] for p in DEFAULT_FAULT_RATES]
+        faults = training_faults()
     parts = pieces(trajectory, segments)  # [P, L + 1]
     if parts.shape[-1] - 1 <= stride:
         raise ValueError(

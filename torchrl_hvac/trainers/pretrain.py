@@ -25,7 +25,11 @@ from torchrl_hvac.modules import (
     load_checkpoint,
     save_checkpoint,
 )
-from torchrl_hvac.trainers.closed_loop import closed_loop_report, closed_loop_windows
+from torchrl_hvac.trainers.closed_loop import (
+    closed_loop_report,
+    closed_loop_windows,
+    training_faults,
+)
 from torchrl_hvac.trainers.data import collect, collect_mix, windows
 from torchrl_hvac.trainers.predictor import (
     PredictorTrainingConfig,
@@ -74,6 +78,7 @@ def pretrain(
     closed_loop: bool = True,
     policies: str = TrainingData.policies,
     qnet=None,
+    attacks: bool = False,
 ) -> dict:
     """Trains and measures ``preset``'s predictor and selector; writes them under ``out``.
 
@@ -113,11 +118,19 @@ def pretrain(
         qnet: the DQN (a Q-network or its checkpoint) for ``"dqn"`` in ``policies``, and to
             measure the pair on an August week the DQN drives; ``None``: the shipped one of
             a preset on the RC backend, if there is one. Defaults to ``None``.
+        attacks: the closed-loop selector also trains on the plausible-value attacks
+            (:func:`~torchrl_hvac.trainers.closed_loop.training_faults`). Defaults to
+            ``False`` (docs/predictor.md measures both).
 
     Raises:
         ValueError: if ``out`` is the shipped weights' folder and ``overwrite_shipped`` is not
-            set.
+            set, or if ``attacks`` is asked of the paper's (open-loop) pair.
     """
+    if attacks and not closed_loop:
+        raise ValueError(
+            "attacks=True trains the closed-loop selector on attacks; the paper's open-loop "
+            "pair (closed_loop=False, --open-loop) trains on its own pairs"
+        )
     out = Path(out)
     if out.resolve() == SHIPPED and not overwrite_shipped:
         raise ValueError(
@@ -189,7 +202,12 @@ def pretrain(
         stage = "selector data: the closed loop played over the training days"
         _io.stage(progress, stage, "pretrain")
         selector_data = closed_loop_windows(
-            predictor.net, runs["train"], k=k, seed=seed, **CLOSED_LOOP_TRAINING["windows"]
+            predictor.net,
+            runs["train"],
+            training_faults(attacks),
+            k=k,
+            seed=seed,
+            **CLOSED_LOOP_TRAINING["windows"],
         )
     selector = train_selector(
         selector_data if closed_loop else train,
@@ -226,6 +244,7 @@ def pretrain(
             "seed": seed,
             "windows": len(train),
             "policies": policies,
+            "attacks": attacks,
         },
         "eval": {"start": EVAL_START, "days": eval_days, "seed": seed + 1},
         "predictor": {
