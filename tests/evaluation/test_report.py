@@ -6,12 +6,27 @@ import pytest
 
 from torchrl_hvac.cli import main
 from torchrl_hvac.evaluation.paper import PAPER_TABLES
-from torchrl_hvac.evaluation.report import check_claims, reduction_pct, table_title
+from torchrl_hvac.evaluation.report import (
+    check_claims,
+    fault_share_removed,
+    reduction_pct,
+    table_title,
+)
 
 
 def test_reduction_pct():
     assert reduction_pct([10.0, 30.0], [1.0, 3.0]) == pytest.approx(90.0)
     assert reduction_pct([0.0], [1.0]) is None
+
+
+def test_fault_share_removed_measures_from_the_baselines_own_fault_free_violations():
+    # A DQN at 10 % without faults and 30 % under them; FTF back at 10 %: every violation the
+    # faults caused is gone, though the plain cut is only two thirds.
+    assert reduction_pct([30.0], [10.0]) == pytest.approx(200 / 3)
+    assert fault_share_removed([10.0], [30.0], [10.0]) == pytest.approx(100.0)
+    assert fault_share_removed([10.0], [30.0], [20.0]) == pytest.approx(50.0)
+    assert fault_share_removed([10.0], [30.0], [40.0]) == pytest.approx(-50.0)
+    assert fault_share_removed([10.0], [10.0], [5.0]) is None
 
 
 def test_papers_own_tables_pass_the_papers_claims_where_the_paper_says_so():

@@ -77,6 +77,16 @@ def reduction_pct(baseline: list[float], ours: list[float]) -> float | None:
     return None if base == 0 else 100.0 * (base - _mean(ours)) / base
 
 
+def fault_share_removed(clean: list[float], faulty: list[float], ours: list[float]) -> float | None:
+    """The share of the violations faults add to the baseline that ``ours`` removes, %:
+    ``(θ_faulty − θ_ours) / (θ_faulty − θ_clean)`` on zone means, with ``clean`` the
+    baseline's fault-free θ. Where the baseline is already outside the band without faults,
+    :func:`reduction_pct` cannot reach 100 % even for an estimator that removes every fault's
+    effect; this can. None where faults add no violations to the baseline."""
+    added = _mean(faulty) - _mean(clean)
+    return None if added <= 0 else 100.0 * (_mean(faulty) - _mean(ours)) / added
+
+
 def _fmt(value: float | None, digits: int = 2) -> str:
     return "–" if value is None else f"{value:.{digits}f}"
 
@@ -120,6 +130,17 @@ def _table_markdown(name: str, ours: dict, paper: dict | None) -> list[str]:
             )
         )
         lines.append(f"| {LABELS[controller]} vs DQN | fewer violations | {cells} |")
+    dqn = ours["controllers"]["dqn"]["theta"]
+    for controller in ("ftf", "filter"):
+        theta = ours["controllers"][controller]["theta"]
+        cells = " | ".join(
+            ["–"]
+            + [
+                _fmt(fault_share_removed(dqn[0], d, f), 1) + " %"
+                for d, f in zip(dqn[1:], theta[1:], strict=True)
+            ]
+        )
+        lines.append(f"| {LABELS[controller]} vs DQN | fault-caused violations removed | {cells} |")
     if paper is not None:
         for controller in ("dqn", "ftf"):
             values = paper["controllers"][controller]
@@ -168,6 +189,21 @@ def check_claims(tables: dict) -> list[tuple[str, bool | None, str]]:
                 f"{preset}: FTF cuts violations vs DQN by ≥ 80 % at every ϖ ≥ 2",
                 all(c is not None and c >= 80 for c in cuts),
                 ", ".join(_fmt(c, 1) for c in cuts) + " %",
+            )
+        )
+        removed = [
+            fault_share_removed(table["dqn"]["theta"][0], d, f)
+            for table, first in ((iid, 1), (cont, 2))
+            for d, f in zip(
+                table["dqn"]["theta"][first:], table["ftf"]["theta"][first:], strict=True
+            )
+        ]
+        claims.append(
+            (
+                f"{preset}: share of the violations faults add to the DQN that FTF removes "
+                "(IID p₁ ≥ 0.1, then ϖ ≥ 2)",
+                None,
+                ", ".join(_fmt(c, 1) for c in removed) + " %",
             )
         )
         dqn_cost, ftf_cost = iid["dqn"]["cost"][0], iid["ftf"]["cost"][0]
