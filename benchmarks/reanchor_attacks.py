@@ -12,9 +12,10 @@ detection metrics, for each rule given::
 A rule is ``before`` (no flat-line rule), ``shipped`` (``Reanchor()``) or ``Reanchor`` keyword
 arguments (``"flat_k=0.01,flat_minutes=0"``). About 25 s per scenario and rule on 2 cores.
 ``--models DIR`` puts another predictor and selector (``pretrain --out DIR``) behind the
-shipped DQN. ``--flatness`` first prints how often a healthy reading is a flat line: the
-share of 10-minute windows of the shipped DQN's fault-free week whose readings move less than
-0.001 K and 0.01 K.
+shipped DQN, or behind the folder's own DQN where it holds one (``--models
+results/energyplus/models --backend energyplus``). ``--flatness`` first prints how often a
+healthy reading is a flat line: the share of 10-minute windows of the shipped DQN's
+fault-free week whose readings move less than 0.001 K and 0.01 K.
 """
 
 from __future__ import annotations
@@ -91,25 +92,30 @@ def main() -> None:
     parser.add_argument("--days", type=int, default=7)
     parser.add_argument("--flatness", action="store_true", help="print flat-line shares first")
     parser.add_argument(
-        "--models", default="", help="folder of the predictor and selector ('' = the shipped)"
+        "--models",
+        default="",
+        help="folder of the predictor and selector, and of the DQN if it holds one "
+        "('' = the shipped)",
     )
+    parser.add_argument("--backend", default="rc", help="simulator (rc, energyplus)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     if args.flatness:
         flatness(args.preset, Period(args.start, args.days))
     shipped = Path(__file__).parents[1] / "torchrl_hvac" / "pretrained"
     parts = model_paths(shipped, args.preset)
-    if args.models:  # the shipped DQN behind another predictor and selector
+    if args.models:  # another predictor and selector, behind the folder's DQN or the shipped
         own = model_paths(Path(args.models), args.preset)
-        parts.update(predictor=own["predictor"], selector=own["selector"])
+        parts.update({k: v for k, v in own.items() if k != "qnet" or Path(v).exists()})
     known = scenarios()
     chosen = [s.strip() for s in args.scenarios.split(",") if s.strip()]
     unknown = [s for s in chosen if s not in known]
     if unknown:
         parser.error(f"unknown scenarios {unknown}; expected some of {list(known)}")
     print(
-        f"FTF on {args.preset}, {args.start} + {args.days} days, 3 replicas, seed 0, "
-        f"predictor and selector from {Path(parts['selector']).parent}"
+        f"FTF on {args.preset} ({args.backend}), {args.start} + {args.days} days, 3 replicas, "
+        f"seed 0, DQN {parts['qnet']}, predictor and selector from "
+        f"{Path(parts['selector']).parent}"
     )
     for text in args.rules.split(";"):
         rule = rule_of(text)
@@ -123,6 +129,7 @@ def main() -> None:
                     known[name](),
                     parts=LearnedParts(**parts),
                     period=Period(args.start, args.days),
+                    backend=args.backend,
                     progress=False,
                 )
                 found = out.get("detection") or {}

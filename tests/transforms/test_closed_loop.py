@@ -100,6 +100,27 @@ def test_a_drift_budget_delays_reanchoring_until_the_estimate_could_have_drifted
     assert series["use_predicted"][0, :, 0].tolist() == [True] * 28 + [False] * 4
 
 
+class Rising(Persistence):
+    """Predicts each zone's last temperature plus 0.5 K: a free run that drifts on its own."""
+
+    def forward(self, window):
+        return super().forward(window) + 0.5
+
+
+def test_readings_that_agree_as_read_reanchor_an_estimate_that_drifts_on_its_own():
+    # The zone holds 22.0-22.05 °C; the estimate starts 2 K off and rises 0.5 K a minute, so
+    # each reading's offset from it grows and no two agree within 0.25 K; as read they do.
+    rows = _rows([22.0 + 0.01 * (t % 6) for t in range(10)])
+    offsets = Reanchor(minutes=10, agree=5, tolerance_k=0.25)
+    _, _, series = clean_minutes(Rising(1), Gate(), _window(24.0), rows, None, offsets)
+    assert series["use_predicted"][0, :, 0].all()
+    as_read = Reanchor(minutes=10, agree=5, tolerance_k=0.25, raw_k=0.1)
+    _, _, series = clean_minutes(Rising(1), Gate(), _window(24.0), rows, None, as_read)
+    assert series["use_predicted"][0, :5, 0].all()
+    assert series["estimate"][0, 5, 0] == rows[0, 5, 1]
+    assert as_read.key() == {**offsets.key(), "raw_k": 0.1} and "raw_k" not in offsets.key()
+
+
 def test_random_faults_do_not_reanchor():
     generator = torch.Generator().manual_seed(0)
     readings = (10 + 30 * torch.rand(200, generator=generator)).tolist()
@@ -203,5 +224,7 @@ def test_bad_reanchor_and_plausible_band_are_refused():
         Reanchor(span_minutes=40)
     with pytest.raises(ValueError, match="drift_k_per_minute must be > 0 or None, got -0.1"):
         Reanchor(drift_k_per_minute=-0.1)
+    with pytest.raises(ValueError, match="raw_k must be > 0 K or None, got 0"):
+        Reanchor(raw_k=0)
     with pytest.raises(ValueError, match="low < high"):
         ClosedLoopEstimate(*_nets(), plausible_c=(30.0, 15.0))

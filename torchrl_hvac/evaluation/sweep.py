@@ -374,7 +374,7 @@ def cell_jobs(
         paths = parts(cell.preset)
         key = {"checkpoints": {name: digest(str(paths[name])) for name in NEEDS[cell.controller]}}
         if "selector" in NEEDS[cell.controller]:  # the closed loop's rule is code, not weights
-            key["reanchor"] = asdict(DEFAULT_REANCHOR)
+            key["reanchor"] = DEFAULT_REANCHOR.key()
         if cell.preset.endswith(".json"):  # a building spec: keyed on what it says
             key["building"] = file_digest(cell.preset)
         return key

@@ -20,7 +20,7 @@ three-transform stack, so everything downstream (observation, DQN) is unchanged:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import torch
 from tensordict import TensorDictBase
@@ -68,6 +68,10 @@ class Reanchor:
     agreeing readings must include one at least ``span_minutes`` old, and, with
     ``drift_k_per_minute``, a reading is taken only within ``tolerance_k +
     drift_k_per_minute × m`` of the estimate, m the minutes since the zone last took one.
+    One looser condition is there to be measured too, off by default: with ``raw_k``, the
+    readings may also agree as read, within ``raw_k`` of one another, for when the estimate
+    drifts fast on its own (then offsets from it never agree, while a steady zone's readings
+    still do; seen on EnergyPlus at night, docs/predictor.md).
 
     Keyword Args:
         minutes: how far back the readings are compared. Defaults to ``30``.
@@ -87,6 +91,8 @@ class Reanchor:
         drift_k_per_minute: how fast the estimate may drift on its own, K per minute, or
             ``None`` for no limit (any offset the readings agree on is taken). Defaults to
             ``None``.
+        raw_k: readings within this many K of one another as read (not measured from the
+            estimate) agree too, ``None`` for offsets only. Defaults to ``None``.
     """
 
     minutes: int = 30
@@ -96,6 +102,7 @@ class Reanchor:
     flat_k: float = 0.001
     flat_minutes: int = 10
     drift_k_per_minute: float | None = None
+    raw_k: float | None = None
 
     def __post_init__(self):
         if self.minutes < 1 or not 1 <= self.agree <= self.minutes or not self.tolerance_k > 0:
@@ -116,6 +123,19 @@ class Reanchor:
             raise ValueError(
                 f"Reanchor's drift_k_per_minute must be > 0 or None, got {self.drift_k_per_minute}"
             )
+        if self.raw_k is not None and not self.raw_k > 0:
+            raise ValueError(f"Reanchor's raw_k must be > 0 K or None, got {self.raw_k}")
+
+    def key(self) -> dict:
+        """The rule as results made under it are keyed (the sweep's cells): its fields, with
+        those added later (``raw_k``) only where set, so that cells made before they existed
+        stay current while the rule is the same."""
+        fields = asdict(self)
+        return {k: v for k, v in fields.items() if k not in _LATER_FIELDS or v is not None}
+
+
+#: Reanchor fields added after results were keyed on the rule (left out of the key when off).
+_LATER_FIELDS = ("raw_k",)
 
 
 #: The re-anchoring rule the closed loop runs by default.
@@ -172,6 +192,18 @@ def _flat(rule: Reanchor, memory: LoopMemory, reading) -> torch.Tensor:
 def _reanchored(rule: Reanchor, memory: LoopMemory, reading, offset) -> torch.Tensor:
     """``[N, n]``: where the rejected ``reading`` (``offset`` from the prediction) is taken."""
     agreeing = (memory.residuals - offset.unsqueeze(1)).abs() <= rule.tolerance_k  # [N, M, n]
+    ok = _agree(rule, memory, reading, agreeing)
+    if rule.drift_k_per_minute is not None:
+        ok &= offset.abs() <= rule.tolerance_k + rule.drift_k_per_minute * memory.rejected
+    if rule.raw_k is not None:
+        as_read = (memory.readings - reading.unsqueeze(1)).abs() <= rule.raw_k
+        ok |= _agree(rule, memory, reading, as_read)
+    return ok
+
+
+def _agree(rule: Reanchor, memory: LoopMemory, reading, agreeing) -> torch.Tensor:
+    """``[N, n]``: where enough earlier readings agree (``agreeing`` ``[N, M, n]``) with a
+    reading, old enough and not a flat line."""
     ok = ~reading.isnan() & (agreeing.sum(1) >= rule.agree)
     minutes = agreeing.shape[1]
     if rule.span_minutes > 1:  # position j is minutes − j minutes old
@@ -181,8 +213,6 @@ def _reanchored(rule: Reanchor, memory: LoopMemory, reading, offset) -> torch.Te
         high = torch.where(agreeing, memory.readings, -inf).amax(1).maximum(reading)
         low = torch.where(agreeing, memory.readings, inf).amin(1).minimum(reading)
         ok &= high - low >= rule.flat_k
-    if rule.drift_k_per_minute is not None:
-        ok &= offset.abs() <= rule.tolerance_k + rule.drift_k_per_minute * memory.rejected
     return ok
 
 
