@@ -562,6 +562,14 @@ def run_record(command: str, settings: SweepSettings, models: Path) -> dict:
     }
 
 
+#: What drives the building on the predictor and selector's training days, per backend
+#: (:func:`train_missing`; others get ON-OFF, the paper's). On EnergyPlus, ON-OFF days leave the
+#: predictor 0.65-0.82 K off in the states the DQN visits (persistence 0.25 K), so the pair
+#: trains on a mix with the DQN's own days; on RC the mix measured no better
+#: (docs/predictor.md).
+PAIR_POLICIES = {"energyplus": "onoff:4,random:2,dqn:2"}
+
+
 def train_missing(
     models: Path,
     *,
@@ -573,13 +581,24 @@ def train_missing(
     command: str,
     progress: bool,
 ) -> None:
-    """Stage 1 of :func:`reproduce`: trains each preset's predictor and selector
-    (:func:`~torchrl_hvac.trainers.pretrain.pretrain`) and DQN (:func:`train_controller`)
-    into ``models``, where they are missing."""
+    """Stage 1 of :func:`reproduce`: trains each preset's DQN (:func:`train_controller`) and
+    then its predictor and selector (:func:`~torchrl_hvac.trainers.pretrain.pretrain`, on the
+    backend's :data:`PAIR_POLICIES` with that DQN) into ``models``, where they are missing."""
     from torchrl_hvac.trainers.pretrain import pretrain
 
     for preset in PRESETS:
         paths = model_paths(models, preset)
+        if not Path(paths["qnet"]).is_file():
+            train_controller(
+                preset,
+                models,
+                backend=backend,
+                seed=seed,
+                dqn_frames=dqn_frames,
+                finetune_frames=finetune_frames,
+                quick=quick,
+                progress=progress,
+            )
         if not (Path(paths["predictor"]).is_file() and Path(paths["selector"]).is_file()):
             budget = (
                 dict(days=1, eval_days=1, selector_epochs=1, predictor_epochs=2) if quick else {}
@@ -591,18 +610,9 @@ def train_missing(
                 backend=backend,
                 command=command,
                 progress=progress,
+                policies=PAIR_POLICIES.get(backend, "onoff"),
+                qnet=paths["qnet"],
                 **budget,
-            )
-        if not Path(paths["qnet"]).is_file():
-            train_controller(
-                preset,
-                models,
-                backend=backend,
-                seed=seed,
-                dqn_frames=dqn_frames,
-                finetune_frames=finetune_frames,
-                quick=quick,
-                progress=progress,
             )
 
 

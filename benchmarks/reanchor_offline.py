@@ -1,0 +1,79 @@
+"""The closed-loop estimate under re-anchoring rules, offline, on a week the DQN drove.
+
+Where :mod:`reanchor_attacks` runs FTF in control (the DQN acts on the estimate), this plays
+the closed loop over a recorded clean week with faults added (actions fixed, as
+``pretrain``'s ``dqn_week`` report does), so a rule is judged in seconds rather than minutes,
+on RC or EnergyPlus::
+
+    python benchmarks/reanchor_offline.py --preset single_zone --backend energyplus \\
+        --models results/energyplus/models --rules "shipped;raw_k=0.1"
+
+It prints, per fault setting and rule, the mean over zones of the estimate's RMSE (K), the
+share of healthy readings rejected and the share of faulty minutes let through more than 1 K
+off (:func:`~torchrl_hvac.trainers.closed_loop.closed_loop_quality`). The week is the one
+``pretrain`` measures on (08-01 + 7 days, seed 1, the DQN of ``--models`` or the shipped one),
+about a minute to record on EnergyPlus; each row takes 5-15 s on RC and 10-20 s on EnergyPlus.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import torch
+from reanchor_attacks import rule_of
+
+from torchrl_hvac.evaluation.sweep import ATTACKS
+from torchrl_hvac.modules.checkpoint import load_checkpoint
+from torchrl_hvac.trainers.closed_loop import closed_loop_quality
+from torchrl_hvac.trainers.data import collect_mix, with_faults
+from torchrl_hvac.transforms import ContinuousFault, IIDFault
+
+
+def settings() -> dict:
+    """Fault setting name -> fresh fault models (attacks on every zone, one every 4 hours)."""
+    return {
+        "clean": lambda: [],
+        "iid0.4": lambda: [IIDFault(0.4)],
+        "iid0.8": lambda: [IIDFault(0.8)],
+        "continuous5": lambda: [ContinuousFault(0.1, 5)],
+        "hold": lambda: [ATTACKS["hold"](1 / 240, 120)],
+        "adversarial": lambda: [ATTACKS["adversarial"](1 / 240, 120)],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="single_zone")
+    parser.add_argument("--backend", default="rc")
+    parser.add_argument("--models", default="", help="folder of the pair ('' = the shipped)")
+    parser.add_argument("--rules", default="shipped;raw_k=0.1", help="';'-separated rules")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    shipped = Path(__file__).parents[1] / "torchrl_hvac" / "pretrained"
+    models = Path(args.models) if args.models else shipped
+    qnet = models / f"{args.preset}_qnet.pt"
+    started = time.perf_counter()
+    week = collect_mix(
+        args.preset, "dqn", "08-01", 7, seed=1, backend=args.backend, qnet=qnet, progress=False
+    )
+    seconds = time.perf_counter() - started
+    print(f"{args.preset} ({args.backend}), the week {qnet} drove ({seconds:.0f} s to record)")
+    predictor = load_checkpoint(models / f"{args.preset}_predictor.pt", kind="predictor")[0]
+    selector = load_checkpoint(models / f"{args.preset}_selector.pt", kind="selector")[0]
+    for name, make in settings().items():
+        faulty = with_faults(week, *make(), seed=1) if name != "clean" else week
+        cells = []
+        for text in args.rules.split(";"):
+            q = closed_loop_quality(selector, predictor, faulty, k=20, reanchor=rule_of(text))
+            mean = {key: sum(v) / len(v) for key, v in q.items()}
+            cells.append(
+                f"{text} est {mean['estimate_rmse']:.3f} K, healthy rejected "
+                f"{mean['rejected_healthy']:.3f}, let through {mean['let_through']:.4f}"
+            )
+        print(f"{name:>12}: " + " | ".join(cells), flush=True)
+
+
+if __name__ == "__main__":
+    main()
