@@ -6,11 +6,13 @@ the closed loop over a recorded clean week with faults added (actions fixed, as
 on RC or EnergyPlus::
 
     python benchmarks/reanchor_offline.py --preset single_zone --backend energyplus \\
-        --models results/energyplus/models --rules "shipped;raw_k=0.1"
+        --models results/energyplus/models --rules "shipped;raw_k=0.1" --plausible "15:30;none"
 
-It prints, per fault setting and rule, the mean over zones of the estimate's RMSE (K), the
-share of healthy readings rejected and the share of faulty minutes let through more than 1 K
-off (:func:`~torchrl_hvac.trainers.closed_loop.closed_loop_quality`). The week is the one
+It prints, per fault setting, rule and range check (``--plausible``: the band of
+:func:`~torchrl_hvac.transforms.closed_loop.clean_minutes`, ``none`` for none), the mean over
+zones of the estimate's RMSE (K), the share of healthy readings rejected and the share of
+faulty minutes let through more than 1 K off
+(:func:`~torchrl_hvac.trainers.closed_loop.closed_loop_quality`). The week is the one
 ``pretrain`` measures on (08-01 + 7 days, seed 1, the DQN of ``--models`` or the shipped one),
 about a minute to record on EnergyPlus; each row takes 5-15 s on RC and 10-20 s on EnergyPlus.
 """
@@ -43,12 +45,25 @@ def settings() -> dict:
     }
 
 
+def band_of(text: str) -> tuple[float, float] | None:
+    """A range check from ``low:high`` (°C), or ``None`` for ``none``."""
+    if text == "none":
+        return None
+    low, _, high = text.partition(":")
+    return float(low), float(high)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="single_zone")
     parser.add_argument("--backend", default="rc")
     parser.add_argument("--models", default="", help="folder of the pair ('' = the shipped)")
     parser.add_argument("--rules", default="shipped;raw_k=0.1", help="';'-separated rules")
+    parser.add_argument(
+        "--plausible",
+        default="15:30;none",
+        help="';'-separated range checks, low:high degC or 'none' (each rule runs with each)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     shipped = Path(__file__).parents[1] / "torchrl_hvac" / "pretrained"
@@ -66,12 +81,21 @@ def main() -> None:
         faulty = with_faults(week, *make(), seed=1) if name != "clean" else week
         cells = []
         for text in args.rules.split(";"):
-            q = closed_loop_quality(selector, predictor, faulty, k=20, reanchor=rule_of(text))
-            mean = {key: sum(v) / len(v) for key, v in q.items()}
-            cells.append(
-                f"{text} est {mean['estimate_rmse']:.3f} K, healthy rejected "
-                f"{mean['rejected_healthy']:.3f}, let through {mean['let_through']:.4f}"
-            )
+            for band in args.plausible.split(";"):
+                q = closed_loop_quality(
+                    selector,
+                    predictor,
+                    faulty,
+                    k=20,
+                    reanchor=rule_of(text),
+                    plausible_c=band_of(band),
+                )
+                mean = {key: sum(v) / len(v) for key, v in q.items()}
+                cells.append(
+                    f"{text or 'shipped'} [{band}] est {mean['estimate_rmse']:.3f} K, healthy "
+                    f"rejected {mean['rejected_healthy']:.3f}, let through "
+                    f"{mean['let_through']:.4f}"
+                )
         print(f"{name:>12}: " + " | ".join(cells), flush=True)
 
 

@@ -121,6 +121,32 @@ def test_readings_that_agree_as_read_reanchor_an_estimate_that_drifts_on_its_own
     assert as_read.key() == {**offsets.key(), "raw_k": 0.1} and "raw_k" not in offsets.key()
 
 
+def test_the_range_check_rejects_implausible_readings_whatever_the_selector_says():
+    rows = _rows([22.0, 31.0, 14.0, 22.0])
+    trusting = Gate(tolerance=100.0)  # would take every reading
+    _, _, series = clean_minutes(Persistence(1), trusting, _window(22.0), rows, None, None)
+    assert series["use_predicted"][0, :, 0].tolist() == [False, True, True, False]
+    assert series["estimate"][0, :, 0].tolist() == [22.0] * 4
+    _, _, raw = clean_minutes(Persistence(1), trusting, _window(22.0), rows, None, None, None)
+    assert raw["estimate"][0, :, 0].tolist() == [22.0, 31.0, 14.0, 22.0]
+    with pytest.raises(ValueError, match=r"plausible_c.*\(30.0, 15.0\)"):
+        clean_minutes(Persistence(1), trusting, _window(22.0), rows, None, None, (30.0, 15.0))
+
+
+def test_a_free_run_that_drifts_is_held_at_the_band_edge_and_reanchors_there():
+    # The estimate starts 2 K off and rises 0.5 K a minute on its own; the zone holds
+    # 22.0-22.05 °C, so every reading is rejected and no two offsets agree while it rises.
+    rows = _rows([22.0 + 0.01 * (t % 6) for t in range(40)])
+    rule = Reanchor(minutes=10, agree=5, tolerance_k=0.25)
+    _, _, free = clean_minutes(Rising(1), Gate(), _window(24.0), rows, None, rule, None)
+    assert free["use_predicted"][0, :, 0].all() and free["estimate"][0, -1, 0] > 40.0
+    _, _, held = clean_minutes(Rising(1), Gate(), _window(24.0), rows, None, rule)
+    assert held["estimate"].max() <= 30.0
+    # Flat at 30 °C, the readings' offsets agree, and the zone's readings are taken again.
+    assert not held["use_predicted"][0, -10:, 0].any()
+    assert torch.allclose(held["estimate"][0, -10:, 0], rows[0, -10:, 1])
+
+
 def test_random_faults_do_not_reanchor():
     generator = torch.Generator().manual_seed(0)
     readings = (10 + 30 * torch.rand(200, generator=generator)).tolist()

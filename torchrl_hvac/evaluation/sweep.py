@@ -46,7 +46,7 @@ from torchrl_hvac.transforms import (
     RampAttack,
     ReplayAttack,
 )
-from torchrl_hvac.transforms.closed_loop import DEFAULT_REANCHOR
+from torchrl_hvac.transforms.closed_loop import DEFAULT_REANCHOR, PLAUSIBLE_C
 
 #: The paper's continuous-fault start probability p₂.
 CONTINUOUS_P = 0.1
@@ -375,6 +375,7 @@ def cell_jobs(
         key = {"checkpoints": {name: digest(str(paths[name])) for name in NEEDS[cell.controller]}}
         if "selector" in NEEDS[cell.controller]:  # the closed loop's rule is code, not weights
             key["reanchor"] = DEFAULT_REANCHOR.key()
+            key["plausible_c"] = list(PLAUSIBLE_C)
         if cell.preset.endswith(".json"):  # a building spec: keyed on what it says
             key["building"] = file_digest(cell.preset)
         return key

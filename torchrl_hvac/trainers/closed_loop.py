@@ -185,6 +185,7 @@ def closed_loop_quality(
     segments: int = 8,
     reanchor: Reanchor | None = DEFAULT_REANCHOR,
     margin_k: float = 1.0,
+    plausible_c: tuple[float, float] | None = PLAUSIBLE_C,
 ) -> dict[str, list[float]]:
     """How well the closed-loop estimator tracks the truth over a faulty trajectory (the
     closed-loop twin of :func:`~torchrl_hvac.trainers.selector.selection_quality`, with its
@@ -193,7 +194,8 @@ def closed_loop_quality(
     ``trajectory`` ``[T + 1]`` (from :func:`~torchrl_hvac.trainers.data.with_faults`) is cut
     into ``segments`` pieces run side by side, each started as the transform starts at reset
     (:func:`~torchrl_hvac.transforms.closed_loop.start_window`), every minute cleaned by
-    :func:`~torchrl_hvac.transforms.closed_loop.clean_minutes`.
+    :func:`~torchrl_hvac.transforms.closed_loop.clean_minutes` (with ``reanchor`` and its range
+    check ``plausible_c``).
 
     Returns per zone, over every minute: ``estimate_rmse`` and ``raw_rmse`` (K),
     ``let_through`` (share of faulty minutes whose estimate is the faulty reading and more
@@ -207,7 +209,9 @@ def closed_loop_quality(
     fault = labels.get(keys.SENSOR_FAULT)
     reading = labels.get(keys.SENSOR_TEMPERATURE)
     window, _ = start_window(rows[:, 0], k, FALLBACK_TEMPERATURE_C, PLAUSIBLE_C)
-    _, _, series = clean_minutes(predictor, selector, window, rows[:, 1:], None, reanchor)
+    _, _, series = clean_minutes(
+        predictor, selector, window, rows[:, 1:], None, reanchor, plausible_c
+    )
     estimate, use = series["estimate"], series["use_predicted"]
     error = estimate - truth
     raw_error = reading - truth

@@ -40,8 +40,10 @@ from torchrl_hvac.transforms.history import (
 )
 from torchrl_hvac.transforms.selector import select
 
-#: The readings believed at reset (°C), a wider band than any zone is held in and narrower
-#: than the paper's fault values (uniform in 10–40 °C).
+#: The zone temperatures the closed loop believes (°C), a wider band than any zone is held in
+#: and narrower than the paper's fault values (uniform in 10–40 °C): a reading outside it is
+#: rejected (a range check, the first test of building sensor validation), the estimate is
+#: held inside it, and the window at reset is started from readings inside it only.
 PLAUSIBLE_C = (15.0, 30.0)
 
 
@@ -224,6 +226,7 @@ def clean_minutes(
     rows: torch.Tensor,
     memory: LoopMemory | None = None,
     reanchor: Reanchor | None = DEFAULT_REANCHOR,
+    plausible_c: tuple[float, float] | None = PLAUSIBLE_C,
 ) -> tuple[torch.Tensor, LoopMemory | None, dict[str, torch.Tensor]]:
     """Cleans minutes ``rows`` ``[N, T, 2+2n]`` one at a time after the cleaned ``window``
     ``[N, k, 2+2n]``.
@@ -233,7 +236,13 @@ def clean_minutes(
     with the chosen temperature in place of the reading. With ``reanchor``, ``memory``
     (:class:`LoopMemory`, ``None``: empty) carries the recent readings and their offsets from
     the estimate, and a rejected reading that enough of them agree with is taken
-    (:class:`Reanchor`).
+    (:class:`Reanchor`). With ``plausible_c`` ``(low, high)`` °C, a reading outside the band
+    is rejected whatever the selector says and never re-anchors, and the prediction is
+    clamped to the band after the selector has judged it: between taken readings the
+    predictor runs on its own outputs, and on a plant it has not learned well that free run
+    can drift without limit (docs/predictor.md); held in the band, it drifts to the band's
+    edge and stays there, where the healthy readings' offsets from it agree and
+    re-anchoring can take them again. ``None``: neither.
 
     Returns:
         ``(history, memory, series)``: the window followed by the cleaned rows,
@@ -241,6 +250,8 @@ def clean_minutes(
         ``reanchor``); and ``series`` with ``"predicted"``, ``"use_predicted"`` and
         ``"estimate"``, each ``[N, T, n]``.
     """
+    if plausible_c is not None and not plausible_c[0] < plausible_c[1]:
+        raise ValueError(f"plausible_c must be (low, high) with low < high, got {plausible_c}")
     n, k = (rows.shape[-1] - 2) // 2, window.shape[1]
     history = torch.cat([window, rows], 1)
     if reanchor is not None and memory is None:
@@ -251,11 +262,17 @@ def clean_minutes(
         guess = predictor(window).clone()  # its own tensor: the window moves on
         reading = rows[:, t, 1 : 1 + n]
         use, estimate = select(selector, window, reading, guess)
+        implausible = torch.zeros_like(use)
+        if plausible_c is not None:  # judged as made, then held in the band
+            implausible = (reading < plausible_c[0]) | (reading > plausible_c[1])
+            use = use | implausible
+            guess = guess.clamp(*plausible_c)
+            estimate = torch.where(use, guess, reading)
         if reanchor is not None:
             flat = _flat(reanchor, memory, reading)
             use, estimate = use | flat, torch.where(flat, guess, estimate)
             offset = reading - guess
-            shift = use & ~flat & _reanchored(reanchor, memory, reading, offset)
+            shift = use & ~flat & ~implausible & _reanchored(reanchor, memory, reading, offset)
             if shift.any():
                 delta = torch.where(shift, offset, 0.0)
                 history[:, t + 1 : t + k, 1 : 1 + n] += delta.unsqueeze(1)
@@ -306,7 +323,9 @@ class ClosedLoopEstimate(_ScalesAirflow, Transform):
     At reset there is no earlier minute to check the reading against; the window is
     back-filled with the reset reading where it lies in ``plausible_c`` and with
     ``fallback_c`` elsewhere (a NaN reading included), so that one wild reading at start-up
-    does not become the reference every later reading is judged by.
+    does not become the reference every later reading is judged by. After reset the same
+    band is a range check: a reading outside it is rejected and the estimate is held inside
+    it (:func:`clean_minutes`).
 
     Args:
         predictor: maps ``[*B, k, 2+2n]`` windows to ``[*B, n]`` (a
@@ -318,8 +337,9 @@ class ClosedLoopEstimate(_ScalesAirflow, Transform):
         k: window length in minutes; must match the networks'. Defaults to ``20``.
         fallback_c: the start-up estimate of a zone whose reset reading is implausible.
             Defaults to ``22.0``.
-        plausible_c: the readings believed at reset, ``(low, high)`` °C.
-            Defaults to ``(15.0, 30.0)``.
+        plausible_c: the zone temperatures believed, ``(low, high)`` °C: readings outside
+            are rejected, the estimate is held inside and the window at reset starts from
+            readings inside (:data:`PLAUSIBLE_C`). Defaults to ``(15.0, 30.0)``.
         reanchor: when rejected readings that agree with one another are taken after all
             (:class:`Reanchor`); ``None`` never. Defaults to ``Reanchor()``.
 
@@ -401,7 +421,13 @@ class ClosedLoopEstimate(_ScalesAirflow, Transform):
         self.predictor.eval()
         self.selector.eval()
         history, self._memory, cleaned = clean_minutes(
-            self.predictor, self.selector, self._states[:, 1:], rows, self._memory, self.reanchor
+            self.predictor,
+            self.selector,
+            self._states[:, 1:],
+            rows,
+            self._memory,
+            self.reanchor,
+            self.plausible_c,
         )
         self._states = history[:, -(self.k + 1) :]
         if series:
