@@ -12,6 +12,7 @@ from pathlib import Path
 from torchrl_hvac.evaluation.report import PRESET_TITLES
 
 FAULT_REPORTS = {"RC": "results/rc/report.md", "EnergyPlus": "results/energyplus/report.md"}
+ATTACK_REPORTS = {"RC": "results/rc/attacks.md", "EnergyPlus": "results/energyplus/attacks.md"}
 MAL_REPORTS = {
     "RC, four zones": "results/rc/mal.md",
     "EnergyPlus, four zones": "results/energyplus/mal.md",
@@ -60,17 +61,19 @@ def claims_table(reports: dict[str, str], root: Path, row_key) -> list[str]:
     return lines
 
 
-def fault_table(root: Path) -> list[str]:
-    """The fault tables' claims: ``"four_zone: FTF cuts ..."`` is the row ``FTF cuts ...`` in
-    the column of its backend and building."""
+def preset_table(backend_reports: dict[str, str], root: Path, sep: str) -> list[str]:
+    """The claims of one report per backend whose claims name their building first:
+    ``"four_zone" + sep + "FTF cuts ..."`` is the row ``FTF cuts ...`` in the column of its
+    backend and building (``sep`` is ``": "`` in the fault reports, ``", "`` in the attack
+    reports)."""
     reports, presets = {}, {}
-    for backend, report in FAULT_REPORTS.items():
+    for backend, report in backend_reports.items():
         for preset, title in PRESET_TITLES.items():
             reports[f"{backend}, {title}"] = report
             presets[f"{backend}, {title}"] = preset
 
     def row(column, claim):
-        preset, _, text = claim.partition(": ")
+        preset, _, text = claim.partition(sep)
         return text if preset == presets[column] else None
 
     return claims_table(reports, root, row)
@@ -85,7 +88,9 @@ def mal_table(root: Path) -> list[str]:
 def write(srcdir: Path) -> None:
     """Writes ``srcdir/_generated/results_summary.md``."""
     root = srcdir.parent
-    lines = fault_table(root)
+    lines = preset_table(FAULT_REPORTS, root, ": ")
+    lines += ["", "Plausible-value attacks on zone 1:", ""]
+    lines += preset_table(ATTACK_REPORTS, root, ", ")
     lines += ["", "Model-assisted learning (predictor RMSE against labelled data):", ""]
     lines += mal_table(root)
     text = "\n".join(lines) + "\n"
