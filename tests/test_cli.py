@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+import pytest
+
 import torchrl_hvac
 from torchrl_hvac.cli import main
 
@@ -247,6 +249,7 @@ def test_ctrl_c_during_a_sweep_is_one_line_saying_what_is_kept(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_ctrl_c_without_cells_says_nothing_is_kept(tmp_path):
     code, err = _interrupt_after_first_cell(tmp_path)
     assert code == 130 and "Traceback" not in err, err

@@ -102,6 +102,7 @@ def test_the_time_left_counts_only_the_cells_this_run_ran():
     assert line.startswith("7/10 cells, 6.0 min so far, ~6 min left")
 
 
+@pytest.mark.slow
 @pytest.mark.ray
 def test_an_evaluation_grid_on_ray_equals_the_local_run(tmp_path, capsys, local_ray):
     argv = ["evaluate", "--controller", "onoff,dqn", "--preset", "single_zone", "--x", "0,0.3"]
@@ -124,6 +125,7 @@ def test_an_evaluation_grid_on_ray_equals_the_local_run(tmp_path, capsys, local_
     assert cells["ray"]["single_zone-iid-0.3-onoff"]["theta"][0] > 0
 
 
+@pytest.mark.slow
 @pytest.mark.ray
 def test_train_dqn_cli_collects_on_ray(tmp_path, capsys, local_ray):
     from torchrl_hvac.modules import load_checkpoint

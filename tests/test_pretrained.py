@@ -47,6 +47,7 @@ def test_weights_are_small_enough_to_ship():
     assert total < 12 * 2**20
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
 def test_the_shipped_weights_measure_what_their_report_says(preset):
     """Re-measures the shipped float16 weights on the report's own evaluation week (same

@@ -39,7 +39,7 @@ def test_check_env_specs(preset, batch_size, step_minutes):
         assert torch.equal(series[..., -1, :], td[key])  # the last row is the top-level key
 
 
-@pytest.mark.parametrize("step_minutes", [1, 15])
+@pytest.mark.parametrize("step_minutes", [pytest.param(1, marks=pytest.mark.slow), 15])
 def test_specs_in_serial_and_parallel_envs(step_minutes):
     def make():
         return make_building(

@@ -181,7 +181,9 @@ class _ThreeControllers(torch.nn.Module):
         return torch.cat([torch.zeros_like(onoff), torch.ones_like(onoff), onoff])
 
 
-@pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
+@pytest.mark.parametrize(
+    "preset", [pytest.param("single_zone", marks=pytest.mark.slow), "four_zone"]
+)
 def test_presets_meet_their_design_targets(preset):
     """Free-floating zones overheat, full airflow holds the hottest hour, ON-OFF (every minute)
     keeps θ < 1 % at the weekly share of the August cost docs/buildings.md reports."""

@@ -104,6 +104,7 @@ def _shipped_parts_for(spec: BuildingSpec, folder) -> LearnedParts:
     )
 
 
+@pytest.mark.slow
 @pytest.mark.energyplus
 def test_make_env_evaluate_and_the_cli_run_on_a_reference_building(tmp_path, capsys):
     spec_path = office().to_json(tmp_path / "office.json")

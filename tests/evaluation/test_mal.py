@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from torchrl_hvac.cli import main
 from torchrl_hvac.evaluation.mal import VARIANTS, build_table, check_mal_claims
 from torchrl_hvac.evaluation.paper import PAPER_MAL
@@ -59,6 +61,7 @@ def test_bad_table_is_a_clear_error(capsys):
     assert "--table must be one of" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_another_preset_and_the_five_strategies_only_get_their_own_files(tmp_path, capsys):
     out = tmp_path / "rc"
     argv = ["reproduce", "--table", "mal", "--quick", "--out", str(out), "--mal-seeds", "1"]
