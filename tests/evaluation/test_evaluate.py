@@ -116,6 +116,7 @@ def test_sweep_runs_in_parallel_saves_cells_and_resumes(tmp_path):
         assert rerun[name]["key"] != records[name]["key"]
 
 
+@pytest.mark.slow
 def test_a_cell_saved_by_another_package_version_is_not_reused(tmp_path, monkeypatch):
     import torchrl_hvac
 
