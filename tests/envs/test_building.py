@@ -9,6 +9,8 @@ from torchrl_hvac import keys
 from torchrl_hvac.envs import BuildingConfig, Period, TimeOfUseTariff, Weather, make_building
 from torchrl_hvac.modules import ConstantController
 
+from ..transforms.common import CONTROL_STEPS_FIRST
+
 
 class RandomLevels:
     """A seeded random policy (TorchRL wraps plain callables, so this is a module)."""
@@ -39,7 +41,7 @@ def test_check_env_specs(preset, batch_size, step_minutes):
         assert torch.equal(series[..., -1, :], td[key])  # the last row is the top-level key
 
 
-@pytest.mark.parametrize("step_minutes", [pytest.param(1, marks=pytest.mark.slow), 15])
+@CONTROL_STEPS_FIRST
 def test_specs_in_serial_and_parallel_envs(step_minutes):
     def make():
         return make_building(

@@ -22,9 +22,10 @@ def building(batch_size=(), step_minutes=15):
 
 #: Every contract test runs on the per-minute env and on the control-step env.
 STEPS = pytest.mark.parametrize("step_minutes", [1, 15])
-#: The ParallelEnv check spawns two workers per transform (about 8 s on 2 cores): the default
-#: run checks the control-step env, ``pytest -m slow`` the per-minute one too.
-PARALLEL_STEPS = pytest.mark.parametrize(
+#: For the checks too slow to run twice by default (a ParallelEnv spawns two workers, about
+#: 8 s on 2 cores): the default run checks the control-step env, ``pytest -m slow`` the
+#: per-minute one too.
+CONTROL_STEPS_FIRST = pytest.mark.parametrize(
     "step_minutes", [pytest.param(1, marks=pytest.mark.slow), 15]
 )
 
@@ -52,7 +53,7 @@ class TransformContract:
         env = SerialEnv(2, lambda: TransformedEnv(building((), step_minutes), self._compose()))
         check_env_specs(env, seed=0)
 
-    @PARALLEL_STEPS
+    @CONTROL_STEPS_FIRST
     def test_parallel_env(self, step_minutes):
         env = ParallelEnv(2, _Maker(type(self), step_minutes), mp_start_method="spawn")
         try:

@@ -20,7 +20,7 @@ from torchrl_hvac.transforms import (
     StuckFault,
 )
 
-from .common import STEPS, TransformContract, building
+from .common import CONTROL_STEPS_FIRST, STEPS, TransformContract, building
 
 
 class TestSensorFaultContract(TransformContract):
@@ -130,7 +130,7 @@ def test_continuous_faults_last_exactly_duration_minutes(duration, step_minutes)
     assert torch.all(held[t + 1 : t + 1 + duration, b, z] == held[t + 1, b, z])
 
 
-@pytest.mark.parametrize("step_minutes", [pytest.param(1, marks=pytest.mark.slow), 15])
+@CONTROL_STEPS_FIRST
 def test_continuous_duration_one_matches_iid_statistically(step_minutes):
     p = 0.15
     iid = rollout(IIDFault(p), step_minutes=step_minutes)["next", keys.SENSOR_FAULT].float()
