@@ -377,7 +377,10 @@ class TrainDQNSettings:
     logger: str = _flag(DQNConfig, "logger", "csv, tensorboard or none")
     seed: int = _flag(DQNConfig, "seed", "seed")
     features: str = _flag(
-        DQNConfig, "features", "observation: paper, or tariff (+ price, day of week, airflow)"
+        DQNConfig,
+        "features",
+        "observation: paper, tariff (+ price, day of week, airflow) or trend (+ the last hour's "
+        "estimates and airflows)",
     )
     airflow_levels: int = _flag(DQNConfig, "airflow_levels", "airflow levels per zone")
     n_steps: int = _flag(
@@ -385,6 +388,9 @@ class TrainDQNSettings:
     )
     prioritized: bool = _flag(DQNConfig, "prioritized", "prioritized replay instead of uniform")
     dueling: bool = _flag(DQNConfig, "dueling", "a dueling Q-network head (Q = V + A - mean A)")
+    factored: bool = _flag(
+        DQNConfig, "factored", "a Q-network factored over the zones (joint Q = sum of zone Qs)"
+    )
     reward_offset: float = _flag(
         DQNConfig, "reward_offset", "added to every training reward (reward centering)"
     )

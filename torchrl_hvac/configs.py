@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 #: What the DQN observes (:data:`torchrl_hvac.transforms.pipeline.FEATURES`), the paper's
-#: state or the paper's plus what drives the bill (price, day of week, current airflow).
-OBSERVATIONS = ("paper", "tariff")
+#: state, the paper's plus what drives the bill (price, day of week, current airflow), or that
+#: plus the last hour's estimates and airflows (what the building's hidden mass did).
+OBSERVATIONS = ("paper", "tariff", "trend")
 #: What the networks predict relative to, the window's median reading or the paper's T_ofs.
 REFERENCES = ("median", "fixed")
 #: Loggers of the DQN trainer.
@@ -144,6 +145,14 @@ class QNetConfig:
             and per-action advantages, Q = V + A − mean(A), so the small differences between
             actions are learnt apart from the large value of the state. Defaults to ``False``
             (the paper's plain MLP).
+        zone_columns: the observation columns that belong to each zone (its estimate, its
+            airflow, ...), one tuple per zone; when given, the network is *factored over the
+            zones* (value decomposition, Sunehag et al., 2018): one MLP shared by the zones
+            reads the shared columns, the zone's own and a one-hot of the zone, and gives
+            m values, one per airflow level; a joint action's value is the sum of its zones'
+            values. The bill and the degree-minutes are sums over zones, so this is the shape
+            of the true Q-function where zones do not interact, with n·m outputs to learn
+            instead of mⁿ. Defaults to ``()`` (one MLP over the joint actions).
     """
 
     n_observations: int = 13
@@ -151,6 +160,7 @@ class QNetConfig:
     hidden: tuple[int, ...] = (50, 100, 200, 400)
     features: str = "paper"
     dueling: bool = False
+    zone_columns: tuple[tuple[int, ...], ...] = ()
 
     def __post_init__(self):
         if self.features not in OBSERVATIONS:
@@ -165,6 +175,35 @@ class QNetConfig:
         if self.dueling and not self.hidden:
             raise ValueError("a dueling QNetConfig needs at least one hidden layer, got hidden=()")
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        columns = tuple(tuple(int(c) for c in zone) for zone in self.zone_columns)
+        object.__setattr__(self, "zone_columns", columns)
+        if columns:
+            self._check_factored(columns)
+
+    @property
+    def factored_zones(self) -> int:
+        """Zones of a factored network (0 for a plain one)."""
+        return len(self.zone_columns)
+
+    @property
+    def zone_levels(self) -> int:
+        """Airflow levels per zone of a factored network (``n_actions ** (1 / n_zones)``)."""
+        return round(self.n_actions ** (1.0 / self.factored_zones)) if self.zone_columns else 0
+
+    def _check_factored(self, columns) -> None:
+        widths = {len(zone) for zone in columns}
+        flat = [c for zone in columns for c in zone]
+        problems = []
+        if len(widths) != 1 or not flat:
+            problems.append(f"every zone needs the same number of columns, got {sorted(widths)}")
+        if len(set(flat)) != len(flat) or not all(0 <= c < self.n_observations for c in flat):
+            problems.append(f"columns must be distinct and in [0, {self.n_observations})")
+        if self.zone_levels**self.factored_zones != self.n_actions:
+            problems.append(f"{self.n_actions} actions are no mⁿ for n = {self.factored_zones} zones")
+        if self.dueling:
+            problems.append("a factored network has no dueling head")
+        if problems:
+            raise ValueError(f"QNetConfig zone_columns={columns}: " + "; ".join(problems))
 
 
 # Supervised training of the predictor and the selector.
@@ -346,6 +385,9 @@ class DQNConfig:
             one-step target. Defaults to ``1``.
         dueling: a dueling Q-network head (:class:`QNetConfig` ``dueling``). Defaults to
             ``False``.
+        factored: a Q-network factored over the zones, one MLP shared by the zones whose
+            values add up to the joint action's (:class:`QNetConfig` ``zone_columns``): n·m
+            outputs instead of mⁿ. Defaults to ``False``.
         reward_offset: added to every training reward (TorchRL's ``RewardScaling`` on the
             training env; evaluations score the building's own reward). A constant does not
             change which policy is best, since no episode terminates (they are truncated), but a
@@ -406,6 +448,7 @@ class DQNConfig:
     double_dqn: bool = True
     n_steps: int = 1
     dueling: bool = False
+    factored: bool = False
     reward_offset: float = 0.0
     prioritized: bool = False
     cost_weight: float | None = None

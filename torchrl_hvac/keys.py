@@ -52,6 +52,11 @@ ESTIMATE_TEMPERATURE = ("estimate", "zone_temperature")
 
 OBSERVATION = "observation"
 
+#: The estimates and airflows of the last control steps (oldest first, the current one last),
+#: stacked by TorchRL's ``CatFrames`` for the ``"trend"`` observation.
+RECENT_ESTIMATES = ("recent", "zone_temperature")
+RECENT_AIRFLOW = ("recent", "airflow")
+
 MAX_AIRFLOW = ("hvac", "max_airflow")  # per zone, in collected trajectories
 
 #: The root of a step's per-minute series, ``[*B, T, ...]`` with T = the env's ``step_minutes``.

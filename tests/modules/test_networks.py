@@ -160,3 +160,38 @@ def test_dueling_q_network_centres_its_advantages_and_round_trips(tmp_path):
     assert loaded.config.dueling and torch.equal(loaded(x), q)
     with pytest.raises(ValueError, match="dueling QNetConfig needs at least one hidden layer"):
         QNetConfig(hidden=(), dueling=True)
+
+
+def test_a_zone_factored_q_network_sums_its_zones_values_and_round_trips(tmp_path):
+    """Joint action a gives zone i level (a // mⁱ) % m (JointAction's order); its value is the
+    sum of the zones' values for their levels, from one MLP shared by the zones."""
+    from torchrl_hvac.transforms.actions import JointAction
+
+    columns = ((1, 4), (2, 5), (3, 6))  # three zones, two own columns each; 0 and 7 shared
+    config = QNetConfig(n_observations=8, n_actions=4**3, hidden=(8,), zone_columns=columns)
+    net = seeded(lambda: QNet(config), 0)
+    x = torch.randn(2, 8)
+    values = net.zone_values(x)
+    assert values.shape == (2, 3, 4)
+    levels = JointAction(3, 4).to_levels(torch.arange(64))
+    expected = sum(values[:, zone, levels[:, zone]] for zone in range(3))
+    assert torch.allclose(net(x), expected, atol=1e-6)
+    # one MLP for every zone, told apart by a one-hot: zone 0 reading zone 1's columns is
+    # still zone 0
+    swapped = net.zone_values(x[:, [0, 2, 1, 3, 5, 4, 6, 7]])
+    assert not torch.allclose(swapped[:, 0], values[:, 1])
+    loaded, _ = load_checkpoint(
+        save_checkpoint(tmp_path / "q.pt", net, {"n_zones": 3}), kind="qnet", n_zones=3
+    )
+    assert loaded.config.zone_columns == columns and torch.equal(loaded(x), net(x))
+    for bad, match in (
+        (((1, 4), (2,), (3, 6)), "the same number of columns"),
+        (((1, 4), (1, 5), (3, 6)), "distinct and in"),
+        (((1, 4), (2, 5), (3, 9)), "distinct and in"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            QNetConfig(n_observations=8, n_actions=64, zone_columns=bad)
+    with pytest.raises(ValueError, match="63 actions are no mⁿ"):
+        QNetConfig(n_observations=8, n_actions=63, zone_columns=columns)
+    with pytest.raises(ValueError, match="no dueling head"):
+        QNetConfig(n_observations=8, n_actions=64, zone_columns=columns, dueling=True)

@@ -133,3 +133,20 @@ def test_reward_offset_shifts_the_training_rewards_only(tmp_path):
         for env in (plain, shifted)
     ]
     assert torch.allclose(rewards[1] - rewards[0], torch.full_like(rewards[0], 1e-3))
+
+
+def test_a_factored_q_network_on_the_trend_observation_trains_and_reloads(tmp_path):
+    """``factored=True`` with ``features="trend"``: the stock trainer trains the zone-shared
+    network on the joint action, and the checkpoint rebuilds the env it needs."""
+    from torchrl_hvac.trainers.dqn import qnet_env_options
+
+    config = _config(
+        tmp_path, preset="four_zone", features="trend", airflow_levels=3, factored=True
+    )
+    result = train_dqn(config)
+    net, _ = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=4)
+    assert net.config.factored_zones == 4 and net.config.n_actions == 81
+    # each zone reads its estimate, its airflow and their last four frames
+    assert all(len(zone) == 1 + 1 + 4 + 4 for zone in net.config.zone_columns)
+    assert qnet_env_options(net, "four_zone") == {"features": "trend", "airflow_levels": 3}
+    assert len(result.metrics["final"]["theta"]) == 4

@@ -189,3 +189,25 @@ def test_the_tariff_observation_adds_price_day_and_the_airflow_in_use():
     assert ((fractions >= 0) & (fractions <= 1)).all()
     with pytest.raises(ValueError, match="features must be one of"):
         make_env("four_zone", period=DAY, features="everything")
+
+
+def test_the_trend_observation_stacks_the_last_hour_and_restarts_at_a_reset():
+    """``features="trend"``: the tariff's observation plus each zone's estimate and airflow over
+    the last four control steps, oldest first; a building's reset fills its frames afresh."""
+    from torchrl_hvac.transforms.pipeline import TREND_STEPS
+
+    env = make_env("single_zone", seed=0, features="trend", airflow_levels=3, batch_size=(2,))
+    check_env_specs(env, seed=0)
+    td = env.rollout(100, break_when_any_done=False)
+    n = 1
+    assert td["next", "observation"].shape[-1] == 9 + n + 2 + n + 2 * TREND_STEPS * n
+    recent = td["next", keys.RECENT_ESTIMATES]
+    estimate = td["next", keys.ESTIMATE_TEMPERATURE]
+    # step t holds the estimates of steps t-3 .. t
+    assert torch.equal(recent[:, 10], estimate[:, 7:11, 0])
+    assert torch.equal(td["next", keys.RECENT_AIRFLOW][:, 10], td["next", keys.AIRFLOW][:, 7:11, 0])
+    # the day ends after 96 steps; the next step's frames are the reset's, repeated
+    assert td["next", keys.DONE][:, 95].all()
+    after_reset = td[:, 96]
+    first = after_reset[keys.ESTIMATE_TEMPERATURE]
+    assert torch.equal(after_reset[keys.RECENT_ESTIMATES], first.expand(2, TREND_STEPS))

@@ -224,6 +224,9 @@ class QNet(nn.Module):
         super().__init__()
         self.config = config if config is not None else QNetConfig()
         c = self.config
+        if c.zone_columns:
+            self._build_factored(c)
+            return
         if not c.dueling:
             self.mlp = _mlp([c.n_observations, *c.hidden, c.n_actions])
             return
@@ -231,7 +234,33 @@ class QNet(nn.Module):
         self.value = nn.Linear(c.hidden[-1], 1)
         self.advantage = nn.Linear(c.hidden[-1], c.n_actions)
 
+    def _build_factored(self, c: QNetConfig) -> None:
+        n, m = c.factored_zones, c.zone_levels
+        zone = torch.tensor(c.zone_columns)
+        own = set(zone.flatten().tolist())
+        shared = torch.tensor([i for i in range(c.n_observations) if i not in own], dtype=torch.long)
+        self.register_buffer("shared_columns", shared, persistent=False)
+        self.register_buffer("zone_columns", zone, persistent=False)
+        self.register_buffer("zone_one_hot", torch.eye(n), persistent=False)
+        # digit i of joint action a is zone i's level (JointAction's order: zone 0 varies fastest)
+        digits = (torch.arange(c.n_actions).unsqueeze(-1) // m ** torch.arange(n)) % m
+        self.register_buffer("digits", digits, persistent=False)
+        self.zone_mlp = _mlp([len(shared) + zone.shape[-1] + n, *c.hidden, m])
+
+    def zone_values(self, observation: torch.Tensor) -> torch.Tensor:
+        """A factored network's values per zone and level, ``[*B, n, m]``."""
+        n = self.config.factored_zones
+        batch = observation.shape[:-1]
+        shared = observation[..., self.shared_columns].unsqueeze(-2).expand(*batch, n, -1)
+        own = observation[..., self.zone_columns]
+        one_hot = self.zone_one_hot.expand(*batch, n, n)
+        return self.zone_mlp(torch.cat([shared, own, one_hot], dim=-1))
+
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        if self.config.zone_columns:
+            values = self.zone_values(observation)
+            zones = torch.arange(self.config.factored_zones, device=observation.device)
+            return values[..., zones, self.digits].sum(-1)
         if not self.config.dueling:
             return self.mlp(observation)
         h = self.trunk(observation)

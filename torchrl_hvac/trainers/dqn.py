@@ -38,20 +38,26 @@ from torchrl_hvac.envs import Period
 from torchrl_hvac.envs.spec import building_name, building_zones
 from torchrl_hvac.modules.checkpoint import load_checkpoint, save_checkpoint
 from torchrl_hvac.modules.networks import QNet, QNetConfig, seeded
-from torchrl_hvac.transforms.pipeline import make_env
+from torchrl_hvac.transforms.pipeline import make_env, zone_columns
 
 
 def make_actor(
-    env, hidden=(50, 100, 200, 400), features: str = "paper", dueling: bool = False
+    env,
+    hidden=(50, 100, 200, 400),
+    features: str = "paper",
+    dueling: bool = False,
+    factored: bool = False,
 ) -> QValueActor:
     """A greedy ``QValueActor`` around a fresh :class:`QNet` sized for ``env`` (built with
-    ``features``; a dueling head with ``dueling``)."""
+    ``features``; a dueling head with ``dueling``; factored over the zones with ``factored``,
+    :class:`~torchrl_hvac.configs.QNetConfig` ``zone_columns``)."""
     config = QNetConfig(
         n_observations=env.observation_spec[keys.OBSERVATION].shape[-1],
         n_actions=env.action_spec_unbatched.space.n,
         hidden=tuple(hidden),
         features=features,
         dueling=dueling,
+        zone_columns=zone_columns(env, features) if factored else (),
     )
     return actor_from_qnet(QNet(config), env)
 
@@ -110,7 +116,10 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
         actor = actor_from_qnet(start.train(), env)
     else:
         actor = seeded(
-            lambda: make_actor(env, config.hidden, config.features, config.dueling), config.seed
+            lambda: make_actor(
+                env, config.hidden, config.features, config.dueling, config.factored
+            ),
+            config.seed,
         )
     greedy = EGreedyModule(
         env.action_spec_unbatched,

@@ -8,6 +8,7 @@
       └─ DropMinuteSeries()          per-minute series never reach the replay buffer
       └─ predictor                   ("proposal","predicted")        (when given)
       └─ selector | SensorEstimate   ("estimate","zone_temperature")
+      └─ CatFrames                   the last hour's estimates and airflows  (features="trend")
       └─ CatTensors                  "observation": hour, estimates, T_out, solar, forecasts
                                      (+ price, day of week, airflow: features="tariff")
       └─ ObservationNorm             fixed physical scales (OBSERVATION_SCALES)
@@ -26,6 +27,7 @@ from collections.abc import Sequence
 
 import torch
 from torchrl.envs import (
+    CatFrames,
     CatTensors,
     Compose,
     ObservationNorm,
@@ -66,12 +68,23 @@ TARIFF_SCALES = {
     keys.DAY_OF_WEEK: (3.0, 3.0),
     keys.AIRFLOW: (0.0, None),
 }
+#: Control steps the ``"trend"`` observation looks back over (the current one included): one
+#: hour of estimates and airflows, from which a policy can tell how far the building's mass
+#: has cooled (a zone's air follows its airflow within minutes; its walls take hours).
+TREND_STEPS = 4
+#: (loc, scale) of what the ``"trend"`` observation adds.
+TREND_SCALES = {
+    keys.RECENT_ESTIMATES: OBSERVATION_SCALES[keys.ESTIMATE_TEMPERATURE],
+    keys.RECENT_AIRFLOW: TARIFF_SCALES[keys.AIRFLOW],
+}
 #: The DQN's observation, by name (:data:`~torchrl_hvac.configs.OBSERVATIONS`): the paper's
-#: state, or the paper's plus the price of the next minute, the day of week (the tariff has no
-#: weekend peak) and the airflow held now.
+#: state; the paper's plus the price of the next minute, the day of week (the tariff has no
+#: weekend peak) and the airflow held now; or that plus each zone's estimate and airflow over
+#: the last :data:`TREND_STEPS` control steps (stock ``CatFrames``, oldest first).
 FEATURES = {
     "paper": tuple(OBSERVATION_SCALES),
     "tariff": (*OBSERVATION_SCALES, *TARIFF_SCALES),
+    "trend": (*OBSERVATION_SCALES, *TARIFF_SCALES, *TREND_SCALES),
 }
 
 
@@ -140,8 +153,9 @@ def make_env(
             Defaults to ``None``.
         history: k, the history window in minutes. Defaults to ``20``.
         features: what ``"observation"`` holds, a name of :data:`FEATURES`: ``"paper"``
-            (1 + n + 1 + 1 + 2h entries) or ``"tariff"`` (2 + n more: price, day of week and
-            each zone's airflow). Defaults to ``"paper"``.
+            (1 + n + 1 + 1 + 2h entries), ``"tariff"`` (2 + n more: price, day of week and
+            each zone's airflow) or ``"trend"`` (the tariff's and 2 · 4 · n more: each zone's
+            estimate and airflow over the last four control steps). Defaults to ``"paper"``.
         closed_loop: run the predictor and the selector every minute on a history of their
             own estimates (:class:`~torchrl_hvac.transforms.ClosedLoopEstimate`) instead of
             once per step on the raw readings (the paper's stack); needs both networks.
@@ -207,6 +221,15 @@ def make_env(
         transforms += [SensorHistory(history), *drop]
         transforms += _estimate_transforms(predictor, selector)
     loc, scale = _observation_scales(base, features)
+    if keys.RECENT_ESTIMATES in FEATURES[features]:
+        transforms.append(
+            CatFrames(
+                TREND_STEPS,
+                dim=-1,
+                in_keys=[keys.ESTIMATE_TEMPERATURE, keys.AIRFLOW],
+                out_keys=[keys.RECENT_ESTIMATES, keys.RECENT_AIRFLOW],
+            )
+        )
     transforms += [
         CatTensors(list(FEATURES[features]), out_key=keys.OBSERVATION, del_keys=False, sort=False),
         ObservationNorm(loc=loc, scale=scale, in_keys=[keys.OBSERVATION], standard_normal=True),
@@ -249,22 +272,55 @@ def _closed_loop(predictor, selector, k: int) -> ClosedLoopEstimate:
     return ClosedLoopEstimate(*nets, k=k)
 
 
-def _observation_scales(base, features: str) -> tuple[torch.Tensor, torch.Tensor]:
-    n_zones, horizon = base.n_zones, base.config.forecast_steps
-    widths = {
-        keys.ESTIMATE_TEMPERATURE: n_zones,
-        keys.FORECAST_OUTDOOR_TEMPERATURE: horizon,
-        keys.FORECAST_SOLAR_IRRADIANCE: horizon,
-    }
-    scales = {**OBSERVATION_SCALES, **TARIFF_SCALES}
-    loc, scale = [], []
+#: The observation parts with one column per zone (per zone and frame for the trend's),
+#: zone-major within each frame.
+PER_ZONE = {
+    keys.ESTIMATE_TEMPERATURE: 1,
+    keys.AIRFLOW: 1,
+    keys.RECENT_ESTIMATES: TREND_STEPS,
+    keys.RECENT_AIRFLOW: TREND_STEPS,
+}
+
+
+def _observation_columns(base, features: str) -> list[tuple[tuple, int]]:
+    """Each observation column's part and zone (``-1``: shared by the zones), in order."""
+    columns = []
     for key in FEATURES[features]:
+        if key in PER_ZONE:
+            columns += [(key, zone) for _ in range(PER_ZONE[key]) for zone in range(base.n_zones)]
+        elif key in (keys.FORECAST_OUTDOOR_TEMPERATURE, keys.FORECAST_SOLAR_IRRADIANCE):
+            columns += [(key, -1)] * base.config.forecast_steps
+        else:
+            columns.append((key, -1))
+    return columns
+
+
+def zone_columns(env, features: str) -> tuple[tuple[int, ...], ...]:
+    """Which columns of ``env``'s ``"observation"`` (built with ``features``) belong to each
+    zone: its estimate, and with the tariff's and the trend's its airflow and their recent
+    frames (what a zone-factored :class:`~torchrl_hvac.modules.QNet` reads per zone).
+
+    Examples:
+        >>> from torchrl_hvac.transforms import make_env
+        >>> from torchrl_hvac.transforms.pipeline import zone_columns
+        >>> zone_columns(make_env("four_zone"), "paper")
+        ((1,), (2,), (3,), (4,))
+    """
+    base = env.base_env if hasattr(env, "base_env") else env
+    columns = _observation_columns(base, features)
+    return tuple(
+        tuple(i for i, (_, owner) in enumerate(columns) if owner == zone)
+        for zone in range(base.n_zones)
+    )
+
+
+def _observation_scales(base, features: str) -> tuple[torch.Tensor, torch.Tensor]:
+    scales = {**OBSERVATION_SCALES, **TARIFF_SCALES, **TREND_SCALES}
+    max_airflow = base.airflow_levels_kg_per_s[:, -1].tolist()
+    loc, scale = [], []
+    for key, zone in _observation_columns(base, features):
         mean, spread = scales[key]
-        if key == keys.AIRFLOW:
-            loc += [mean] * n_zones
-            scale += base.airflow_levels_kg_per_s[:, -1].tolist()
-            continue
-        width = widths.get(key, 1)
-        loc += [mean] * width
-        scale += [spread] * width
+        loc.append(mean)
+        # an airflow reads as the fraction of its zone's maximum
+        scale.append(max_airflow[zone] if key in (keys.AIRFLOW, keys.RECENT_AIRFLOW) else spread)
     return torch.tensor(loc), torch.tensor(scale)
