@@ -53,6 +53,7 @@ LIBRARIES = {
                 "torchrl.envs.transforms.TransformedEnv",
                 "torchrl.envs.transforms.Compose",
                 "torchrl.envs.transforms.RewardScaling",
+                "torchrl.envs.transforms.CatFrames",
                 "torchrl.envs.transforms.StepCounter",
                 "torchrl.data.TensorSpec",
                 "torchrl.data.Composite",
