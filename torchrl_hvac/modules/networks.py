@@ -242,8 +242,10 @@ class QNet(nn.Module):
         self.register_buffer("shared_columns", shared, persistent=False)
         self.register_buffer("zone_columns", zone, persistent=False)
         self.register_buffer("zone_one_hot", torch.eye(n), persistent=False)
-        # digit i of joint action a is zone i's level (JointAction's order: zone 0 varies fastest)
-        digits = (torch.arange(c.n_actions).unsqueeze(-1) // m ** torch.arange(n)) % m
+        # each joint action's per-zone levels, in the env's own encoding
+        from torchrl_hvac.transforms.actions import JointAction  # (transforms import modules)
+
+        digits = JointAction(n, m).to_levels(torch.arange(c.n_actions))
         self.register_buffer("digits", digits, persistent=False)
         self.zone_mlp = _mlp([len(shared) + zone.shape[-1] + n, *c.hidden, m])
 
