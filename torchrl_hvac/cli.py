@@ -655,12 +655,9 @@ class ReproduceSettings:
     )
     ray_address: str = _ray_address()
     dqn_frames: int = _flag(
-        ReproduceBudgets, "dqn_frames", "DQN budget per preset on the RC building"
-    )
-    finetune_frames: int = _flag(
         ReproduceBudgets,
-        "finetune_frames",
-        "other backends: fine-tuning of the RC DQN on them (0 = use as is)",
+        "dqn_frames",
+        "DQN budget per missing preset (RC: the paper's DQN; other backends: the tuned one)",
     )
     mal_seeds: int = _flag(
         ReproduceBudgets, "mal_seeds", "seeds of the model-assisted table (SEED, SEED + 1, ...)"
@@ -723,7 +720,6 @@ def reproduce(settings: ReproduceSettings) -> int:
         results = run(
             settings.out,
             dqn_frames=settings.dqn_frames,
-            finetune_frames=settings.finetune_frames,
             **sweep,
         )
         reports.append(("report.md", results))

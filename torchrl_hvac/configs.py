@@ -534,6 +534,31 @@ class DQNConfig:
         }
 
 
+#: The DQN settings measured best in docs/controllers.md ("A DQN that beats them"), over the
+#: paper's :class:`DQNConfig` defaults, per preset: five airflow levels, the ``"tariff"``
+#: observation, α = 3e-3 and reward centering (``reward_offset``, minus the mean training
+#: reward of a step), four zones factored over the zones. Seed 2 is the single-zone RC run with
+#: the best July return, used on EnergyPlus without a seed search there. ``reproduce
+#: --backend energyplus`` trains these from scratch; ``train-dqn`` takes them as flags.
+TUNED_DQN = {
+    "single_zone": {
+        "airflow_levels": 5,
+        "features": "tariff",
+        "cost_weight": 3e-3,
+        "reward_offset": 2.4e-4,
+        "seed": 2,
+    },
+    "four_zone": {
+        "airflow_levels": 5,
+        "features": "tariff",
+        "factored": True,
+        "cost_weight": 3e-3,
+        "reward_offset": 4.5e-4,
+        "seed": 2,
+    },
+}
+
+
 # Model-assisted learning.
 
 
@@ -830,15 +855,13 @@ class ReproduceBudgets:
     """What ``torchrl-hvac reproduce`` spends where the paper's tables need training.
 
     Keyword Args:
-        dqn_frames: DQN frames per preset on the RC building. Defaults to
-            ``DQNConfig.total_frames`` (``200_000``).
-        finetune_frames: other backends fine-tune the RC DQN for this many frames (``0`` uses
-            it as is). Defaults to ``100_000``.
+        dqn_frames: DQN frames per preset (on RC the paper's DQN on 64 buildings, on another
+            backend the :data:`TUNED_DQN` one on 2). Defaults to ``DQNConfig.total_frames``
+            (``200_000``).
         replicas: buildings per sweep cell. Defaults to ``SweepSettings.replicas`` (``3``).
         mal_seeds: seeds of the model-assisted table. Defaults to ``3``.
     """
 
     dqn_frames: int = DQNConfig.total_frames
-    finetune_frames: int = 100_000
     replicas: int = SweepSettings.replicas
     mal_seeds: int = 3

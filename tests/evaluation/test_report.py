@@ -100,23 +100,19 @@ def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
 
 
 @pytest.mark.energyplus
-def test_the_controller_for_energyplus_is_the_rc_dqn_fine_tuned_there(tmp_path):
+def test_the_controller_for_energyplus_is_the_tuned_dqn_trained_there(tmp_path):
+    from torchrl_hvac.configs import TUNED_DQN
     from torchrl_hvac.evaluation.report import train_controller
     from torchrl_hvac.modules import load_checkpoint
 
-    path = train_controller(
-        "single_zone", tmp_path, backend="energyplus", quick=True, progress=False
-    )
-    assert path == tmp_path / "single_zone_qnet.pt"
-    _, rc = load_checkpoint(tmp_path / "single_zone_qnet_rc.pt", kind="qnet")
-    _, tuned = load_checkpoint(path, kind="qnet")
-    assert rc["dqn"]["backend"] == "rc" and rc["dqn"]["init_qnet"] is None
-    assert tuned["dqn"]["backend"] == "energyplus"
-    assert tuned["dqn"]["init_qnet"] == str(tmp_path / "single_zone_qnet_rc.pt")
-    # without fine-tuning, another backend gets the RC weights as they are (reused, not retrained)
-    path.unlink()
-    train_controller("single_zone", tmp_path, backend="energyplus", finetune_frames=0)
-    assert path.read_bytes() == (tmp_path / "single_zone_qnet_rc.pt").read_bytes()
+    path = train_controller("four_zone", tmp_path, backend="energyplus", quick=True, progress=False)
+    assert path == tmp_path / "four_zone_qnet.pt"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["four_zone_qnet.pt"]
+    qnet, meta = load_checkpoint(path, kind="qnet")
+    assert meta["dqn"]["backend"] == "energyplus" and meta["dqn"]["init_qnet"] is None
+    assert {k: meta["dqn"][k] for k in TUNED_DQN["four_zone"]} == TUNED_DQN["four_zone"]
+    # factored over the zones, five levels each: the network still scores the 5**4 joint actions
+    assert qnet.config.zone_columns and qnet.config.n_actions == 5**4
 
 
 LABEL_TO_CONTROLLER = {"DQN": "dqn", "FTF": "ftf", "DQN + Hampel": "filter", "ON-OFF": "onoff"}

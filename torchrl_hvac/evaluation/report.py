@@ -337,6 +337,16 @@ def dqn_training(path: str | Path) -> str:
     )
     if dqn.get("init_qnet"):
         text += f" from {Path(dqn['init_qnet']).name}"
+    tuned = [
+        f"{dqn['airflow_levels']} airflow levels" if dqn.get("airflow_levels", 2) != 2 else "",
+        f"the {dqn['features']} observation" if dqn.get("features", "paper") != "paper" else "",
+        "factored over the zones" if dqn.get("factored") else "",
+        f"α = {dqn['cost_weight']:g}" if dqn.get("cost_weight") is not None else "",
+        f"reward offset {dqn['reward_offset']:g}" if dqn.get("reward_offset") else "",
+        f"seed {dqn['seed']}" if "seed" in dqn else "",
+    ]
+    if any(tuned):
+        text += " (" + ", ".join(t for t in tuned if t) + ")"
     if "frames" in meta.get("eval", {}):
         text += f", kept the network of frame {meta['eval']['frames']}"
     return text
@@ -384,65 +394,47 @@ def train_controller(
     backend: str = "rc",
     seed: int = 0,
     dqn_frames: int = ReproduceBudgets.dqn_frames,
-    finetune_frames: int = ReproduceBudgets.finetune_frames,
     quick: bool = False,
     progress: bool = True,
 ) -> Path:
-    """Trains ``models/<preset>_qnet.pt``: the DQN on the RC building of ``preset``, then, for
-    another backend, fine-tuned on it.
+    """Trains ``models/<preset>_qnet.pt``, the DQN of ``preset`` on ``backend``.
 
-    Training on EnergyPlus from scratch would need millions of simulated minutes at about
-    2,400 per second per building; instead the RC-trained network (kept as
-    ``<preset>_qnet_rc.pt``, reused when present) is fine-tuned on ``finetune_frames`` control
-    steps of 16 buildings of ``backend``, starting at ε = 0.2 without random frames, and the
-    network with the best 3-day validation return is kept (``docs/controllers.md``).
+    On RC it is the paper's DQN (:class:`~torchrl_hvac.trainers.dqn.DQNConfig`'s defaults, 64
+    buildings, seeded ``seed``), the shipped weights' recipe. On another backend it is the
+    tuned one (:data:`~torchrl_hvac.configs.TUNED_DQN`: five levels, the tariff observation,
+    α = 3e-3, reward centering, four zones factored) trained from scratch on 2 buildings of
+    that backend with its own seed, validated on 3 July days: on EnergyPlus that holds August
+    at θ 0.56 % / 0.03 % where the RC weights fine-tuned there left 11.6 % / 6.1 %
+    (``docs/controllers.md``).
     """
+    from torchrl_hvac.configs import TUNED_DQN
     from torchrl_hvac.trainers.dqn import DQNConfig, train_dqn
 
     target = Path(model_paths(models, preset)["qnet"])
-    rc_qnet = target if backend == "rc" else models / f"{preset}_qnet_rc.pt"
-    stages = []
-    if not rc_qnet.is_file():
-        stages.append(
-            (
-                rc_qnet,
-                DQNConfig(
-                    preset=preset,
-                    backend="rc",
-                    total_frames=2 * 384 if quick else dqn_frames,
-                    init_random_frames=0 if quick else DQNConfig.init_random_frames,
-                    eps_frames=384 if quick else dqn_frames // 2,
-                    eval_interval=384 if quick else DQNConfig.eval_interval,
-                    eval_days=1 if quick else DQNConfig.eval_days,
-                    seed=seed,
-                ),
-            )
+    frames = 2 * 384 if quick else dqn_frames
+    budget = {
+        "total_frames": frames,
+        "init_random_frames": 0 if quick else DQNConfig.init_random_frames,
+        "eps_frames": 384 if quick else frames // 2,
+        "eval_interval": 384 if quick else DQNConfig.eval_interval,
+    }
+    if backend == "rc":
+        config = DQNConfig(
+            preset=preset, eval_days=1 if quick else DQNConfig.eval_days, seed=seed, **budget
         )
-    if backend != "rc":
-        frames = min(finetune_frames, 384) if quick else finetune_frames
-        if frames:
-            finetune = DQNConfig(
-                preset=preset,
-                backend=backend,
-                init_qnet=rc_qnet,
-                num_envs=2 if quick else 16,
-                total_frames=frames,
-                init_random_frames=0,
-                eps_init=0.2,
-                eps_frames=max(1, frames // 2),
-                eval_interval=384 if quick else DQNConfig.eval_interval,
-                eval_days=1 if quick else 3,
-                seed=seed,
-            )
-            stages.append((target, finetune))
-    for path, config in stages:
-        with tempfile.TemporaryDirectory() as scratch:
-            config.log_dir, config.logger, config.progress = Path(scratch), "none", progress
-            train_dqn(config)
-            trained = Path(scratch) / "qnet.pt"
-            atomic_write(path, lambda tmp, src=trained: shutil.copyfile(src, tmp))
-    if not target.is_file():  # another backend, no fine-tuning: the RC weights as they are
-        atomic_write(target, lambda tmp: shutil.copyfile(rc_qnet, tmp))
+    else:
+        config = DQNConfig(
+            preset=preset,
+            backend=backend,
+            num_envs=2,
+            eval_days=1 if quick else 3,
+            **{**TUNED_DQN[preset], **budget},
+        )
+    with tempfile.TemporaryDirectory() as scratch:
+        config.log_dir, config.logger, config.progress = Path(scratch), "none", progress
+        train_dqn(config)
+        trained = Path(scratch) / "qnet.pt"
+        atomic_write(target, lambda tmp: shutil.copyfile(trained, tmp))
     return target
 
 
@@ -458,7 +450,6 @@ def reproduce(
     engine: str = "local",
     address: str | None = None,
     dqn_frames: int = ReproduceBudgets.dqn_frames,
-    finetune_frames: int = ReproduceBudgets.finetune_frames,
     command: str = "",
     progress: bool = True,
 ) -> dict:
@@ -484,11 +475,9 @@ def reproduce(
         engine: where the sweep's cells run, ``"local"`` or ``"ray"``
             (:func:`~torchrl_hvac.evaluation.sweep.run_cached`). Defaults to ``"local"``.
         address: the Ray cluster; ``None`` starts a local instance. Defaults to ``None``.
-        dqn_frames: DQN training budget per preset on the RC building, control steps.
-            Defaults to ``200_000``.
-        finetune_frames: on another backend, control steps of fine-tuning the RC-trained DQN
-            on it (:func:`train_controller`); ``0`` uses the RC weights as they are. Defaults to
-            ``100_000``.
+        dqn_frames: DQN training budget per preset, control steps (:func:`train_controller`:
+            the paper's DQN on RC, the tuned one from scratch on another backend). Defaults to
+            ``200_000``.
         command: the command line to record. Defaults to ``""``.
         progress: show progress bars. Defaults to ``True``.
     """
@@ -502,7 +491,6 @@ def reproduce(
         backend=backend,
         seed=seed,
         dqn_frames=dqn_frames,
-        finetune_frames=finetune_frames,
         quick=quick,
         command=command,
         progress=progress,
@@ -576,7 +564,6 @@ def train_missing(
     backend: str,
     seed: int,
     dqn_frames: int,
-    finetune_frames: int,
     quick: bool,
     command: str,
     progress: bool,
@@ -595,7 +582,6 @@ def train_missing(
                 backend=backend,
                 seed=seed,
                 dqn_frames=dqn_frames,
-                finetune_frames=finetune_frames,
                 quick=quick,
                 progress=progress,
             )
