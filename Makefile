@@ -34,18 +34,22 @@ bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/env_throughput.py
 	$(VENV)/bin/python benchmarks/stack_overhead.py
 
-# The shipped predictor/selector weights and their reports (about 11 min on 2 cores; 15 selector epochs, not the paper's 50, see docs/predictor.md).
+# The shipped predictor/selector weights and their reports (about 14 min on 2 cores; 15 selector
+# epochs, not the paper's 50): each preset's pair trains on 8 days from a mix of policies, the
+# shipped DQN's among them, so run pretrained-dqn first (docs/predictor.md).
 pretrained: $(STAMP)
 	for preset in single_zone four_zone; do \
-		$(VENV)/bin/torchrl-hvac pretrain --preset $$preset --selector-epochs 15 --out torchrl_hvac/pretrained --overwrite-shipped || exit 1; \
+		$(VENV)/bin/torchrl-hvac pretrain --preset $$preset --selector-epochs 15 --policies onoff:4,random:2,dqn:2 --out torchrl_hvac/pretrained --overwrite-shipped || exit 1; \
 	done
 
-# The shipped DQN weights (about 5 min per preset on 2 cores), one training after the other.
+# The shipped DQN weights, the tuned recipe (torchrl_hvac.configs.TUNED_DQN with RC_DQN's frames
+# and seeds; about 12 min one zone, 23 min four zones on 2 cores), one training after the other.
+TUNED_FLAGS := --features tariff --airflow-levels 5 --cost-weight 3e-3 --frames 400128
 pretrained-dqn: $(STAMP)
-	for preset in single_zone four_zone; do \
-		$(VENV)/bin/torchrl-hvac train-dqn --preset $$preset --out runs/dqn-$$preset || exit 1; \
-		cp runs/dqn-$$preset/qnet.pt torchrl_hvac/pretrained/$${preset}_qnet.pt; \
-	done
+	$(VENV)/bin/torchrl-hvac train-dqn --preset single_zone $(TUNED_FLAGS) --reward-offset 2.4e-4 --seed 2 --out runs/dqn-single_zone
+	cp runs/dqn-single_zone/qnet.pt torchrl_hvac/pretrained/single_zone_qnet.pt
+	$(VENV)/bin/torchrl-hvac train-dqn --preset four_zone $(TUNED_FLAGS) --factored --reward-offset 4.5e-4 --seed 0 --out runs/dqn-four_zone
+	cp runs/dqn-four_zone/qnet.pt torchrl_hvac/pretrained/four_zone_qnet.pt
 
 clean:
 	rm -rf $(VENV) demo-output .pytest_cache

@@ -35,6 +35,22 @@ def test_report_says_how_it_was_made():
     assert {"iid_p0.3", "continuous_p0.1_d5"} <= set(report["selector"])
 
 
+@pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
+def test_the_shipped_dqn_is_the_tuned_recipe_trained_on_rc(preset):
+    """What ``make pretrained-dqn`` trains and ``reproduce`` retrains when weights are missing:
+    the checkpoint records its training config, which must be TUNED_DQN with RC_DQN on top."""
+    from torchrl_hvac.configs import RC_DQN, TUNED_DQN
+    from torchrl_hvac.modules import load_checkpoint
+
+    path = pretrained.Path(pretrained.__file__).parent / f"{preset}_qnet.pt"
+    qnet, meta = load_checkpoint(path, kind="qnet")
+    trained = meta["dqn"]
+    recipe = {**TUNED_DQN[preset], **RC_DQN[preset]}
+    assert {key: trained[key] for key in recipe} == recipe
+    assert (trained["backend"], trained["num_envs"], trained["init_qnet"]) == ("rc", 64, None)
+    assert qnet.config.n_actions == 5 ** (1 if preset == "single_zone" else 4)
+
+
 def test_unknown_preset_or_part_is_a_clear_error():
     with pytest.raises(ValueError, match=r"no pretrained weights for preset 'office'"):
         pretrained.load("office", "predictor")

@@ -657,7 +657,8 @@ class ReproduceSettings:
     dqn_frames: int = _flag(
         ReproduceBudgets,
         "dqn_frames",
-        "DQN budget per missing preset (RC: the paper's DQN; other backends: the tuned one)",
+        "frames of the tuned DQN per missing preset (0: the recipe's, 400,128 on RC, "
+        "200,000 on another backend)",
     )
     mal_seeds: int = _flag(
         ReproduceBudgets, "mal_seeds", "seeds of the model-assisted table (SEED, SEED + 1, ...)"

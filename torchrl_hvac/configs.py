@@ -199,7 +199,8 @@ class QNetConfig:
         if len(set(flat)) != len(flat) or not all(0 <= c < self.n_observations for c in flat):
             problems.append(f"columns must be distinct and in [0, {self.n_observations})")
         if self.zone_levels**self.factored_zones != self.n_actions:
-            problems.append(f"{self.n_actions} actions are no mⁿ for n = {self.factored_zones} zones")
+            n = self.factored_zones
+            problems.append(f"{self.n_actions} actions are no mⁿ for n = {n} zones")
         if self.dueling:
             problems.append("a factored network has no dueling head")
         if problems:
@@ -538,8 +539,8 @@ class DQNConfig:
 #: paper's :class:`DQNConfig` defaults, per preset: five airflow levels, the ``"tariff"``
 #: observation, α = 3e-3 and reward centering (``reward_offset``, minus the mean training
 #: reward of a step), four zones factored over the zones. Seed 2 is the single-zone RC run with
-#: the best July return, used on EnergyPlus without a seed search there. ``reproduce
-#: --backend energyplus`` trains these from scratch; ``train-dqn`` takes them as flags.
+#: the best July return, used on EnergyPlus without a seed search there. ``reproduce`` trains
+#: these from scratch (on RC with :data:`RC_DQN` on top); ``train-dqn`` takes them as flags.
 TUNED_DQN = {
     "single_zone": {
         "airflow_levels": 5,
@@ -556,6 +557,14 @@ TUNED_DQN = {
         "reward_offset": 4.5e-4,
         "seed": 2,
     },
+}
+
+#: What the shipped RC weights (``make pretrained-dqn``) add to :data:`TUNED_DQN`: 400,128
+#: frames on the 64 buildings, and the seed whose policy had the best July return among the
+#: seeds trained on RC (one zone 0, 1, 2: seed 2; four zones 0, 2: seed 0). August never picks.
+RC_DQN = {
+    "single_zone": {"total_frames": 400_128, "seed": 2},
+    "four_zone": {"total_frames": 400_128, "seed": 0},
 }
 
 
@@ -855,13 +864,14 @@ class ReproduceBudgets:
     """What ``torchrl-hvac reproduce`` spends where the paper's tables need training.
 
     Keyword Args:
-        dqn_frames: DQN frames per preset (on RC the paper's DQN on 64 buildings, on another
-            backend the :data:`TUNED_DQN` one on 2). Defaults to ``DQNConfig.total_frames``
-            (``200_000``).
+        dqn_frames: DQN frames per preset (the :data:`TUNED_DQN` recipe, on RC on 64
+            buildings, on another backend on 2); ``0`` is the recipe's own: RC
+            :data:`RC_DQN`'s ``400_128``, another backend ``DQNConfig.total_frames``
+            (``200_000``). Defaults to ``0``.
         replicas: buildings per sweep cell. Defaults to ``SweepSettings.replicas`` (``3``).
         mal_seeds: seeds of the model-assisted table. Defaults to ``3``.
     """
 
-    dqn_frames: int = DQNConfig.total_frames
+    dqn_frames: int = 0
     replicas: int = SweepSettings.replicas
     mal_seeds: int = 3

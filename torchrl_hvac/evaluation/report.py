@@ -392,26 +392,26 @@ def train_controller(
     models: Path,
     *,
     backend: str = "rc",
-    seed: int = 0,
     dqn_frames: int = ReproduceBudgets.dqn_frames,
     quick: bool = False,
     progress: bool = True,
 ) -> Path:
-    """Trains ``models/<preset>_qnet.pt``, the DQN of ``preset`` on ``backend``.
+    """Trains ``models/<preset>_qnet.pt``, the DQN of ``preset`` on ``backend``, from scratch.
 
-    On RC it is the paper's DQN (:class:`~torchrl_hvac.trainers.dqn.DQNConfig`'s defaults, 64
-    buildings, seeded ``seed``), the shipped weights' recipe. On another backend it is the
-    tuned one (:data:`~torchrl_hvac.configs.TUNED_DQN`: five levels, the tariff observation,
-    α = 3e-3, reward centering, four zones factored) trained from scratch on 2 buildings of
-    that backend with its own seed, validated on 3 July days: on EnergyPlus that holds August
-    at θ 0.56 % / 0.03 % where the RC weights fine-tuned there left 11.6 % / 6.1 %
-    (``docs/controllers.md``).
+    The recipe is :data:`~torchrl_hvac.configs.TUNED_DQN` (five levels, the tariff observation,
+    α = 3e-3, reward centering, four zones factored). On RC it trains on the 64 buildings with
+    :data:`~torchrl_hvac.configs.RC_DQN`'s frames and seed, the shipped weights' recipe
+    (``make pretrained-dqn``); on another backend on 2 buildings of that backend, with its own
+    seed, validated on 3 July days: on EnergyPlus that holds August at θ 0.56 % / 0.03 % where
+    the RC weights fine-tuned there left 11.6 % / 6.1 % (``docs/controllers.md``).
+    ``dqn_frames`` replaces the recipe's frames unless it is ``0``; the seed is the recipe's.
     """
-    from torchrl_hvac.configs import TUNED_DQN
+    from torchrl_hvac.configs import RC_DQN, TUNED_DQN
     from torchrl_hvac.trainers.dqn import DQNConfig, train_dqn
 
     target = Path(model_paths(models, preset)["qnet"])
-    frames = 2 * 384 if quick else dqn_frames
+    recipe = {**TUNED_DQN[preset], **(RC_DQN[preset] if backend == "rc" else {})}
+    frames = 2 * 384 if quick else dqn_frames or recipe.get("total_frames", DQNConfig.total_frames)
     budget = {
         "total_frames": frames,
         "init_random_frames": 0 if quick else DQNConfig.init_random_frames,
@@ -419,17 +419,10 @@ def train_controller(
         "eval_interval": 384 if quick else DQNConfig.eval_interval,
     }
     if backend == "rc":
-        config = DQNConfig(
-            preset=preset, eval_days=1 if quick else DQNConfig.eval_days, seed=seed, **budget
-        )
+        sites = {"eval_days": 1 if quick else DQNConfig.eval_days}
     else:
-        config = DQNConfig(
-            preset=preset,
-            backend=backend,
-            num_envs=2,
-            eval_days=1 if quick else 3,
-            **{**TUNED_DQN[preset], **budget},
-        )
+        sites = {"backend": backend, "num_envs": 2, "eval_days": 1 if quick else 3}
+    config = DQNConfig(preset=preset, **sites, **{**recipe, **budget})
     with tempfile.TemporaryDirectory() as scratch:
         config.log_dir, config.logger, config.progress = Path(scratch), "none", progress
         train_dqn(config)
@@ -469,15 +462,15 @@ def reproduce(
         quick: tiny budgets everywhere (one-day periods, one replica, minutes of training),
             for tests. Defaults to ``False``.
         replicas: buildings per cell. Defaults to ``3``.
-        seed: seed of the sweep and the training. Defaults to ``0``.
+        seed: seed of the sweep and of the predictor and selector's training (the DQN takes
+            its recipe's). Defaults to ``0``.
         workers: sweep processes (or local Ray CPUs); ``None`` uses every core. Defaults to
             ``None``.
         engine: where the sweep's cells run, ``"local"`` or ``"ray"``
             (:func:`~torchrl_hvac.evaluation.sweep.run_cached`). Defaults to ``"local"``.
         address: the Ray cluster; ``None`` starts a local instance. Defaults to ``None``.
-        dqn_frames: DQN training budget per preset, control steps (:func:`train_controller`:
-            the paper's DQN on RC, the tuned one from scratch on another backend). Defaults to
-            ``200_000``.
+        dqn_frames: DQN training budget per preset, control steps (:func:`train_controller`,
+            the tuned DQN from scratch); ``0`` is the recipe's. Defaults to ``0``.
         command: the command line to record. Defaults to ``""``.
         progress: show progress bars. Defaults to ``True``.
     """
@@ -550,12 +543,11 @@ def run_record(command: str, settings: SweepSettings, models: Path) -> dict:
     }
 
 
-#: What drives the building on the predictor and selector's training days, per backend
-#: (:func:`train_missing`; others get ON-OFF, the paper's). On EnergyPlus, ON-OFF days leave the
-#: predictor 0.65-0.82 K off in the states the DQN visits (persistence 0.25 K), so the pair
-#: trains on a mix with the DQN's own days; on RC the mix measured no better
-#: (docs/predictor.md).
-PAIR_POLICIES = {"energyplus": "onoff:4,random:2,dqn:2"}
+#: What drives the building on the predictor and selector's training days (:func:`train_missing`,
+#: every backend): ON-OFF, random airflow and the DQN's own days. Trained on ON-OFF days only,
+#: the EnergyPlus predictor was 0.65-0.82 K off in the states the DQN visits (persistence
+#: 0.25 K), and a five-level DQN drives airflows ON-OFF never runs (docs/predictor.md).
+PAIR_POLICIES = "onoff:4,random:2,dqn:2"
 
 
 def train_missing(
@@ -570,7 +562,7 @@ def train_missing(
 ) -> None:
     """Stage 1 of :func:`reproduce`: trains each preset's DQN (:func:`train_controller`) and
     then its predictor and selector (:func:`~torchrl_hvac.trainers.pretrain.pretrain`, on the
-    backend's :data:`PAIR_POLICIES` with that DQN) into ``models``, where they are missing."""
+    :data:`PAIR_POLICIES` with that DQN) into ``models``, where they are missing."""
     from torchrl_hvac.trainers.pretrain import pretrain
 
     for preset in PRESETS:
@@ -580,7 +572,6 @@ def train_missing(
                 preset,
                 models,
                 backend=backend,
-                seed=seed,
                 dqn_frames=dqn_frames,
                 quick=quick,
                 progress=progress,
@@ -596,7 +587,7 @@ def train_missing(
                 backend=backend,
                 command=command,
                 progress=progress,
-                policies=PAIR_POLICIES.get(backend, "onoff"),
+                policies=PAIR_POLICIES,
                 qnet=paths["qnet"],
                 **budget,
             )

@@ -238,7 +238,8 @@ class QNet(nn.Module):
         n, m = c.factored_zones, c.zone_levels
         zone = torch.tensor(c.zone_columns)
         own = set(zone.flatten().tolist())
-        shared = torch.tensor([i for i in range(c.n_observations) if i not in own], dtype=torch.long)
+        others = [i for i in range(c.n_observations) if i not in own]
+        shared = torch.tensor(others, dtype=torch.long)
         self.register_buffer("shared_columns", shared, persistent=False)
         self.register_buffer("zone_columns", zone, persistent=False)
         self.register_buffer("zone_one_hot", torch.eye(n), persistent=False)
