@@ -8,7 +8,8 @@ under IID sensor faults. The budgets here are tiny so the page builds in a minut
 budgets are one command each::
 
     torchrl-hvac pretrain --preset single_zone --out models   # predictor + selector, ~5 min
-    torchrl-hvac train-dqn --preset single_zone --out runs/dqn  # ~5 min on 2 cores
+    torchrl-hvac train-dqn --preset single_zone --out runs/dqn  # the paper's DQN, ~5 min
+    make pretrained-dqn pretrained    # the shipped ones: the tuned DQN, then the pair beside it
     torchrl-hvac reproduce --out results/rc                     # every table of the paper
 """
 
@@ -58,7 +59,9 @@ print(result.metrics["frames"])
 
 # %%
 # Evaluation: a tiny budget trains nothing useful, so the comparison uses the shipped weights
-# (trained with the full budgets above). One August day, two buildings per controller.
+# (the tuned five-level DQN and the pair trained on a mix of policies with it; the shipped DQN
+# observes the tariff, and ``evaluate`` builds the env its checkpoint records). One August day,
+# two buildings per controller.
 parts = LearnedParts(**{p: pretrained.load("single_zone", p) for p in pretrained.PARTS})
 theta = {}
 for p1 in (0.0, 0.4):
