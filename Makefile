@@ -34,7 +34,7 @@ bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/env_throughput.py
 	$(VENV)/bin/python benchmarks/stack_overhead.py
 
-# The shipped predictor/selector weights and their reports (about 14 min on 2 cores; 15 selector
+# The shipped predictor/selector weights and their reports (about 16 min on 2 cores; 15 selector
 # epochs, not the paper's 50): each preset's pair trains on 8 days from a mix of policies, the
 # shipped DQN's among them, so run pretrained-dqn first (docs/predictor.md).
 pretrained: $(STAMP)
