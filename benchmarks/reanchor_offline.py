@@ -40,8 +40,7 @@ def settings() -> dict:
         "iid0.4": lambda: [IIDFault(0.4)],
         "iid0.8": lambda: [IIDFault(0.8)],
         "continuous5": lambda: [ContinuousFault(0.1, 5)],
-        "hold": lambda: [ATTACKS["hold"](1 / 240, 120)],
-        "adversarial": lambda: [ATTACKS["adversarial"](1 / 240, 120)],
+        **{name: lambda m=model: [m(1 / 240, 120)] for name, model in ATTACKS.items()},
     }
 
 

@@ -147,6 +147,51 @@ def test_a_free_run_that_drifts_is_held_at_the_band_edge_and_reanchors_there():
     assert torch.allclose(held["estimate"][0, -10:, 0], rows[0, -10:, 1])
 
 
+ALARM = Reanchor(flat_k=0.0, cusum_k=0.01, cusum_h=0.3, cusum_tau_minutes=0)
+
+
+def _ramp(minutes=40, rate=-0.05, after=20):
+    """22 °C for 5 minutes, a ramp of ``rate`` K/min for ``minutes``, 22 °C for ``after``."""
+    return [22.0] * 5 + [22.0 + rate * (m + 1) for m in range(minutes)] + [22.0] * after
+
+
+def test_the_drift_alarm_catches_a_slow_ramp_rolls_it_back_and_rejoins_after_it():
+    readings = _ramp()
+    rows = _rows(readings)
+    _, _, plain = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, None)
+    assert plain["estimate"][0, 44, 0] == pytest.approx(20.0)  # followed it all the way
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, ALARM)
+    use, estimate = series["use_predicted"][0, :, 0], series["estimate"][0, :, 0]
+    fired = use.tolist().index(True)
+    # Each minute leans 0.05 K, counted 0.03 (clipped) less 0.01: 0.3 K after 16 minutes.
+    assert fired == 5 + 15
+    assert use[fired:45].all()  # the rest of the ramp is rejected
+    # The prediction (the window's 0.75 K of drift) rolled back by the 16 clipped residuals
+    # summed, 0.48 K; then held there (persistence) for the rest of the ramp.
+    assert estimate[fired].item() == pytest.approx(22.0 - 0.75 + 0.48, abs=1e-4)
+    assert estimate[44].item() == pytest.approx(estimate[fired].item(), abs=1e-4)
+    # After the ramp the readings stand steadily off the estimate: taken again.
+    assert not use[-5:].any()
+    assert estimate[-1].item() == pytest.approx(22.0)
+
+
+def test_the_drift_alarm_stays_quiet_on_readings_that_do_not_lean():
+    wobble = [22.0 + 0.02 * ((-1) ** m) for m in range(200)]
+    rows = _rows(wobble)
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, ALARM)
+    assert not series["use_predicted"].any()
+
+
+def test_the_drift_alarm_is_off_by_default_and_keys_results_only_when_on():
+    assert Reanchor().cusum_k is None
+    assert "cusum_h" not in Reanchor().key() and "cusum_k" not in Reanchor().key()
+    assert ALARM.key()["cusum_k"] == 0.01 and ALARM.key()["rejoin_minutes"] == 30
+    with pytest.raises(ValueError, match="cusum_k >= 0, cusum_h > 0"):
+        Reanchor(cusum_k=0.01, cusum_h=0.0)
+    with pytest.raises(ValueError, match="rejoin_minutes <= minutes"):
+        Reanchor(cusum_k=0.01, rejoin_minutes=40)
+
+
 def test_random_faults_do_not_reanchor():
     generator = torch.Generator().manual_seed(0)
     readings = (10 + 30 * torch.rand(200, generator=generator)).tolist()

@@ -95,6 +95,40 @@ class Reanchor:
             ``None``.
         raw_k: readings within this many K of one another as read (not measured from the
             estimate) agree too, ``None`` for offsets only. Defaults to ``None``.
+        cusum_k: the drift alarm's allowance, K per minute, or ``None`` for no alarm (see
+            below). Defaults to ``None``.
+        cusum_h: the drift alarm's threshold, K. Defaults to ``0.3``.
+        cusum_clip_k: each minute's residual is clipped to ``±cusum_clip_k`` before it is
+            summed, so a single jump (a control step's first minute) counts for little and a
+            steady drift for all of it. Defaults to ``0.03``.
+        cusum_tau_minutes: the residuals are taken from their own running mean over about
+            this many minutes (the predictor's bias on this building), ``0`` for none.
+            Defaults to ``240``.
+        rejoin_slope_k: after an alarm, the zone takes readings again (re-anchored onto them)
+            once at least ``agree`` of the last ``rejoin_minutes`` readings agree with the
+            newest (offsets from the estimate within ``tolerance_k`` of its offset, as
+            re-anchoring asks), their offsets are steady (least-squares slope within
+            ``rejoin_slope_k`` K per minute, where a drifting reading's lean) and the offset is
+            within ``rejoin_jump_k``. Defaults to ``0.005``.
+        rejoin_minutes: see ``rejoin_slope_k``; in ``[2, minutes]``. Defaults to ``30``.
+        rejoin_jump_k: see ``rejoin_slope_k``. Defaults to ``1.0``.
+        suspect_minutes: an alarm lasts at most this long; then the zone re-anchors as
+            usual. Defaults to ``240``.
+
+    The drift alarm (``cusum_k``) is for readings that move smoothly away from the truth
+    (a slow ramp, an attacker walking the reading): each minute's readings agree with the
+    last ones, so neither the selector nor re-anchoring sees anything, but the one-step
+    residuals (reading minus the prediction) lean the same way minute after minute. A
+    two-sided CUSUM (Page 1954) sums them, each clipped to ``±cusum_clip_k`` and less the
+    allowance ``cusum_k``, over the readings the zone takes; when either sum passes
+    ``cusum_h`` the zone's readings are rejected and it is not re-anchored until they agree
+    steadily off the estimate again (``rejoin_slope_k``) or ``suspect_minutes`` have passed. When
+    it goes off, the estimate and the window are moved back by the residuals summed since the
+    CUSUM last stood at zero (the drift's likely start), so the drift the zone took is undone.
+    It is off by default: measured, it catches most ramps on one zone but fires on clean data
+    wherever the predictor's own residuals lean over an hour as much as a ramp does (on four
+    zones, 11 times a zone-day), and each false alarm hands the zone to the predictor's free
+    run (docs/predictor.md, "Plausible attacks and the re-anchoring rule").
     """
 
     minutes: int = 30
@@ -105,6 +139,14 @@ class Reanchor:
     flat_minutes: int = 10
     drift_k_per_minute: float | None = None
     raw_k: float | None = None
+    cusum_k: float | None = None
+    cusum_h: float = 0.3
+    cusum_clip_k: float = 0.03
+    cusum_tau_minutes: float = 240.0
+    rejoin_slope_k: float = 0.005
+    rejoin_minutes: int = 30
+    rejoin_jump_k: float = 1.0
+    suspect_minutes: int = 240
 
     def __post_init__(self):
         if self.minutes < 1 or not 1 <= self.agree <= self.minutes or not self.tolerance_k > 0:
@@ -127,17 +169,51 @@ class Reanchor:
             )
         if self.raw_k is not None and not self.raw_k > 0:
             raise ValueError(f"Reanchor's raw_k must be > 0 K or None, got {self.raw_k}")
+        if self.cusum_k is not None and not (
+            self.cusum_k >= 0
+            and self.cusum_h > 0
+            and self.cusum_clip_k > 0
+            and (self.cusum_tau_minutes == 0 or self.cusum_tau_minutes >= 1)
+        ):
+            raise ValueError(
+                f"Reanchor's drift alarm needs cusum_k >= 0, cusum_h > 0, cusum_clip_k > 0 and "
+                f"cusum_tau_minutes 0 or >= 1, got {self.cusum_k}, {self.cusum_h}, "
+                f"{self.cusum_clip_k}, {self.cusum_tau_minutes}"
+            )
+        if self.cusum_k is not None and not (
+            self.rejoin_slope_k > 0
+            and self.rejoin_jump_k > 0
+            and 2 <= self.rejoin_minutes <= self.minutes
+            and self.suspect_minutes >= 1
+        ):
+            raise ValueError(
+                f"Reanchor's drift alarm needs rejoin_slope_k > 0, rejoin_jump_k > 0, 2 <= "
+                f"rejoin_minutes <= minutes and suspect_minutes >= 1, got {self.rejoin_slope_k}, "
+                f"{self.rejoin_jump_k}, {self.rejoin_minutes}, {self.suspect_minutes}"
+            )
 
     def key(self) -> dict:
         """The rule as results made under it are keyed (the sweep's cells): its fields, with
         those added later (``raw_k``) only where set, so that cells made before they existed
         stay current while the rule is the same."""
         fields = asdict(self)
+        if self.cusum_k is None:  # the alarm's settings mean nothing without it
+            fields = {k: v for k, v in fields.items() if k not in _ALARM_FIELDS}
         return {k: v for k, v in fields.items() if k not in _LATER_FIELDS or v is not None}
 
 
 #: Reanchor fields added after results were keyed on the rule (left out of the key when off).
-_LATER_FIELDS = ("raw_k",)
+_LATER_FIELDS = ("raw_k", "cusum_k")
+#: The drift alarm's settings besides ``cusum_k``.
+_ALARM_FIELDS = (
+    "cusum_h",
+    "cusum_clip_k",
+    "cusum_tau_minutes",
+    "rejoin_k",
+    "rejoin_jump_k",
+    "rejoin_minutes",
+    "suspect_minutes",
+)
 
 
 #: The re-anchoring rule the closed loop runs by default.
@@ -153,17 +229,25 @@ class LoopMemory:
             (NaN: no reading), oldest first.
         readings: ``[N, M, n]``, those readings.
         rejected: ``[N, n]``, minutes since the zone last took a reading.
+        alarm: ``[N, 6, n]``, the drift alarm's state: the CUSUM's upper and lower sums (K),
+            the minutes since the alarm went off (0: none), the residuals' running mean and
+            the minutes each sum has stood above zero.
+        innovations: ``[N, M, n]``, the residuals the alarm summed (centred and clipped, 0
+            where none), oldest first.
     """
 
     residuals: torch.Tensor
     readings: torch.Tensor
     rejected: torch.Tensor
+    alarm: torch.Tensor
+    innovations: torch.Tensor
 
     @classmethod
     def empty(cls, count: int, minutes: int, n: int, like: torch.Tensor) -> LoopMemory:
         """A memory of ``count`` buildings with nothing in it."""
         blank = like.new_full((count, minutes, n), float("nan"))
-        return cls(blank, blank.clone(), like.new_zeros(count, n))
+        zeros = like.new_zeros
+        return cls(blank, blank.clone(), zeros(count, n), zeros(count, 6, n), zeros(blank.shape))
 
     def forget(self, mask: torch.Tensor) -> LoopMemory:
         """This memory with the buildings where ``mask`` ``[N]`` is True emptied."""
@@ -172,6 +256,8 @@ class LoopMemory:
             self.residuals.masked_fill(mask, float("nan")),
             self.readings.masked_fill(mask, float("nan")),
             self.rejected.masked_fill(mask[..., 0], 0.0),
+            self.alarm.masked_fill(mask, 0.0),
+            self.innovations.masked_fill(mask, 0.0),
         )
 
     def remember(self, residual: torch.Tensor, reading: torch.Tensor, used: torch.Tensor):
@@ -189,6 +275,73 @@ def _flat(rule: Reanchor, memory: LoopMemory, reading) -> torch.Tensor:
     recent = torch.cat([memory.readings[:, 1 - rule.flat_minutes :], reading.unsqueeze(1)], 1)
     spread = recent.amax(1) - recent.amin(1)  # NaN (a missing reading) is never flat
     return spread < rule.flat_k
+
+
+def _slope(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """``[N, n]``: the least-squares slope per minute of ``values`` ``[N, M, n]`` (one a
+    minute, oldest first) over the minutes where ``mask`` holds (0 where fewer than two)."""
+    time = torch.arange(values.shape[1], dtype=values.dtype, device=values.device)
+    time = time.reshape(1, -1, 1).expand_as(values)
+    weight = mask.to(values.dtype)
+    count = weight.sum(1).clamp(min=1.0)
+    t_mean = (weight * time).sum(1) / count
+    v = torch.where(mask, values, 0.0)
+    v_mean = v.sum(1) / count
+    dt = (time - t_mean.unsqueeze(1)) * weight
+    spread = (dt * dt).sum(1)
+    slope = (dt * (v - v_mean.unsqueeze(1))).sum(1) / spread.clamp(min=1e-9)
+    return torch.where(spread > 0, slope, 0.0)
+
+
+def _drift_alarm(
+    rule: Reanchor, memory: LoopMemory, reading, offset, taken
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The drift alarm of :class:`Reanchor` for one minute, given each reading's ``offset``
+    from the prediction and whether the closed loop would take it (``taken``); updates the
+    alarm's state in ``memory``.
+
+    Returns:
+        ``(distrust, rejoin, rollback)``: ``[N, n]`` where the zone rejects its reading this
+        minute, ``[N, n]`` where it takes it again after an alarm (its readings have stood
+        steadily off the estimate for ``rejoin_minutes``: the window is shifted onto them),
+        and ``[N, M, n]``, for each of the last M minutes (the newest last), how far the
+        minute's estimate is moved where an alarm went off (back by the clipped residuals
+        summed since the CUSUM last stood at zero; zero elsewhere).
+    """
+    high, low, since, mean, high_run, low_run = memory.alarm.unbind(1)
+    suspect = since > 0
+    # Rejoin: the readings stand steadily off the estimate (a healthy sensor after a false
+    # alarm or an attack's end), not drifting from it (a ramp, an attacker's walk).
+    recent = torch.cat([memory.residuals[:, 1 - rule.rejoin_minutes :], offset.unsqueeze(1)], 1)
+    agreeing = (recent - offset.unsqueeze(1)).abs() <= rule.tolerance_k  # NaN: never
+    steady = (agreeing.sum(1) > rule.agree) & (offset.abs() <= rule.rejoin_jump_k)
+    steady &= _slope(recent, agreeing).abs() <= rule.rejoin_slope_k
+    rejoin = suspect & steady & ~reading.isnan()
+    suspect = suspect & ~rejoin & (since < rule.suspect_minutes)
+    counted = taken & ~suspect & ~rejoin
+    clip = rule.cusum_clip_k
+    step = torch.where(counted, offset - mean, 0.0).nan_to_num(0.0).clamp(-clip, clip)
+    if rule.cusum_tau_minutes:
+        mean = mean + step / rule.cusum_tau_minutes
+    high = torch.where(counted, (high + step - rule.cusum_k).clamp(min=0.0), high)
+    low = torch.where(counted, (low - step - rule.cusum_k).clamp(min=0.0), low)
+    high_run = torch.where(high > 0, high_run + counted.float(), 0.0)
+    low_run = torch.where(low > 0, low_run + counted.float(), 0.0)
+    fired_high, fired_low = counted & (high > rule.cusum_h), counted & (low > rule.cusum_h)
+    fired = fired_high | fired_low
+    innovations = torch.cat([memory.innovations[:, 1:], step.unsqueeze(1)], 1)
+    minutes = innovations.shape[1]
+    run = torch.where(fired_high, high_run, low_run).clamp(max=minutes)
+    position = torch.arange(minutes, device=run.device).reshape(1, -1, 1)
+    in_run = fired.unsqueeze(1) & (position >= minutes - run.unsqueeze(1))
+    rollback = -(innovations * in_run).cumsum(1)
+    memory.innovations = innovations
+    high, low = high.masked_fill(fired, 0.0), low.masked_fill(fired, 0.0)
+    high_run, low_run = high_run.masked_fill(fired, 0.0), low_run.masked_fill(fired, 0.0)
+    distrust = suspect | fired
+    since = torch.where(distrust, since + 1, 0.0)
+    memory.alarm = torch.stack([high, low, since, mean, high_run, low_run], 1)
+    return distrust, rejoin, rollback
 
 
 def _reanchored(rule: Reanchor, memory: LoopMemory, reading, offset) -> torch.Tensor:
@@ -272,7 +425,20 @@ def clean_minutes(
             flat = _flat(reanchor, memory, reading)
             use, estimate = use | flat, torch.where(flat, guess, estimate)
             offset = reading - guess
-            shift = use & ~flat & ~implausible & _reanchored(reanchor, memory, reading, offset)
+            distrust = rejoin = torch.zeros_like(use)
+            if reanchor.cusum_k is not None:
+                distrust, rejoin, rollback = _drift_alarm(reanchor, memory, reading, offset, ~use)
+                reach = min(k - 1, rollback.shape[1] - 1)  # the window's rows it moves
+                if reach:
+                    history[:, t + k - reach : t + k, 1 : 1 + n] += rollback[:, -1 - reach : -1]
+                memory.residuals[:, 1:] -= rollback[:, :-1]  # one minute older than it
+                guess = guess + rollback[:, -1]
+                offset = reading - guess
+                use, estimate = use | distrust, torch.where(distrust, guess, estimate)
+            shift = use & ~flat & ~implausible & ~distrust
+            shift = (shift & _reanchored(reanchor, memory, reading, offset)) | (
+                rejoin & ~flat & ~implausible
+            )
             if shift.any():
                 delta = torch.where(shift, offset, 0.0)
                 history[:, t + 1 : t + k, 1 : 1 + n] += delta.unsqueeze(1)
