@@ -44,12 +44,11 @@ pretrained: $(STAMP)
 
 # The shipped DQN weights, the tuned recipe (torchrl_hvac.configs.TUNED_DQN with RC_DQN's frames
 # and seeds; about 12 min one zone, 23 min four zones on 2 cores), one training after the other.
-TUNED_FLAGS := --features tariff --airflow-levels 5 --cost-weight 3e-3 --frames 400128
 pretrained-dqn: $(STAMP)
-	$(VENV)/bin/torchrl-hvac train-dqn --preset single_zone $(TUNED_FLAGS) --reward-offset 2.4e-4 --seed 2 --out runs/dqn-single_zone
-	cp runs/dqn-single_zone/qnet.pt torchrl_hvac/pretrained/single_zone_qnet.pt
-	$(VENV)/bin/torchrl-hvac train-dqn --preset four_zone $(TUNED_FLAGS) --factored --reward-offset 4.5e-4 --seed 0 --out runs/dqn-four_zone
-	cp runs/dqn-four_zone/qnet.pt torchrl_hvac/pretrained/four_zone_qnet.pt
+	for preset in single_zone four_zone; do \
+		$(VENV)/bin/torchrl-hvac train-dqn --preset $$preset --recipe tuned --out runs/dqn-$$preset || exit 1; \
+		cp runs/dqn-$$preset/qnet.pt torchrl_hvac/pretrained/$${preset}_qnet.pt || exit 1; \
+	done
 
 clean:
 	rm -rf $(VENV) demo-output .pytest_cache

@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -435,3 +436,29 @@ def test_evaluate_takes_a_q_network_trained_with_other_features_and_levels(tmp_p
     argv = ["evaluate", "--controller", "dqn", "--preset", "single_zone", "--days", "1"]
     assert main([*argv, "--x", "0", "--qnet", str(path), "--replicas", "1", "--quiet"]) == 0
     assert capsys.readouterr().out.startswith("dqn on single_zone, iid x=0: θ per zone (%)")
+
+
+def test_train_dqn_recipe_tuned_fills_the_flags_left_at_their_defaults(capsys):
+    from torchrl_hvac import cli, configs
+
+    def settings(*flags):
+        args = cli.build_parser().parse_args(["train-dqn", *flags])
+        fields = cli.TrainDQNSettings.__dataclass_fields__
+        return cli.TrainDQNSettings(**{name: getattr(args, name) for name in fields})
+
+    paper = settings("--preset", "four_zone")
+    assert cli.with_recipe(paper) == paper  # the default recipe is the paper's: no change
+    tuned = cli.with_recipe(settings("--preset", "four_zone", "--recipe", "tuned"))
+    recipe = configs.dqn_recipe("four_zone", "rc")
+    assert (tuned.airflow_levels, tuned.features, tuned.factored) == (5, "tariff", True)
+    assert (tuned.frames, tuned.seed) == (recipe["total_frames"], recipe["seed"]) == (400_128, 0)
+    assert (tuned.cost_weight, tuned.reward_offset) == (3e-3, 4.5e-4)
+    # A flag given beside the recipe wins; elsewhere than RC the recipe has no RC frames.
+    flags = ("--preset", "single_zone", "--recipe", "tuned", "--seed", "7", "--backend", "fmu")
+    mine = cli.with_recipe(settings(*flags))
+    assert (mine.seed, mine.frames, mine.reward_offset) == (7, paper.frames, 2.4e-4)
+    # The Makefile's shipped weights are this recipe, not a copy of its flags.
+    assert "--recipe tuned" in (Path(__file__).parents[1] / "Makefile").read_text()
+    # A building the recipe was not tuned for is a clear error.
+    assert main(["train-dqn", "--preset", "office.json", "--recipe", "tuned"]) == 2
+    assert "the tuned DQN recipe is for the presets" in capsys.readouterr().err

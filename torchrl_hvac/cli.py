@@ -350,6 +350,15 @@ class TrainDQNSettings:
 
     preset: str = _flag(DQNConfig, "preset", BUILDING_HELP)
     backend: str = _flag(DQNConfig, "backend", "simulator: rc, energyplus or fmu")
+    recipe: str = field(
+        default="paper",
+        metadata={
+            "help": "paper (the paper's DQN: these defaults) or tuned (torchrl_hvac.configs."
+            "TUNED_DQN, with RC_DQN's frames and seed on rc: the shipped weights); the flags "
+            "left at their defaults take the recipe's values",
+            "choices": ("paper", "tuned"),
+        },
+    )
     init_qnet: str = field(
         default="",
         metadata={"help": "start from this Q-network checkpoint (fine-tuning; no random frames)"},
@@ -410,9 +419,26 @@ class TrainDQNSettings:
     out: Path = _flag(DQNConfig, "log_dir", "folder for logs + weights")
 
 
+def with_recipe(settings: TrainDQNSettings) -> TrainDQNSettings:
+    """``settings`` with ``--recipe``'s values (:func:`~torchrl_hvac.configs.dqn_recipe`) in
+    every flag still at its default; ``--recipe paper`` changes nothing."""
+    if settings.recipe == "paper":
+        return settings
+    from torchrl_hvac.configs import dqn_recipe
+
+    defaults = {f.name: f.default for f in dataclasses.fields(TrainDQNSettings)}
+    changes = {}
+    for key, value in dqn_recipe(settings.preset, settings.backend).items():
+        name = "frames" if key == "total_frames" else key
+        if getattr(settings, name) == defaults[name]:
+            changes[name] = value
+    return dataclasses.replace(settings, **changes)
+
+
 def train_dqn(settings: TrainDQNSettings) -> int:
     from torchrl_hvac.trainers.dqn import train_dqn as train
 
+    settings = with_recipe(settings)
     config = DQNConfig(
         **_options(settings, DQNConfig),
         init_qnet=Path(settings.init_qnet) if settings.init_qnet else None,

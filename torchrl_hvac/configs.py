@@ -568,6 +568,24 @@ RC_DQN = {
 }
 
 
+def dqn_recipe(preset: str, backend: str = "rc") -> dict:
+    """The tuned DQN recipe for ``preset`` on ``backend``, as :class:`DQNConfig` fields:
+    :data:`TUNED_DQN`, with :data:`RC_DQN`'s frames and seed on RC (the shipped weights').
+    What ``train-dqn --recipe tuned`` and ``reproduce`` train.
+
+    Examples:
+        >>> from torchrl_hvac.configs import dqn_recipe
+        >>> dqn_recipe("four_zone")["total_frames"], dqn_recipe("four_zone", "energyplus")["seed"]
+        (400128, 2)
+    """
+    if preset not in TUNED_DQN:
+        raise ValueError(
+            f"the tuned DQN recipe is for the presets {list(TUNED_DQN)}, got preset {preset!r}"
+            " (train your own building with train-dqn's flags)"
+        )
+    return {**TUNED_DQN[preset], **(RC_DQN[preset] if backend == "rc" else {})}
+
+
 # Model-assisted learning.
 
 

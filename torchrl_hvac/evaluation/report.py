@@ -406,11 +406,11 @@ def train_controller(
     the RC weights fine-tuned there left 11.6 % / 6.1 % (``docs/controllers.md``).
     ``dqn_frames`` replaces the recipe's frames unless it is ``0``; the seed is the recipe's.
     """
-    from torchrl_hvac.configs import RC_DQN, TUNED_DQN
+    from torchrl_hvac.configs import dqn_recipe
     from torchrl_hvac.trainers.dqn import DQNConfig, train_dqn
 
     target = Path(model_paths(models, preset)["qnet"])
-    recipe = {**TUNED_DQN[preset], **(RC_DQN[preset] if backend == "rc" else {})}
+    recipe = dqn_recipe(preset, backend)
     frames = 2 * 384 if quick else dqn_frames or recipe.get("total_frames", DQNConfig.total_frames)
     budget = {
         "total_frames": frames,
