@@ -184,7 +184,9 @@ def test_the_drift_alarm_stays_quiet_on_readings_that_do_not_lean():
 
 def test_the_drift_alarm_is_off_by_default_and_keys_results_only_when_on():
     assert Reanchor().cusum_k is None
-    assert "cusum_h" not in Reanchor().key() and "cusum_k" not in Reanchor().key()
+    # The rule's key is what it was before the alarm existed, so results keyed then stay current.
+    before = {"minutes", "agree", "tolerance_k", "span_minutes", "flat_k", "flat_minutes"}
+    assert set(Reanchor().key()) == before | {"drift_k_per_minute"}
     assert ALARM.key()["cusum_k"] == 0.01 and ALARM.key()["rejoin_minutes"] == 30
     with pytest.raises(ValueError, match="cusum_k >= 0, cusum_h > 0"):
         Reanchor(cusum_k=0.01, cusum_h=0.0)

@@ -209,7 +209,7 @@ _ALARM_FIELDS = (
     "cusum_h",
     "cusum_clip_k",
     "cusum_tau_minutes",
-    "rejoin_k",
+    "rejoin_slope_k",
     "rejoin_jump_k",
     "rejoin_minutes",
     "suspect_minutes",
