@@ -74,14 +74,19 @@ def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
     assert set(results["tables"]) == set(PAPER_TABLES)
     table = results["tables"]["iid_four_zone"]
     assert table["x_name"] == "p1" and table["x"] == [0.0, 0.1, 0.2, 0.4, 0.6, 0.8]
-    assert set(table["controllers"]) == {"dqn", "ftf", "onoff", "filter"}
+    assert set(table["controllers"]) == {"dqn", "ftf", "onoff", "filter", "precool"}
     assert len(table["controllers"]["ftf"]["theta"]) == 6
     assert len(table["controllers"]["ftf"]["theta"][0]) == 4
     report = (out / "report.md").read_text()
     assert "### IID faults, one zone" in report and "paper FTF vs DQN" in report
-    assert assert_report_matches_results(report, results) == 2 * 4 * 6 * (2 + 5)
-    # 11 fault cells per controller and preset, and 4 attacks for DQN, Hampel and FTF
-    assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 4 + 2 * 4 * 3
+    assert assert_report_matches_results(report, results) == 2 * 5 * 6 * (2 + 5)
+    # the bound of each preset beside its DQN, and its claim
+    assert set(results["bound"]) == {"single_zone", "four_zone"}
+    assert "## The perfect-foresight bound (no faults)" in report
+    assert "costs ≤ 1.08× the perfect-foresight bound" in report
+    # 11 fault cells per controller and preset, a bound per preset, and 4 attacks for DQN,
+    # Hampel and FTF
+    assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 5 + 2 + 2 * 4 * 3
     attacks = json.loads((out / "attacks.json").read_text())
     assert set(attacks["tables"]["four_zone"]["ftf"]) == {
         "none",
@@ -115,7 +120,13 @@ def test_the_controller_for_energyplus_is_the_tuned_dqn_trained_there(tmp_path):
     assert qnet.config.zone_columns and qnet.config.n_actions == 5**4
 
 
-LABEL_TO_CONTROLLER = {"DQN": "dqn", "FTF": "ftf", "DQN + Hampel": "filter", "ON-OFF": "onoff"}
+LABEL_TO_CONTROLLER = {
+    "DQN": "dqn",
+    "FTF": "ftf",
+    "DQN + Hampel": "filter",
+    "ON-OFF": "onoff",
+    "pre-cooling rule": "precool",
+}
 
 
 def report_rows(report: str) -> dict:
@@ -159,5 +170,6 @@ def test_the_committed_reports_print_what_their_results_json_holds(backend):
     folder = Path(__file__).parents[2] / "results" / backend
     results = json.loads((folder / "results.json").read_text())
     compared = assert_report_matches_results((folder / "report.md").read_text(), results)
-    # 4 tables × 4 controllers × 6 columns × (θ per zone + cost): 1 + 1 and 4 + 1 rows
-    assert compared == 2 * 4 * 6 * (2 + 5)
+    # 4 tables × the controllers each holds × 6 columns × (θ per zone + cost): 1 + 1 and 4 + 1
+    rows = {"rc": 5, "energyplus": 4}[backend]  # the pre-cooling rule's rows only on RC so far
+    assert compared == 2 * rows * 6 * (2 + 5)

@@ -31,7 +31,16 @@ from torchrl_hvac.transforms import IIDFault
 
 PRESETS = ("single_zone", "four_zone")
 TABLE_NAMES = {(table, preset): f"{table}_{preset}" for table in TABLES for preset in PRESETS}
-LABELS = {"dqn": "DQN", "ftf": "FTF", "filter": "DQN + Hampel", "onoff": "ON-OFF"}
+#: The rows of the fault tables: the paper's controllers, and the pre-cooling rule (the best
+#: rule of docs/controllers.md) on the raw sensor, as a building has it today.
+TABLE_CONTROLLERS = (*PAPER_CONTROLLERS, "precool")
+LABELS = {
+    "dqn": "DQN",
+    "ftf": "FTF",
+    "filter": "DQN + Hampel",
+    "onoff": "ON-OFF",
+    "precool": "pre-cooling rule",
+}
 PRESET_TITLES = {"single_zone": "one zone", "four_zone": "four zones"}
 FAULT_TITLES = {"iid": "IID faults", "continuous": "continuous faults"}
 
@@ -41,14 +50,45 @@ def model_paths(models: Path, preset: str) -> dict[str, str]:
     return {part: str(models / f"{preset}_{part}.pt") for part in ("qnet", "predictor", "selector")}
 
 
+def report_cells(backend: str) -> list[Cell]:
+    """The sweep of a report: every fault table's cells for :data:`TABLE_CONTROLLERS`, and on
+    RC the fault-free ``bound`` cell of each preset (the bound is the RC model's)."""
+    cells = grid(PRESETS, controllers=TABLE_CONTROLLERS)
+    if backend == "rc":
+        cells += [Cell(preset, "iid", 0, "bound") for preset in PRESETS]
+    return cells
+
+
+def build_bounds(records: dict[str, dict], presets=PRESETS) -> dict:
+    """``results.json``'s ``bound``: per preset the perfect-foresight bound ($) and its plan
+    tracked in the env (cost, θ per zone), from the sweep's ``bound`` cells where it has
+    them (RC)."""
+    bounds = {}
+    for preset in presets:
+        record = records.get(Cell(preset, "iid", 0, "bound").name)
+        if record is not None:
+            result = record["result"]
+            bounds[preset] = {
+                "bound": result["bound"],
+                "tracked_cost": result["cost"],
+                "tracked_theta": result["theta"],
+            }
+    return bounds
+
+
 def build_tables(records: dict[str, dict], presets=PRESETS) -> dict:
-    """``results.json``'s ``tables`` from the sweep's cell records (means and spreads)."""
+    """``results.json``'s ``tables`` from the sweep's cell records (means and spreads); a
+    controller of :data:`TABLE_CONTROLLERS` without records (a report made before it was a
+    row) is left out."""
     tables = {}
     for table, (x_name, xs) in TABLES.items():
         for preset in presets:
             controllers = {}
-            for controller in PAPER_CONTROLLERS:
-                rows = [records[Cell(preset, table, x, controller).name]["result"] for x in xs]
+            for controller in TABLE_CONTROLLERS:
+                names = [Cell(preset, table, x, controller).name for x in xs]
+                if not all(name in records for name in names):
+                    continue
+                rows = [records[name]["result"] for name in names]
                 controllers[controller] = {
                     "theta": [r["theta"] for r in rows],
                     "theta_std": [r["theta_std"] for r in rows],
@@ -104,8 +144,10 @@ def _table_markdown(name: str, ours: dict, paper: dict | None) -> list[str]:
     header = f"| | | {x_name} = " + " | ".join(f"{x:g}" for x in ours["x"]) + " |"
     lines = [f"### {table_title(name)}", "", header, "|---|---|" + "---|" * len(ours["x"])]
     n = len(ours["controllers"]["dqn"]["theta"][0])
-    for controller in ("dqn", "ftf", "filter", "onoff"):
-        values = ours["controllers"][controller]
+    for controller in ("dqn", "ftf", "filter", "onoff", "precool"):
+        values = ours["controllers"].get(controller)
+        if values is None:
+            continue
         for zone in range(n):
             label = "θ" if n == 1 else f"θ{zone + 1}"
             cells = " | ".join(
@@ -160,11 +202,13 @@ def _table_markdown(name: str, ours: dict, paper: dict | None) -> list[str]:
     return lines + [""]
 
 
-def check_claims(tables: dict) -> list[tuple[str, bool | None, str]]:
+def check_claims(tables: dict, bounds: dict | None = None) -> list[tuple[str, bool | None, str]]:
     """The issues' claims, each ``(claim, holds, the numbers)``: the paper's shape (FTF cuts
     violations, costs about what the DQN costs) at the targets of the fault-tolerance issue
     (≥ 80 % fewer violations under IID and continuous faults, ≤ 1 % cost and ≤ 0.2 pp of θ
-    without faults, better than a Hampel filter)."""
+    without faults, better than a Hampel filter), and the controller issue's where the
+    report has their rows (FTF + DQN within +5 % of the fault-free DQN's cost under faults;
+    the DQN at most the pre-cooling rule's cost and, on RC, 1.08× the bound ``bounds``)."""
     claims = []
     for preset in PRESETS:
         iid = tables[f"iid_{preset}"]["controllers"]
@@ -224,6 +268,37 @@ def check_claims(tables: dict) -> list[tuple[str, bool | None, str]]:
                 f"worst {100 * worst:+.1f} %",
             )
         )
+        x_iid, x_cont = tables[f"iid_{preset}"]["x"], tables[f"continuous_{preset}"]["x"]
+        held = [c for x, c in zip(x_iid, iid["ftf"]["cost"], strict=True) if 0 < x <= 0.6]
+        held += [c for x, c in zip(x_cont, cont["ftf"]["cost"], strict=True) if 0 < x <= 5]
+        worst = max(held) / dqn_cost - 1.0
+        claims.append(
+            (
+                f"{preset}: FTF + DQN's cost under faults (IID p₁ ≤ 0.6, ϖ ≤ 5) within +5 % of "
+                "the fault-free DQN's",
+                worst <= 0.05,
+                f"worst {100 * worst:+.2f} % over {dqn_cost:.1f} $",
+            )
+        )
+        if "precool" in iid:
+            rule_cost, rule_theta = iid["precool"]["cost"][0], _mean(iid["precool"]["theta"][0])
+            claims.append(
+                (
+                    f"{preset}: DQN without faults costs ≤ the pre-cooling rule at θ ≤ 0.5 %",
+                    dqn_cost <= rule_cost and dqn_theta <= 0.5,
+                    f"DQN {dqn_cost:.2f} $ at θ {dqn_theta:.2f} %, rule {rule_cost:.2f} $ at "
+                    f"θ {rule_theta:.2f} % ({100 * (dqn_cost / rule_cost - 1):+.1f} %)",
+                )
+            )
+        if bounds and preset in bounds:
+            bound = bounds[preset]["bound"]
+            claims.append(
+                (
+                    f"{preset}: DQN without faults costs ≤ 1.08× the perfect-foresight bound",
+                    dqn_cost <= 1.08 * bound,
+                    f"{dqn_cost / bound:.3f}× ({dqn_cost:.2f} $ against {bound:.2f} $)",
+                )
+            )
         errors = iid["ftf"].get("estimator")
         if errors and "predicted_rmse" in errors[0]:
             predicted = _mean(errors[0]["predicted_rmse"])
@@ -274,6 +349,7 @@ BACKEND_NAMES = {"rc": "RC", "energyplus": "EnergyPlus", "fmu": "FMU (RC model)"
 def write_report(out: Path, results: dict) -> Path:
     """``report.md``: ours beside the paper's, the claims, the figures, how it was made."""
     tables = results["tables"]
+    bounds = results.get("bound") or {}
     backend = BACKEND_NAMES.get(results["backend"], results["backend"])
     lines = [
         f"# The paper's fault tables on the {backend} buildings",
@@ -293,7 +369,9 @@ def write_report(out: Path, results: dict) -> Path:
         "DQN behind the predictor and the selector (on the closed-loop history when the "
         "selector was trained for it: both every minute, on a window of their own estimates); "
         "DQN + Hampel is the same DQN behind a "
-        "Hampel outlier filter; ON-OFF is the per-minute thermostat on the raw sensor. "
+        "Hampel outlier filter; ON-OFF is the per-minute thermostat on the raw sensor, the "
+        "pre-cooling rule (weekdays 06–12 about 20 °C before the peak, otherwise a 23.0–23.8 °C "
+        "band; `RuleConfig`) too, where the report has its rows. "
         "Read − truth RMSE: the temperature the controller acted on at each control step "
         "against the true one, mean over zones (for DQN, the raw reading). The "
         "paper's rows come from its EnergyPlus buildings in Riverside, CA (Tables 3–6); ours "
@@ -304,9 +382,29 @@ def write_report(out: Path, results: dict) -> Path:
         training = results["dqn_training"].items()
         lines += ["DQN weights: " + "; ".join(f"{p}: {how}" for p, how in training) + ".", ""]
     lines += ["## Claims", "", "| claim | holds | measured |", "|---|---|---|"]
-    for claim, holds, numbers in check_claims(tables):
+    for claim, holds, numbers in check_claims(tables, bounds):
         verdict = "—" if holds is None else ("yes" if holds else "**no**")
         lines.append(f"| {claim} | {verdict} | {numbers} |")
+    if bounds:
+        lines += [
+            "",
+            "## The perfect-foresight bound (no faults)",
+            "",
+            "The least cost any controller could reach on the RC model with every zone in "
+            "19–24 °C every minute, knowing August's weather and its own plant "
+            "(`torchrl_hvac.control.perfect_foresight_bound`, mean over the replicas), and its "
+            "plan played in the env by the plan tracker (`evaluate --controller bound`).",
+            "",
+            "| building | bound ($) | tracked plan ($) | tracked θ (%) | DQN ($) | DQN / bound |",
+            "|---|---|---|---|---|---|",
+        ]
+        for preset, bound in bounds.items():
+            dqn_cost = tables[f"iid_{preset}"]["controllers"]["dqn"]["cost"][0]
+            lines.append(
+                f"| {PRESET_TITLES.get(preset, preset)} | {bound['bound']:.2f} | "
+                f"{bound['tracked_cost']:.2f} | {_mean(bound['tracked_theta']):.2f} | "
+                f"{dqn_cost:.2f} | {dqn_cost / bound['bound']:.3f} |"
+            )
     lines += ["", "## Tables", ""]
     for name, ours in tables.items():
         lines += _table_markdown(name, ours, PAPER_TABLES.get(name))
@@ -491,7 +589,7 @@ def reproduce(
     settings = SweepSettings(
         replicas=replicas, seed=seed, period_days=1 if quick else 31, backend=backend
     )
-    cells = grid(PRESETS)
+    cells = report_cells(backend)
     _io.stage(progress, f"2/3 the fault sweep: {len(cells)} cells into {out / 'cells'}")
     sweep_started = time.perf_counter()
     records = sweep(
@@ -507,6 +605,7 @@ def reproduce(
     sweep_seconds = time.perf_counter() - sweep_started
     _io.stage(progress, f"3/3 tables, figures and the report in {out}")
     tables = build_tables(records)
+    bounds = build_bounds(records)
     plot_results(out, tables, models, backend=backend, seed=seed, quick=quick)
     results = {
         **run_record(command, settings, models),
@@ -520,7 +619,10 @@ def reproduce(
         "workers": workers or os.cpu_count(),
         "engine": engine,
         "tables": tables,
-        "claims": [{"claim": c, "holds": h, "measured": m} for c, h, m in check_claims(tables)],
+        "bound": bounds,
+        "claims": [
+            {"claim": c, "holds": h, "measured": m} for c, h, m in check_claims(tables, bounds)
+        ],
     }
     write_json(out / "results.json", results)
     write_report(out, results)
