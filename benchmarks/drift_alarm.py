@@ -20,15 +20,14 @@ About 30 s on 2 cores.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import torch
+from reanchor_offline import dqn_week
 
 from torchrl_hvac import keys
 from torchrl_hvac.evaluation.sweep import ATTACK_MINUTES, ATTACK_P, ATTACK_ZONES, ATTACKS
-from torchrl_hvac.modules.checkpoint import load_checkpoint
 from torchrl_hvac.trainers.closed_loop import _rows, pieces
-from torchrl_hvac.trainers.data import collect_mix, with_faults
+from torchrl_hvac.trainers.data import with_faults
 from torchrl_hvac.transforms.closed_loop import PLAUSIBLE_C, clean_minutes, start_window
 from torchrl_hvac.transforms.history import FALLBACK_TEMPERATURE_C
 
@@ -90,17 +89,13 @@ def main() -> None:
     )
     args = parser.parse_args()
     torch.set_num_threads(1)
-    models = Path(__file__).parents[1] / "torchrl_hvac" / "pretrained"
-    qnet = models / f"{args.preset}_qnet.pt"
-    week = collect_mix(args.preset, "dqn", "08-01", 7, seed=1, qnet=qnet, progress=False)
-    predictor = load_checkpoint(models / f"{args.preset}_predictor.pt", kind="predictor")[0]
-    selector = load_checkpoint(models / f"{args.preset}_selector.pt", kind="selector")[0]
+    week, predictor, selector = dqn_week(args.preset)
     clean, _ = residuals(predictor, selector, week)
     finite = clean[~clean.isnan()]
     usable = clean.shape[1] // 60 * 60
     hourly = clean[:, :usable].reshape(clean.shape[0], -1, 60, clean.shape[2]).nanmean(2)
     print(
-        f"{args.preset}, the week {qnet.name} drove, residual (K per minute): mean "
+        "residual (K per minute): mean "
         f"{finite.mean():+.4f}, sd {finite.std():.4f}; hourly means sd {hourly.std():.4f}, "
         f"from {hourly.min():+.4f} to {hourly.max():+.4f} (a 1 K/h ramp leans -0.0167)"
     )

@@ -52,6 +52,26 @@ def band_of(text: str) -> tuple[float, float] | None:
     return float(low), float(high)
 
 
+#: The package's shipped weights.
+SHIPPED = Path(__file__).parents[1] / "torchrl_hvac" / "pretrained"
+
+
+def dqn_week(preset: str, models: Path = SHIPPED, backend: str = "rc"):
+    """``(week, predictor, selector)``: the week the DQN of ``models`` drove (08-01 + 7 days,
+    seed 1, the week ``pretrain`` reports on; printed with the seconds it took to record)
+    and the folder's predictor and selector."""
+    qnet = models / f"{preset}_qnet.pt"
+    started = time.perf_counter()
+    week = collect_mix(
+        preset, "dqn", "08-01", 7, seed=1, backend=backend, qnet=qnet, progress=False
+    )
+    seconds = time.perf_counter() - started
+    print(f"{preset} ({backend}), the week {qnet} drove ({seconds:.0f} s to record)")
+    predictor = load_checkpoint(models / f"{preset}_predictor.pt", kind="predictor")[0]
+    selector = load_checkpoint(models / f"{preset}_selector.pt", kind="selector")[0]
+    return week, predictor, selector
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="single_zone")
@@ -65,17 +85,8 @@ def main() -> None:
     )
     args = parser.parse_args()
     torch.set_num_threads(1)
-    shipped = Path(__file__).parents[1] / "torchrl_hvac" / "pretrained"
-    models = Path(args.models) if args.models else shipped
-    qnet = models / f"{args.preset}_qnet.pt"
-    started = time.perf_counter()
-    week = collect_mix(
-        args.preset, "dqn", "08-01", 7, seed=1, backend=args.backend, qnet=qnet, progress=False
-    )
-    seconds = time.perf_counter() - started
-    print(f"{args.preset} ({args.backend}), the week {qnet} drove ({seconds:.0f} s to record)")
-    predictor = load_checkpoint(models / f"{args.preset}_predictor.pt", kind="predictor")[0]
-    selector = load_checkpoint(models / f"{args.preset}_selector.pt", kind="selector")[0]
+    models = Path(args.models) if args.models else SHIPPED
+    week, predictor, selector = dqn_week(args.preset, models, args.backend)
     for name, make in settings().items():
         faulty = with_faults(week, *make(), seed=1) if name != "clean" else week
         cells = []
