@@ -31,7 +31,7 @@ from torchrl_hvac.transforms import IIDFault
 
 PRESETS = ("single_zone", "four_zone")
 TABLE_NAMES = {(table, preset): f"{table}_{preset}" for table in TABLES for preset in PRESETS}
-#: The rows of the fault tables: the paper's controllers, and the pre-cooling rule (the best
+#: The controllers of the fault tables' rows, the paper's and the pre-cooling rule (the best
 #: rule of docs/controllers.md) on the raw sensor, as a building has it today.
 TABLE_CONTROLLERS = (*PAPER_CONTROLLERS, "precool")
 LABELS = {
