@@ -53,7 +53,8 @@ def test_papers_own_tables_pass_the_papers_claims_where_the_paper_says_so():
 
 @pytest.mark.slow
 def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
-    """(Slow: about 2.5 min, most of it the 30 closed-loop FTF cells; `pytest -m slow` runs it.)"""
+    """(Slow: about 5 min, most of it the 30 closed-loop FTF cells and the 22 per-minute rule
+    cells; `pytest -m slow` runs it.)"""
     out = tmp_path / "rc"
     assert main(["reproduce", "--quick", "--out", str(out), "--workers", "2"]) == 0
     for name in (
