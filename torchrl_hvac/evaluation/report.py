@@ -50,12 +50,17 @@ def model_paths(models: Path, preset: str) -> dict[str, str]:
     return {part: str(models / f"{preset}_{part}.pt") for part in ("qnet", "predictor", "selector")}
 
 
+def bound_cell(preset: str) -> Cell:
+    """The fault-free ``bound`` cell of ``preset``."""
+    return Cell(preset, "iid", 0, "bound")
+
+
 def report_cells(backend: str) -> list[Cell]:
     """The sweep of a report: every fault table's cells for :data:`TABLE_CONTROLLERS`, and on
     RC the fault-free ``bound`` cell of each preset (the bound is the RC model's)."""
     cells = grid(PRESETS, controllers=TABLE_CONTROLLERS)
     if backend == "rc":
-        cells += [Cell(preset, "iid", 0, "bound") for preset in PRESETS]
+        cells += [bound_cell(preset) for preset in PRESETS]
     return cells
 
 
@@ -65,7 +70,7 @@ def build_bounds(records: dict[str, dict], presets=PRESETS) -> dict:
     them (RC)."""
     bounds = {}
     for preset in presets:
-        record = records.get(Cell(preset, "iid", 0, "bound").name)
+        record = records.get(bound_cell(preset).name)
         if record is not None:
             result = record["result"]
             bounds[preset] = {
