@@ -119,12 +119,13 @@ class Reanchor:
     (a slow ramp, an attacker walking the reading): each minute's readings agree with the
     last ones, so neither the selector nor re-anchoring sees anything, but the one-step
     residuals (reading minus the prediction) lean the same way minute after minute. A
-    two-sided CUSUM (Page 1954) sums them, each clipped to ``±cusum_clip_k`` and less the
-    allowance ``cusum_k``, over the readings the zone takes; when either sum passes
-    ``cusum_h`` the zone's readings are rejected and it is not re-anchored until they agree
-    steadily off the estimate again (``rejoin_slope_k``) or ``suspect_minutes`` have passed. When
-    it goes off, the estimate and the window are moved back by the residuals summed since the
-    CUSUM last stood at zero (the drift's likely start), so the drift the zone took is undone.
+    two-sided CUSUM (Page 1954) sums them over the readings the zone takes, each taken from
+    their running mean (``cusum_tau_minutes``), clipped to ``±cusum_clip_k`` and less the
+    allowance ``cusum_k``; when either sum passes ``cusum_h`` the zone's readings are
+    rejected until they stand steadily off the estimate again (``rejoin_slope_k``) or
+    ``suspect_minutes`` have passed. When it goes off, the estimate and the window are moved
+    back by the clipped residuals summed since the CUSUM last stood at zero (the drift's
+    likely start), so the drift the zone took is undone, as far as the clip lets it.
     It is off by default: measured, it catches most ramps on one zone but fires on clean data
     wherever the predictor's own residuals lean over an hour as much as a ramp does (on four
     zones, 11 times a zone-day), and each false alarm hands the zone to the predictor's free
