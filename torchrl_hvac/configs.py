@@ -812,6 +812,26 @@ class RuleConfig:
             )
 
 
+#: The rules' thresholds per backend. On RC the defaults; on EnergyPlus the band retuned on
+#: its July validation week (``benchmarks/energyplus_rules.py``): its zone air follows the
+#: fan within minutes, so a fan stopped at 23.0 °C lets the air pass 24 °C before the next
+#: minute's reading, and the highest band that held July at θ ≤ 0.1 % is 22.4–23.2 °C.
+BACKEND_RULES = {"rc": RuleConfig(), "energyplus": RuleConfig(on_above_c=23.2, off_below_c=22.4)}
+
+
+def rule_recipe(backend: str = "rc") -> RuleConfig:
+    """The rules' thresholds for ``backend`` (:data:`BACKEND_RULES`; the defaults on any
+    other, an FMU's included): what ``evaluate`` and the fault reports run ``thermostat``
+    and ``precool`` with unless given a :class:`RuleConfig`.
+
+    Examples:
+        >>> from torchrl_hvac.configs import rule_recipe
+        >>> rule_recipe("energyplus").on_above_c, rule_recipe("rc").on_above_c
+        (23.2, 23.8)
+    """
+    return BACKEND_RULES.get(backend, RuleConfig())
+
+
 @dataclass(frozen=True)
 class MPCConfig:
     """The receding-horizon controller on the RC model

@@ -9,6 +9,7 @@ from tensordict.nn import TensorDictModule
 
 import torchrl_hvac
 from torchrl_hvac import keys
+from torchrl_hvac.configs import RuleConfig, rule_recipe
 from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.evaluation import LearnedParts, evaluate, fault_sensitivity
 from torchrl_hvac.evaluation.report import model_paths
@@ -138,3 +139,32 @@ def test_cells_behind_the_closed_loop_are_keyed_on_its_reanchoring_rule():
     ftf_key, dqn_key = (jobs[cell.name][2] for cell in cells)
     assert ftf_key["reanchor"]["flat_minutes"] == DEFAULT_REANCHOR.flat_minutes
     assert "reanchor" not in dqn_key
+
+
+def test_rule_cells_on_energyplus_are_keyed_on_its_retuned_band_and_rc_cells_are_not():
+    cells = [Cell("single_zone", "iid", 0.4, "precool"), Cell("single_zone", "iid", 0.4, "onoff")]
+    keys_of = {}
+    for backend in ("rc", "energyplus"):
+        jobs = cell_jobs(cells, lambda preset: {}, SweepSettings(backend=backend))
+        keys_of[backend] = [job[2] for job in jobs.values()]
+    assert keys_of["rc"] == [{"checkpoints": {}}, {"checkpoints": {}}]  # cached cells stay current
+    precool, onoff = keys_of["energyplus"]
+    assert (precool["rules"]["off_below_c"], precool["rules"]["on_above_c"]) == (22.4, 23.2)
+    assert "rules" not in onoff  # ON-OFF's 21–23 °C band is the paper's, on every backend
+
+
+def test_the_rules_default_to_their_backends_band():
+    week = Period(start="08-01", days=2)
+    rc = evaluate("thermostat", "single_zone", replicas=1, period=week, progress=False)
+    tighter = evaluate(
+        "thermostat",
+        "single_zone",
+        replicas=1,
+        period=week,
+        progress=False,
+        rules=rule_recipe("energyplus"),
+    )
+    assert rc == evaluate(
+        "thermostat", "single_zone", replicas=1, period=week, progress=False, rules=RuleConfig()
+    )
+    assert tighter["energy_kwh"] > rc["energy_kwh"]  # a band 0.6 K lower costs more cooling

@@ -45,7 +45,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_hvac import keys
 from torchrl_hvac._io import progress_bar
-from torchrl_hvac.configs import MPCConfig, RuleConfig
+from torchrl_hvac.configs import MPCConfig, RuleConfig, rule_recipe
 from torchrl_hvac.envs import BuildingSpec, Period, make_building
 from torchrl_hvac.envs.spec import building_name, resolve_building
 from torchrl_hvac.evaluation.detection import DetectionCounter
@@ -221,8 +221,9 @@ def evaluate(
         backend: the simulator. Defaults to ``"rc"``.
         trajectory: also return the rollout under ``"trajectory"``. Defaults to ``False``.
         progress: show a bar over the control steps (on a terminal only). Defaults to ``True``.
-        rules: the thresholds of ``thermostat`` and ``precool``. Defaults to
-            :class:`~torchrl_hvac.configs.RuleConfig` ``()``.
+        rules: the thresholds of ``thermostat`` and ``precool``. Defaults to the backend's,
+            :func:`~torchrl_hvac.configs.rule_recipe` ``(backend)`` (on EnergyPlus a band
+            retuned for its plant).
         mpc: the ``mpc*`` controllers' settings. Defaults to
             :class:`~torchrl_hvac.configs.MPCConfig` ``()``.
         airflow_levels: the building's airflow levels per zone, if not its preset's (the
@@ -280,7 +281,7 @@ def evaluate(
         seed=seed,
         period=period,
         backend=backend,
-        rules=rules if rules is not None else RuleConfig(),
+        rules=rules if rules is not None else rule_recipe(backend),
         mpc=mpc if mpc is not None else MPCConfig(),
         building={} if airflow_levels is None else {"airflow_levels": int(airflow_levels)},
         weather=weather,

@@ -26,7 +26,7 @@ from tqdm.auto import tqdm
 
 from torchrl_hvac import _io
 from torchrl_hvac._io import atomic_write, progress_bar
-from torchrl_hvac.configs import MPCConfig, SweepSettings
+from torchrl_hvac.configs import MPCConfig, RuleConfig, SweepSettings, rule_recipe
 from torchrl_hvac.distributed import FileArg, make_engine, short_error
 from torchrl_hvac.envs import Period
 from torchrl_hvac.envs.spec import building_name
@@ -376,6 +376,9 @@ def cell_jobs(
         if "selector" in NEEDS[cell.controller]:  # the closed loop's rule is code, not weights
             key["reanchor"] = DEFAULT_REANCHOR.key()
             key["plausible_c"] = list(PLAUSIBLE_C)
+        rules = rule_recipe(settings.backend)
+        if cell.controller in ("thermostat", "precool") and rules != RuleConfig():
+            key["rules"] = asdict(rules)  # (left out at the defaults: older cells stay current)
         if cell.preset.endswith(".json"):  # a building spec: keyed on what it says
             key["building"] = file_digest(cell.preset)
         return key
