@@ -129,3 +129,24 @@ def test_a_dqn_is_evaluated_with_the_observation_and_levels_it_was_trained_with(
         evaluate("dqn", "four_zone", parts=LearnedParts(qnet=odd), period=Period("08-01", 1))
     with pytest.raises(ValueError, match="features must be one of"):
         QNetConfig(features="everything")
+
+
+def test_a_warm_started_solve_finds_the_cold_solves_optimum_step_after_step():
+    from torchrl_hvac.control.program import CoolingProgram, RCModel
+
+    model = RCModel(make_building("four_zone", period=TWO_DAYS))
+    program = CoolingProgram(model, 15, 48, every_minute=False, slack_usd_per_k=1.0)
+    start, x = 213 * 1440, np.full(model.s, 23.5)
+    for step in range(6):  # a receding horizon: the window moves a step, the state changes
+        minute = start + 15 * step
+        w, price = model.inputs(minute, 720), model.prices(minute, 720)
+        cold, _ = program.solve(x, w, price)
+        warm, _ = program.solve(x, w, price, warm=0)
+        assert (cold.status, warm.status) == (0, 0)
+        assert warm.fun == pytest.approx(cold.fun, rel=1e-9, abs=1e-12)
+        x = warm.x[program.x_index[0]]  # the plan's state after its first step
+    hard = CoolingProgram(model, 15, 8, every_minute=False, high_c=model.low + 0.1)
+    w, price = model.inputs(start + 14 * 60, 120), model.prices(start + 14 * 60, 120)
+    hot = np.full(model.s, 30.0)  # 30 °C, and a 0.1 K band the coils cannot reach in 15 min
+    (warm, _), (cold, _) = hard.solve(hot, w, price, warm=0), hard.solve(hot, w, price)
+    assert warm.status == cold.status == 2 and warm.x is None

@@ -185,7 +185,7 @@ class MPCController(_ModelPolicy):
         target = np.empty((x.shape[0], n))
         for i in index:
             w = self._forecast(int(minute[i]), minutes)
-            result, _ = program.solve(x[i], w, self.rc.prices(int(minute[i]), minutes))
+            result, _ = program.solve(x[i], w, self.rc.prices(int(minute[i]), minutes), warm=i)
             if result.status == 0:
                 target[i] = result.x[program.x_index[0][:n]]
             else:

@@ -22,6 +22,8 @@ and cost:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 
@@ -155,6 +157,7 @@ class CoolingProgram:
             ]
         ).tocsr()
         self.bounds = [(0.0, None)] * nq + [(None, None)] * nx + [(0.0, None)] * n_slack
+        self._solvers: dict = {}  # solve(..., warm=key)'s solvers
 
     def _rows(self, coef_next, coef_x, coef_q, coef_slack=None):
         """COO entries of one row block per decision block: ``coef_next`` on x[k+1] (or
@@ -189,14 +192,39 @@ class CoolingProgram:
             c[:, j] = c[:, j - 1] @ self.model.phi.T + step[:, j - 1]
         return c
 
-    def solve(self, x0: np.ndarray, w: np.ndarray, price: np.ndarray):
+    def solve(self, x0: np.ndarray, w: np.ndarray, price: np.ndarray, *, warm=None):
         """Solves from state ``x0 [s]`` with inputs ``w [K·H, p]`` and prices ``[K·H]``.
 
+        Keyword Args:
+            warm: ``None`` solves from scratch (scipy's ``linprog``, HiGHS); any other
+                hashable names a solver kept by this program (:class:`WarmSolver`) that starts
+                from the basis of its last solve: a receding-horizon controller passes the
+                building's index, so each building's solve starts from its previous step's.
+                Defaults to ``None``.
+
         Returns:
-            ``(scipy's OptimizeResult, c)``; ``c`` is :meth:`forced` ``(w)``.
+            ``(result, c)``: the :class:`LPResult`; ``c`` is :meth:`forced` ``(w)``.
         """
+        cost, b_ub, b_eq, c = self._right_hand_side(x0, w, price)
+        if warm is not None:
+            if warm not in self._solvers:
+                self._solvers[warm] = WarmSolver(self.a_ub, self.a_eq, self.bounds)
+            return self._solvers[warm].solve(cost, b_ub, b_eq), c
         from scipy.optimize import linprog
 
+        result = linprog(
+            cost,
+            A_ub=self.a_ub,
+            b_ub=b_ub,
+            A_eq=self.a_eq,
+            b_eq=b_eq,
+            bounds=self.bounds,
+            method="highs-ipm" if self.blocks > 200 else "highs",
+        )
+        return LPResult(result.status, result.x, result.fun, result.message), c
+
+    def _right_hand_side(self, x0, w, price):
+        """``(cost, b_ub, b_eq, c)`` of the program from ``x0``, ``w`` and ``price``."""
         model, n = self.model, self.model.n
         c = self.forced(w)
         b_eq = c[:, self.hold].reshape(-1).copy()
@@ -216,16 +244,7 @@ class CoolingProgram:
         cost[self.q_index] = (block_price * model.per_watt / 60.0)[:, None]
         if self.slack is not None:
             cost[self.slack_index] = self.slack
-        result = linprog(
-            cost,
-            A_ub=self.a_ub,
-            b_ub=b_ub,
-            A_eq=self.a_eq,
-            b_eq=b_eq,
-            bounds=self.bounds,
-            method="highs-ipm" if self.blocks > 200 else "highs",
-        )
-        return result, c
+        return cost, b_ub, b_eq, c
 
     def plan(self, solution: np.ndarray, x0: np.ndarray, c: np.ndarray):
         """``(q [K·H, n] kW, air temperatures at the end of each minute [K·H, n])``."""
@@ -239,3 +258,71 @@ class CoolingProgram:
             for j in range(1, self.hold + 1)
         ]
         return np.repeat(q, self.hold, 0), np.stack(minutes, 1).reshape(-1, n)
+
+
+@dataclass(frozen=True)
+class LPResult:
+    """A solve's outcome, with scipy's ``linprog`` status codes.
+
+    Args:
+        status: ``0`` optimal, ``2`` infeasible, ``3`` unbounded, ``4`` any other failure.
+        x: the solution (``None`` unless optimal).
+        fun: the optimal cost, $ (``None`` unless optimal).
+        message: the solver's word on it.
+    """
+
+    status: int
+    x: np.ndarray | None
+    fun: float | None
+    message: str
+
+
+class WarmSolver:
+    """One HiGHS instance (``highspy``) holding a program's matrices: each solve changes only
+    the costs and the row bounds and starts the dual simplex from the last solve's basis.
+    A receding horizon's programs differ little from one control step to the next, so this
+    takes a few pivots where a solve from scratch takes hundreds: 13–16 times faster on both
+    presets (four zones about 5 ms against 80 ms a solve, ``benchmarks/mpc_speed.py``).
+
+    Args:
+        a_ub, a_eq: the inequality (``A_ub x <= b_ub``) and equality rows, sparse.
+        bounds: ``(low, high)`` per variable, ``None`` for none.
+    """
+
+    def __init__(self, a_ub, a_eq, bounds):
+        import highspy
+        from scipy import sparse
+
+        self._highspy, inf = highspy, highspy.kHighsInf
+        matrix = sparse.vstack([a_ub, a_eq]).tocsc()
+        self._n_ub, self._rows = a_ub.shape[0], np.arange(matrix.shape[0], dtype=np.int32)
+        self._columns = np.arange(matrix.shape[1], dtype=np.int32)
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = matrix.shape[1], matrix.shape[0]
+        lp.col_lower_ = np.array([-inf if low is None else low for low, _ in bounds])
+        lp.col_upper_ = np.array([inf if high is None else high for _, high in bounds])
+        lp.col_cost_ = np.zeros(matrix.shape[1])
+        lp.row_lower_ = np.full(matrix.shape[0], -inf)
+        lp.row_upper_ = np.full(matrix.shape[0], inf)
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = matrix.indptr
+        lp.a_matrix_.index_ = matrix.indices
+        lp.a_matrix_.value_ = matrix.data
+        self._highs = highspy.Highs()
+        self._highs.setOptionValue("output_flag", False)
+        self._highs.passModel(lp)
+
+    def solve(self, cost: np.ndarray, b_ub: np.ndarray, b_eq: np.ndarray) -> LPResult:
+        """Solves with these costs and right-hand sides."""
+        highs, status = self._highs, self._highspy.HighsModelStatus
+        lower = np.concatenate([np.full(self._n_ub, -self._highspy.kHighsInf), b_eq])
+        highs.changeColsCost(len(self._columns), self._columns, cost)
+        highs.changeRowsBounds(len(self._rows), self._rows, lower, np.concatenate([b_ub, b_eq]))
+        highs.run()
+        outcome = highs.getModelStatus()
+        message = highs.modelStatusToString(outcome)
+        if outcome != status.kOptimal:
+            code = {status.kInfeasible: 2, status.kUnbounded: 3}.get(outcome, 4)
+            return LPResult(code, None, None, message)
+        x = np.array(highs.getSolution().col_value)
+        return LPResult(0, x, float(highs.getInfo().objective_function_value), message)
