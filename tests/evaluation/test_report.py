@@ -174,3 +174,15 @@ def test_the_committed_reports_print_what_their_results_json_holds(backend):
     # 4 tables × the controllers each holds × 6 columns × (θ per zone + cost): 1 + 1 and 4 + 1
     rows = {"rc": 5, "energyplus": 4}[backend]  # the pre-cooling rule's rows only on RC so far
     assert compared == 2 * rows * 6 * (2 + 5)
+
+
+def test_the_rc_report_runs_the_mpc_rows_at_the_dqns_levels_and_energyplus_has_none():
+    from torchrl_hvac.evaluation.report import MPC_AIRFLOW_LEVELS, report_cells, table_cell
+
+    rc, energyplus = report_cells("rc"), report_cells("energyplus")
+    mpc = [cell for cell in rc if cell.controller.startswith("mpc")]
+    assert len(mpc) == 2 * 2 * 11  # two rows, two presets, the 11 columns of the two tables
+    assert {cell.airflow_levels for cell in mpc} == {MPC_AIRFLOW_LEVELS}
+    assert not any(cell.controller.startswith("mpc") for cell in energyplus)
+    assert table_cell("four_zone", "iid", 0.4, "mpc_ftf").name == "four_zone-iid-0.4-mpc_ftf-5lv"
+    assert table_cell("four_zone", "iid", 0.4, "ftf").name == "four_zone-iid-0.4-ftf"  # as cached

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from torchrl_hvac import _io
 from torchrl_hvac._io import atomic_write, versions, write_json
-from torchrl_hvac.configs import ReproduceBudgets
+from torchrl_hvac.configs import ReproduceBudgets, rule_recipe
 from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation.paper import PAPER_TABLES
 from torchrl_hvac.evaluation.plots import plot_zone_temperatures, pyplot, save_figure
@@ -34,12 +34,20 @@ TABLE_NAMES = {(table, preset): f"{table}_{preset}" for table in TABLES for pres
 #: The controllers of the fault tables' rows, the paper's and the pre-cooling rule (the best
 #: rule of docs/controllers.md) on the raw sensor, as a building has it today.
 TABLE_CONTROLLERS = (*PAPER_CONTROLLERS, "precool")
+#: The receding-horizon MPC on the raw sensor and behind FTF, rows of the RC reports only
+#: (it plans on the RC model; on EnergyPlus that model misses by kelvins, docs/controllers.md).
+MPC_CONTROLLERS = ("mpc", "mpc_ftf")
+#: The MPC rows' airflow levels per zone: the shipped DQN's, so that both choose among the
+#: same actions.
+MPC_AIRFLOW_LEVELS = 5
 LABELS = {
     "dqn": "DQN",
     "ftf": "FTF",
     "filter": "DQN + Hampel",
     "onoff": "ON-OFF",
     "precool": "pre-cooling rule",
+    "mpc": "MPC",
+    "mpc_ftf": "MPC + FTF",
 }
 PRESET_TITLES = {"single_zone": "one zone", "four_zone": "four zones"}
 FAULT_TITLES = {"iid": "IID faults", "continuous": "continuous faults"}
@@ -57,11 +65,21 @@ def bound_cell(preset: str) -> Cell:
 
 def report_cells(backend: str) -> list[Cell]:
     """The sweep of a report: every fault table's cells for :data:`TABLE_CONTROLLERS`, and on
-    RC the fault-free ``bound`` cell of each preset (the bound is the RC model's)."""
+    RC those of :data:`MPC_CONTROLLERS` and the fault-free ``bound`` cell of each preset (the
+    bound and the MPC's model are the RC model's)."""
     cells = grid(PRESETS, controllers=TABLE_CONTROLLERS)
     if backend == "rc":
+        cells += grid(PRESETS, controllers=MPC_CONTROLLERS, airflow_levels=_MPC_LEVELS)
         cells += [bound_cell(preset) for preset in PRESETS]
     return cells
+
+
+_MPC_LEVELS = dict.fromkeys(MPC_CONTROLLERS, MPC_AIRFLOW_LEVELS)
+
+
+def table_cell(preset: str, table: str, x: float, controller: str) -> Cell:
+    """The cell of one row and column of a report's tables (the MPC's at its own levels)."""
+    return Cell(preset, table, x, controller, _MPC_LEVELS.get(controller, 0))
 
 
 def build_bounds(records: dict[str, dict], presets=PRESETS) -> dict:
@@ -89,8 +107,8 @@ def build_tables(records: dict[str, dict], presets=PRESETS) -> dict:
     for table, (x_name, xs) in TABLES.items():
         for preset in presets:
             controllers = {}
-            for controller in TABLE_CONTROLLERS:
-                names = [Cell(preset, table, x, controller).name for x in xs]
+            for controller in (*TABLE_CONTROLLERS, *MPC_CONTROLLERS):
+                names = [table_cell(preset, table, x, controller).name for x in xs]
                 if not all(name in records for name in names):
                     continue
                 rows = [records[name]["result"] for name in names]
@@ -149,7 +167,7 @@ def _table_markdown(name: str, ours: dict, paper: dict | None) -> list[str]:
     header = f"| | | {x_name} = " + " | ".join(f"{x:g}" for x in ours["x"]) + " |"
     lines = [f"### {table_title(name)}", "", header, "|---|---|" + "---|" * len(ours["x"])]
     n = len(ours["controllers"]["dqn"]["theta"][0])
-    for controller in ("dqn", "ftf", "filter", "onoff", "precool"):
+    for controller in ("dqn", "ftf", "filter", "onoff", "precool", *MPC_CONTROLLERS):
         values = ours["controllers"].get(controller)
         if values is None:
             continue
@@ -167,16 +185,18 @@ def _table_markdown(name: str, ours: dict, paper: dict | None) -> list[str]:
         if errors:
             cells = " | ".join(f"{_mean(e['estimate_rmse']):.2f}" for e in errors)
             lines.append(f"| {LABELS[controller]} | read − truth RMSE (K) | {cells} |")
-    for controller in ("ftf", "filter"):
+    for controller, raw in (("ftf", "dqn"), ("filter", "dqn"), ("mpc_ftf", "mpc")):
+        if controller not in ours["controllers"] or raw not in ours["controllers"]:
+            continue
         cells = " | ".join(
             _fmt(reduction_pct(d, f), 1) + " %"
             for d, f in zip(
-                ours["controllers"]["dqn"]["theta"],
+                ours["controllers"][raw]["theta"],
                 ours["controllers"][controller]["theta"],
                 strict=True,
             )
         )
-        lines.append(f"| {LABELS[controller]} vs DQN | fewer violations | {cells} |")
+        lines.append(f"| {LABELS[controller]} vs {LABELS[raw]} | fewer violations | {cells} |")
     dqn = ours["controllers"]["dqn"]["theta"]
     for controller in ("ftf", "filter"):
         theta = ours["controllers"][controller]["theta"]
@@ -304,6 +324,8 @@ def check_claims(tables: dict, bounds: dict | None = None) -> list[tuple[str, bo
                     f"{dqn_cost / bound:.3f}× ({dqn_cost:.2f} $ against {bound:.2f} $)",
                 )
             )
+        if "mpc" in iid and "mpc_ftf" in iid:
+            claims += _mpc_claims(preset, iid, cont, (bounds or {}).get(preset))
         errors = iid["ftf"].get("estimator")
         if errors and "predicted_rmse" in errors[0]:
             predicted = _mean(errors[0]["predicted_rmse"])
@@ -347,6 +369,37 @@ def check_claims(tables: dict, bounds: dict | None = None) -> list[tuple[str, bo
     return claims
 
 
+def _mpc_claims(preset: str, iid: dict, cont: dict, bound: dict | None) -> list[tuple]:
+    """The MPC rows' claims: near the bound without faults, and helped by FTF under them."""
+    claims = []
+    cost, theta = iid["mpc"]["cost"][0], _mean(iid["mpc"]["theta"][0])
+    if bound is not None:
+        claims.append(
+            (
+                f"{preset}: the MPC (perfect forecasts, {MPC_AIRFLOW_LEVELS} levels) without "
+                "faults costs ≤ 1.03× the bound at θ ≤ 0.1 %",
+                cost <= 1.03 * bound["bound"] and theta <= 0.1,
+                f"{cost / bound['bound']:.3f}× ({cost:.2f} $) at θ {theta:.2f} %",
+            )
+        )
+    cuts = [
+        reduction_pct(d, f)
+        for table, first in ((iid, 1), (cont, 2))
+        for d, f in zip(
+            table["mpc"]["theta"][first:], table["mpc_ftf"]["theta"][first:], strict=True
+        )
+    ]
+    claims.append(
+        (
+            f"{preset}: behind FTF the MPC leaves the band less than on the raw sensor at every "
+            "IID p₁ ≥ 0.1 and ϖ ≥ 2 (fewer violations)",
+            all(c is not None and c > 0 for c in cuts),
+            ", ".join(_fmt(c, 1) for c in cuts) + " %",
+        )
+    )
+    return claims
+
+
 #: How reports name each backend's buildings.
 BACKEND_NAMES = {"rc": "RC", "energyplus": "EnergyPlus", "fmu": "FMU (RC model)"}
 
@@ -356,6 +409,7 @@ def write_report(out: Path, results: dict) -> Path:
     tables = results["tables"]
     bounds = results.get("bound") or {}
     backend = BACKEND_NAMES.get(results["backend"], results["backend"])
+    rules = rule_recipe(results["backend"])
     lines = [
         f"# The paper's fault tables on the {backend} buildings",
         "",
@@ -375,8 +429,12 @@ def write_report(out: Path, results: dict) -> Path:
         "selector was trained for it: both every minute, on a window of their own estimates); "
         "DQN + Hampel is the same DQN behind a "
         "Hampel outlier filter; ON-OFF is the per-minute thermostat on the raw sensor, the "
-        "pre-cooling rule (weekdays 06–12 about 20 °C before the peak, otherwise a 23.0–23.8 °C "
-        "band; `RuleConfig`) too, where the report has its rows. "
+        "pre-cooling rule (weekdays 06–12 about 20 °C before the peak, otherwise a "
+        f"{rules.off_below_c:.1f}–{rules.on_above_c:.1f} °C band; `rule_recipe`) too, where "
+        "the report has its rows; MPC is the receding-horizon controller on the RC model "
+        f"(perfect forecasts, {MPC_AIRFLOW_LEVELS} airflow levels, re-planned every control "
+        "step) on the raw sensor and MPC + FTF the same behind the predictor and the selector, "
+        "on RC. "
         "Read − truth RMSE: the temperature the controller acted on at each control step "
         "against the true one, mean over zones (for DQN, the raw reading). The "
         "paper's rows come from its EnergyPlus buildings in Riverside, CA (Tables 3–6); ours "

@@ -89,12 +89,23 @@ def fault_models(table: str, x: float) -> list[FaultModel]:
 
 @dataclass(frozen=True)
 class Cell:
-    """One evaluation of the grid."""
+    """One evaluation of the grid.
+
+    Args:
+        preset: the building.
+        table: the fault table (:data:`FAULT_TABLES`).
+        x: the table's x (``0``: no faults).
+        controller: what controls it (:data:`~torchrl_hvac.evaluation.run.CONTROLLERS`).
+        airflow_levels: the building's airflow levels for this cell, ``0`` for the sweep's
+            (:class:`~torchrl_hvac.configs.SweepSettings`); a cell with its own says so in
+            its name (``...-mpc-5lv``). Defaults to ``0``.
+    """
 
     preset: str
     table: str
     x: float
     controller: str
+    airflow_levels: int = 0
 
     @property
     def clean(self) -> bool:
@@ -103,17 +114,21 @@ class Cell:
     @property
     def name(self) -> str:
         building = building_name(self.preset)
+        row = self.controller + (f"-{self.airflow_levels}lv" if self.airflow_levels else "")
         if self.clean:
-            return f"{building}-clean-{self.controller}"
-        return f"{building}-{self.table}-{self.x:g}-{self.controller}"
+            return f"{building}-clean-{row}"
+        return f"{building}-{self.table}-{self.x:g}-{row}"
 
 
 def grid(
     presets: Sequence[str],
     tables: Sequence[str] = tuple(TABLES),
     controllers: Sequence[str] = PAPER_CONTROLLERS,
+    airflow_levels: dict[str, int] | None = None,
 ) -> list[Cell]:
-    """Every cell of the grid, the fault-free cell listed once per (preset, controller)."""
+    """Every cell of the grid, the fault-free cell listed once per (preset, controller);
+    ``airflow_levels`` ``{controller: levels}`` gives those controllers' cells their own."""
+    airflow_levels = airflow_levels or {}
     for controller in controllers:
         if controller not in CONTROLLERS:
             raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
@@ -126,7 +141,7 @@ def grid(
                 )
             for x in FAULT_TABLES[table][1]:
                 for controller in controllers:
-                    cell = Cell(preset, table, x, controller)
+                    cell = Cell(preset, table, x, controller, airflow_levels.get(controller, 0))
                     if cell.name not in seen:
                         seen.add(cell.name)
                         cells.append(cell)
@@ -158,7 +173,7 @@ def run_cell(
         backend=settings.backend,
         progress=progress,
         mpc=MPCConfig(forecast=settings.mpc_forecast, horizon_hours=settings.mpc_horizon_hours),
-        airflow_levels=settings.airflow_levels or None,
+        airflow_levels=cell.airflow_levels or settings.airflow_levels or None,
         weather=settings.weather or None,
     )
     seconds = time.perf_counter() - started
