@@ -501,6 +501,12 @@ class EvaluateSettings:
         SweepSettings, "mpc_forecast", "the MPC's weather: perfect or persistence (yesterday's)"
     )
     mpc_horizon_hours: float = _flag(SweepSettings, "mpc_horizon_hours", "the MPC's horizon")
+    mpc_act_minutes: int = _flag(
+        SweepSettings,
+        "mpc_act_minutes",
+        "how often the MPC acts inside its control step, minutes (1: every minute, tracking "
+        "the step's plan; 0 = once per step)",
+    )
     airflow_levels: int = _flag(
         SweepSettings,
         "airflow_levels",
@@ -572,6 +578,11 @@ def _evaluation_cells(settings: EvaluateSettings) -> list:
         raise ValueError(
             f"--mpc-forecast must be one of {FORECASTS}, got {settings.mpc_forecast!r}"
         )
+    if settings.mpc_act_minutes < 0:
+        raise ValueError(
+            f"--mpc-act-minutes must be 0 (once per step) or a divisor of the control step, "
+            f"got {settings.mpc_act_minutes}"
+        )
     controllers = _parse_list(settings.controller, "controller", str)
     for controller in controllers:
         if controller not in CONTROLLERS:
@@ -607,7 +618,7 @@ def _run_evaluation(cells: list, settings: EvaluateSettings) -> dict[str, dict]:
             return run_cached(
                 cell_jobs(cells, lambda preset: models, sweep_settings),
                 settings.cells or scratch,
-                dataclasses.asdict(sweep_settings),
+                sweep_settings.key(),
                 workers=settings.workers or None,
                 engine=settings.engine or "local",
                 address=settings.ray_address or None,

@@ -9,7 +9,7 @@ module that uses it (``torchrl_hvac.trainers.dqn.DQNConfig``...).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 #: What the DQN observes (:data:`torchrl_hvac.transforms.pipeline.FEATURES`), the paper's
@@ -839,7 +839,10 @@ class MPCConfig:
 
     Every control step it solves the cooling program over the next ``horizon_hours`` from the
     state its observer estimates out of the temperature it reads, and plays the airflow level
-    whose predicted end-of-step temperature is closest to the plan's.
+    whose predicted end-of-step temperature is closest to the plan's; with ``act_minutes``
+    it acts that often inside the step (1: every minute), each time the level whose predicted
+    temperature at the end of those minutes is closest to the step's plan, as a supervisory
+    controller with a fast local loop does.
 
     Keyword Args:
         horizon_hours: how far ahead it plans. Defaults to ``12.0`` (from 06:00 it sees the
@@ -847,20 +850,27 @@ class MPCConfig:
         forecast: ``"perfect"`` (the weather that will happen) or ``"persistence"`` (the
             weather of the same minutes yesterday; the gains' schedules and the tariff are
             known either way). Defaults to ``"perfect"``.
-        margin_c: the plan keeps the zones this far below the band's top, room for on/off
-            airflow to overshoot a plan that rides the edge. Defaults to ``0.3``.
+        margin_c: the plan keeps the zones this far below the band's top, room for the
+            airflow to overshoot a plan that rides the edge. Defaults to ``None``: ``0.3``
+            acting once per step (on/off held for 15 minutes swings a zone by kelvins),
+            ``0.0`` acting inside it (the smallest of 0.3 / 0.1 / 0.05 / 0 K that held the
+            July validation week at θ ≤ 0.1 % with both forecasts on both presets,
+            ``benchmarks/mpc_margin.py``).
         slack_usd_per_k: the price of leaving the band in the plan (it is soft, so a wrong
             reading never makes the program infeasible), $ per K and step. Defaults to ``10.0``.
         guard_c: the step it plays must be predicted to end this far inside the band, room
             for a forecast that misses. Defaults to ``None``: ``0.0`` with perfect forecasts,
             ``0.15`` with persistence.
+        act_minutes: how often it acts, minutes, a divisor of the control step; ``None``
+            once per control step. Defaults to ``None``.
     """
 
     horizon_hours: float = 12.0
     forecast: str = "perfect"
-    margin_c: float = 0.3
+    margin_c: float | None = None
     slack_usd_per_k: float = 10.0
     guard_c: float | None = None
+    act_minutes: int | None = None
 
     def __post_init__(self):
         if self.forecast not in FORECASTS:
@@ -869,6 +879,8 @@ class MPCConfig:
             )
         if self.guard_c is None:
             object.__setattr__(self, "guard_c", 0.0 if self.forecast == "perfect" else 0.15)
+        if self.margin_c is None:
+            object.__setattr__(self, "margin_c", 0.3 if self.act_minutes is None else 0.0)
         if (
             not self.horizon_hours > 0
             or self.margin_c < 0
@@ -879,6 +891,12 @@ class MPCConfig:
                 "MPCConfig needs horizon_hours > 0, margin_c >= 0, slack_usd_per_k > 0 and "
                 f"guard_c >= 0, got {self.horizon_hours}, {self.margin_c}, "
                 f"{self.slack_usd_per_k} and {self.guard_c}"
+            )
+        if self.act_minutes is not None and (
+            int(self.act_minutes) != self.act_minutes or self.act_minutes < 1
+        ):
+            raise ValueError(
+                f"MPCConfig act_minutes must be a positive integer or None, got {self.act_minutes}"
             )
 
 
@@ -895,6 +913,13 @@ class SweepSettings:
     mpc_horizon_hours: float = MPCConfig.horizon_hours
     airflow_levels: int = 0  # 0: the preset's, or what the Q-network was trained with
     weather: str = ""  # a weather name or EPW path; "" = Fresno, CA TMY3
+    mpc_act_minutes: int = 0  # 0: the MPC acts once per control step (MPCConfig.act_minutes)
+
+    def key(self) -> dict:
+        """The settings as cells made under them are keyed: the fields, with those added
+        later (``mpc_act_minutes``) only where set, so that older cells stay current."""
+        fields = asdict(self)
+        return {k: v for k, v in fields.items() if k not in ("mpc_act_minutes",) or v}
 
 
 @dataclass(frozen=True)

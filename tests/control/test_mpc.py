@@ -94,6 +94,12 @@ def test_bad_settings_say_what_was_expected():
         PlanTracker(model, np.zeros((2, 10)))
     with pytest.raises(ValueError, match="needs a preset on backend='rc' and no fault models"):
         evaluate("bound", "single_zone", [StuckFault(0.1, 5)], period=TWO_DAYS)
+    with pytest.raises(ValueError, match="act_minutes must be a positive integer or None"):
+        MPCConfig(act_minutes=0)
+    with pytest.raises(ValueError, match="needs an env of that step .got step_minutes=15."):
+        MPCController(model, config=MPCConfig(act_minutes=1))
+    with pytest.raises(ValueError, match="and a divisor of 15"):
+        MPCController(model, config=MPCConfig(act_minutes=4), step_minutes=4)
 
 
 def test_the_mpc_writes_a_joint_action_the_stack_accepts_for_four_zones():
@@ -150,3 +156,11 @@ def test_a_warm_started_solve_finds_the_cold_solves_optimum_step_after_step():
     hot = np.full(model.s, 30.0)  # 30 °C, and a 0.1 K band the coils cannot reach in 15 min
     (warm, _), (cold, _) = hard.solve(hot, w, price, warm=0), hard.solve(hot, w, price)
     assert warm.status == cold.status == 2 and warm.x is None
+
+
+def test_acting_every_minute_on_the_steps_plan_costs_less_and_holds_the_band(two_days):
+    minute = evaluate(
+        "mpc", "single_zone", period=TWO_DAYS, progress=False, mpc=MPCConfig(act_minutes=1)
+    )
+    assert minute["theta_mean"] == 0.0
+    assert two_days["bound"]["bound"] < minute["cost"] < two_days["mpc"]["cost"]

@@ -128,7 +128,12 @@ class MPCController(_ModelPolicy):
     The program is :class:`~torchrl_hvac.control.program.CoolingProgram` with one block per
     control step, the band checked at each step's end and softened (``slack_usd_per_k``), and
     its top lowered by ``margin_c``; with ``forecast="persistence"`` it sees yesterday's
-    weather at the same minutes (``RCNetwork.input_table(weather_delay=1440)``).
+    weather at the same minutes (``RCNetwork.input_table(weather_delay=1440)``). With
+    ``act_minutes`` (an env stepping that often, ``make_env(..., step_minutes=1)``) it still
+    plans once per control step, at the step's first minute, and each time it acts plays the
+    level that ends those minutes closest to the plan's temperature then (the plan's heat is
+    continuous and held over the step; a finer action follows it, as a local loop follows a
+    supervisory setpoint).
 
     Args:
         model: an RC building with the period, weather, tariff and band of the env it controls
@@ -162,10 +167,21 @@ class MPCController(_ModelPolicy):
         super().__init__(model, step_minutes, in_key)
         self.config = config if config is not None else MPCConfig()
         self.guard_c = self.config.guard_c
-        blocks = max(1, math.ceil(self.config.horizon_hours * 60 / self.step))
+        # It plans in control steps; with act_minutes it acts more often inside them.
+        hold = self.step
+        if self.config.act_minutes is not None:
+            hold = int(model.config.control_step_minutes)
+            if self.step != self.config.act_minutes or hold % self.step:
+                raise ValueError(
+                    f"the MPC acts every act_minutes={self.config.act_minutes} minutes inside "
+                    f"its {hold}-minute control step: it needs an env of that step (got "
+                    f"step_minutes={self.step}) and a divisor of {hold}"
+                )
+        blocks = max(1, math.ceil(self.config.horizon_hours * 60 / hold))
+        self._plans: list = []  # per building, (the minute it was made, its minutes' targets)
         self.program = CoolingProgram(
             self.rc,
-            self.step,
+            hold,
             blocks,
             every_minute=False,
             slack_usd_per_k=self.config.slack_usd_per_k,
@@ -179,18 +195,44 @@ class MPCController(_ModelPolicy):
         #: solves that did not finish (the policy then holds the reading as its target)
         self.failed_solves = 0
 
+    def _solve(self, x0, minute: int, building: int):
+        """The program from ``x0`` at ``minute`` (warm-started from ``building``'s last)."""
+        program = self.program
+        minutes = program.blocks * program.hold
+        w = self._forecast(minute, minutes)
+        result, c = program.solve(x0, w, self.rc.prices(minute, minutes), warm=building)
+        if result.status != 0:
+            self.failed_solves += 1
+        return result, c
+
     def _targets(self, x, minute, index):
         program, n = self.program, self.n
-        minutes = program.blocks * program.hold
         target = np.empty((x.shape[0], n))
+        if program.hold == self.step:  # acts once per planned step: the step's end
+            for i in index:
+                result, _ = self._solve(x[i], int(minute[i]), i)
+                ok = result.status == 0
+                target[i] = (
+                    result.x[program.x_index[0][:n]] if ok else np.minimum(x[i, :n], program.high)
+                )
+            return target
+        # Acts inside the step: plans at the step's first minute, then follows that plan's
+        # minutes (the program's continuous heat, held over the step) until the next step.
+        if len(self._plans) != x.shape[0]:
+            self._plans = [None] * x.shape[0]
         for i in index:
-            w = self._forecast(int(minute[i]), minutes)
-            result, _ = program.solve(x[i], w, self.rc.prices(int(minute[i]), minutes), warm=i)
-            if result.status == 0:
-                target[i] = result.x[program.x_index[0][:n]]
-            else:
-                self.failed_solves += 1
+            now = int(minute[i])
+            if (now - self.start_minute) % program.hold == 0 or self._plans[i] is None:
+                result, c = self._solve(x[i], now, i)
+                plan = None
+                if result.status == 0:
+                    plan = program.plan(result.x, x[i], c)[1][: program.hold]
+                self._plans[i] = (now, plan)
+            made, plan = self._plans[i]
+            if plan is None:
                 target[i] = np.minimum(x[i, :n], program.high)
+            else:
+                target[i] = plan[min(now - made + self.step - 1, program.hold - 1)]
         return target
 
 

@@ -172,14 +172,18 @@ def run_cell(
         period=Period(settings.period_start, settings.period_days),
         backend=settings.backend,
         progress=progress,
-        mpc=MPCConfig(forecast=settings.mpc_forecast, horizon_hours=settings.mpc_horizon_hours),
+        mpc=MPCConfig(
+            forecast=settings.mpc_forecast,
+            horizon_hours=settings.mpc_horizon_hours,
+            act_minutes=settings.mpc_act_minutes or None,
+        ),
         airflow_levels=cell.airflow_levels or settings.airflow_levels or None,
         weather=settings.weather or None,
     )
     seconds = time.perf_counter() - started
     return {
         "cell": asdict(cell),
-        "settings": asdict(settings),
+        "settings": settings.key(),
         "seconds": seconds,
         "result": result,
     }
@@ -432,7 +436,7 @@ def sweep(
     return run_cached(
         cell_jobs(cells, parts, settings),
         Path(out) / "cells",
-        asdict(settings),
+        settings.key(),
         workers=workers,
         engine=engine,
         address=address,
