@@ -172,7 +172,7 @@ def test_the_committed_reports_print_what_their_results_json_holds(backend):
     results = json.loads((folder / "results.json").read_text())
     compared = assert_report_matches_results((folder / "report.md").read_text(), results)
     # 4 tables × the controllers each holds × 6 columns × (θ per zone + cost): 1 + 1 and 4 + 1
-    rows = {"rc": 5, "energyplus": 4}[backend]  # the pre-cooling rule's rows only on RC so far
+    rows = {"rc": 5, "energyplus": 5}[backend]  # the paper's four and the pre-cooling rule
     assert compared == 2 * rows * 6 * (2 + 5)
 
 

@@ -16,7 +16,6 @@ import os
 import shutil
 import tempfile
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 from torchrl_hvac import _io
@@ -227,14 +226,22 @@ def _table_markdown(name: str, ours: dict, paper: dict | None) -> list[str]:
     return lines + [""]
 
 
-def check_claims(tables: dict, bounds: dict | None = None) -> list[tuple[str, bool | None, str]]:
+#: The DQN's fault-free θ at which the controller issue asks it to beat the rule, per backend.
+DQN_THETA_TARGET = {"rc": 0.5, "energyplus": 1.0}
+
+
+def check_claims(
+    tables: dict, bounds: dict | None = None, backend: str = "rc"
+) -> list[tuple[str, bool | None, str]]:
     """The issues' claims, each ``(claim, holds, the numbers)``: the paper's shape (FTF cuts
     violations, costs about what the DQN costs) at the targets of the fault-tolerance issue
     (≥ 80 % fewer violations under IID and continuous faults, ≤ 1 % cost and ≤ 0.2 pp of θ
     without faults, better than a Hampel filter), and the controller issue's where the
     report has their rows (FTF + DQN within +5 % of the fault-free DQN's cost under faults;
-    the DQN at most the pre-cooling rule's cost and, on RC, 1.08× the bound ``bounds``)."""
+    the DQN at most the pre-cooling rule's cost at the backend's θ target,
+    :data:`DQN_THETA_TARGET`, and, on RC, 1.08× the bound ``bounds``; the MPC's)."""
     claims = []
+    theta_target = DQN_THETA_TARGET.get(backend, 0.5)
     for preset in PRESETS:
         iid = tables[f"iid_{preset}"]["controllers"]
         cont = tables[f"continuous_{preset}"]["controllers"]
@@ -309,8 +316,9 @@ def check_claims(tables: dict, bounds: dict | None = None) -> list[tuple[str, bo
             rule_cost, rule_theta = iid["precool"]["cost"][0], _mean(iid["precool"]["theta"][0])
             claims.append(
                 (
-                    f"{preset}: DQN without faults costs ≤ the pre-cooling rule at θ ≤ 0.5 %",
-                    dqn_cost <= rule_cost and dqn_theta <= 0.5,
+                    f"{preset}: DQN without faults costs ≤ the pre-cooling rule at θ ≤ "
+                    f"{theta_target:g} %",
+                    dqn_cost <= rule_cost and dqn_theta <= theta_target,
                     f"DQN {dqn_cost:.2f} $ at θ {dqn_theta:.2f} %, rule {rule_cost:.2f} $ at "
                     f"θ {rule_theta:.2f} % ({100 * (dqn_cost / rule_cost - 1):+.1f} %)",
                 )
@@ -445,7 +453,7 @@ def write_report(out: Path, results: dict) -> Path:
         training = results["dqn_training"].items()
         lines += ["DQN weights: " + "; ".join(f"{p}: {how}" for p, how in training) + ".", ""]
     lines += ["## Claims", "", "| claim | holds | measured |", "|---|---|---|"]
-    for claim, holds, numbers in check_claims(tables, bounds):
+    for claim, holds, numbers in check_claims(tables, bounds, results["backend"]):
         verdict = "—" if holds is None else ("yes" if holds else "**no**")
         lines.append(f"| {claim} | {verdict} | {numbers} |")
     if bounds:
@@ -684,7 +692,8 @@ def reproduce(
         "tables": tables,
         "bound": bounds,
         "claims": [
-            {"claim": c, "holds": h, "measured": m} for c, h, m in check_claims(tables, bounds)
+            {"claim": c, "holds": h, "measured": m}
+            for c, h, m in check_claims(tables, bounds, backend)
         ],
     }
     write_json(out / "results.json", results)
@@ -703,7 +712,7 @@ def run_record(command: str, settings: SweepSettings, models: Path) -> dict:
         "replicas": settings.replicas,
         "period": f"{settings.period_start} + {settings.period_days} days",
         "backend": settings.backend,
-        "sweep": asdict(settings),
+        "sweep": settings.key(),
         "models": {preset: model_paths(models, preset) for preset in PRESETS},
     }
 
