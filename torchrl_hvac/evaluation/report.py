@@ -36,8 +36,8 @@ TABLE_CONTROLLERS = (*PAPER_CONTROLLERS, "precool")
 #: The receding-horizon MPC on the raw sensor and behind FTF, rows of the RC reports only
 #: (it plans on the RC model; on EnergyPlus that model misses by kelvins, docs/controllers.md).
 MPC_CONTROLLERS = ("mpc", "mpc_ftf")
-#: The MPC rows' airflow levels per zone: the shipped DQN's, so that both choose among the
-#: same actions.
+#: The MPC rows' airflow levels per zone, the shipped DQN's (both choose among the same
+#: actions).
 MPC_AIRFLOW_LEVELS = 5
 LABELS = {
     "dqn": "DQN",
