@@ -7,6 +7,7 @@ import pytest
 from torchrl_hvac.cli import main
 from torchrl_hvac.evaluation.paper import PAPER_TABLES
 from torchrl_hvac.evaluation.report import (
+    LABELS,
     check_claims,
     fault_share_removed,
     reduction_pct,
@@ -121,13 +122,7 @@ def test_the_controller_for_energyplus_is_the_tuned_dqn_trained_there(tmp_path):
     assert qnet.config.zone_columns and qnet.config.n_actions == 5**4
 
 
-LABEL_TO_CONTROLLER = {
-    "DQN": "dqn",
-    "FTF": "ftf",
-    "DQN + Hampel": "filter",
-    "ON-OFF": "onoff",
-    "pre-cooling rule": "precool",
-}
+LABEL_TO_CONTROLLER = {label: controller for controller, label in LABELS.items()}
 
 
 def report_rows(report: str) -> dict:
@@ -172,7 +167,7 @@ def test_the_committed_reports_print_what_their_results_json_holds(backend):
     results = json.loads((folder / "results.json").read_text())
     compared = assert_report_matches_results((folder / "report.md").read_text(), results)
     # 4 tables × the controllers each holds × 6 columns × (θ per zone + cost): 1 + 1 and 4 + 1
-    rows = {"rc": 5, "energyplus": 5}[backend]  # the paper's four and the pre-cooling rule
+    rows = {"rc": 7, "energyplus": 5}[backend]  # the paper's four, the rule; on RC the MPC's
     assert compared == 2 * rows * 6 * (2 + 5)
 
 

@@ -384,8 +384,8 @@ def _mpc_claims(preset: str, iid: dict, cont: dict, bound: dict | None) -> list[
     if bound is not None:
         claims.append(
             (
-                f"{preset}: the MPC (perfect forecasts, {MPC_AIRFLOW_LEVELS} levels) without "
-                "faults costs ≤ 1.03× the bound at θ ≤ 0.1 %",
+                f"{preset}: the MPC (perfect forecasts, {MPC_AIRFLOW_LEVELS} levels, acting once "
+                "per step) without faults costs ≤ 1.03× the bound at θ ≤ 0.1 %",
                 cost <= 1.03 * bound["bound"] and theta <= 0.1,
                 f"{cost / bound['bound']:.3f}× ({cost:.2f} $) at θ {theta:.2f} %",
             )
