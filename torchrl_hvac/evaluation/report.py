@@ -267,13 +267,8 @@ def check_claims(
                 ", ".join(_fmt(c, 1) for c in cuts) + " %",
             )
         )
-        removed = [
-            fault_share_removed(table["dqn"]["theta"][0], d, f)
-            for table, first in ((iid, 1), (cont, 2))
-            for d, f in zip(
-                table["dqn"]["theta"][first:], table["ftf"]["theta"][first:], strict=True
-            )
-        ]
+        clean = iid["dqn"]["theta"][0]  # the one fault-free cell both tables share
+        removed = [fault_share_removed(clean, d, f) for d, f in _paired(iid, cont, "dqn", "ftf")]
         claims.append(
             (
                 f"{preset}: share of the violations faults add to the DQN that FTF removes "
@@ -377,6 +372,16 @@ def check_claims(
     return claims
 
 
+def _paired(iid: dict, cont: dict, raw: str, ours: str) -> list[tuple]:
+    """``(raw θ, ours θ)`` per zone list for the faulty columns the claims read: IID p₁ ≥
+    0.1, then ϖ ≥ 2 (ϖ = 1 is the same fault rate as p₁ = 0.1)."""
+    return [
+        (d, f)
+        for table, first in ((iid, 1), (cont, 2))
+        for d, f in zip(table[raw]["theta"][first:], table[ours]["theta"][first:], strict=True)
+    ]
+
+
 def _mpc_claims(preset: str, iid: dict, cont: dict, bound: dict | None) -> list[tuple]:
     """The MPC rows' claims: near the bound without faults, and helped by FTF under them."""
     claims = []
@@ -390,13 +395,7 @@ def _mpc_claims(preset: str, iid: dict, cont: dict, bound: dict | None) -> list[
                 f"{cost / bound['bound']:.3f}× ({cost:.2f} $) at θ {theta:.2f} %",
             )
         )
-    cuts = [
-        reduction_pct(d, f)
-        for table, first in ((iid, 1), (cont, 2))
-        for d, f in zip(
-            table["mpc"]["theta"][first:], table["mpc_ftf"]["theta"][first:], strict=True
-        )
-    ]
+    cuts = [reduction_pct(d, f) for d, f in _paired(iid, cont, "mpc", "mpc_ftf")]
     claims.append(
         (
             f"{preset}: behind FTF the MPC leaves the band less than on the raw sensor at every "
