@@ -54,8 +54,8 @@ def test_papers_own_tables_pass_the_papers_claims_where_the_paper_says_so():
 
 @pytest.mark.slow
 def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
-    """(Slow: about 5 min, most of it the 30 closed-loop FTF cells and the 22 per-minute rule
-    cells; `pytest -m slow` runs it.)"""
+    """(Slow: about 6 min, most of it the closed-loop FTF cells, the 22 per-minute rule cells
+    and the 44 MPC cells; `pytest -m slow` runs it.)"""
     out = tmp_path / "rc"
     assert main(["reproduce", "--quick", "--out", str(out), "--workers", "2"]) == 0
     for name in (
@@ -76,19 +76,28 @@ def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
     assert set(results["tables"]) == set(PAPER_TABLES)
     table = results["tables"]["iid_four_zone"]
     assert table["x_name"] == "p1" and table["x"] == [0.0, 0.1, 0.2, 0.4, 0.6, 0.8]
-    assert set(table["controllers"]) == {"dqn", "ftf", "onoff", "filter", "precool"}
+    assert set(table["controllers"]) == {
+        "dqn",
+        "ftf",
+        "onoff",
+        "filter",
+        "precool",
+        "mpc",
+        "mpc_ftf",
+    }
     assert len(table["controllers"]["ftf"]["theta"]) == 6
     assert len(table["controllers"]["ftf"]["theta"][0]) == 4
     report = (out / "report.md").read_text()
     assert "### IID faults, one zone" in report and "paper FTF vs DQN" in report
-    assert assert_report_matches_results(report, results) == 2 * 5 * 6 * (2 + 5)
+    assert "MPC + FTF vs MPC" in report
+    assert assert_report_matches_results(report, results) == 2 * 7 * 6 * (2 + 5)
     # the bound of each preset beside its DQN, and its claim
     assert set(results["bound"]) == {"single_zone", "four_zone"}
     assert "## The perfect-foresight bound (no faults)" in report
     assert "costs ≤ 1.08× the perfect-foresight bound" in report
-    # 11 fault cells per controller and preset, a bound per preset, and 4 attacks for DQN,
-    # Hampel and FTF
-    assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 5 + 2 + 2 * 4 * 3
+    # 11 fault cells per controller (5 and the 2 MPC rows) and preset, a bound per preset,
+    # and 4 attacks for DQN, Hampel and FTF
+    assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 7 + 2 + 2 * 4 * 3
     attacks = json.loads((out / "attacks.json").read_text())
     assert set(attacks["tables"]["four_zone"]["ftf"]) == {
         "none",
