@@ -855,7 +855,8 @@ class MPCConfig:
             acting once per step (on/off held for 15 minutes swings a zone by kelvins),
             ``0.0`` acting inside it (the smallest of 0.3 / 0.1 / 0.05 / 0 K that held the
             July validation week at θ ≤ 0.1 % with both forecasts on both presets,
-            ``benchmarks/mpc_margin.py``).
+            ``benchmarks/mpc_margin.py``; without faults: behind FTF under faults 0.3 K
+            holds the band far better, docs/controllers.md).
         slack_usd_per_k: the price of leaving the band in the plan (it is soft, so a wrong
             reading never makes the program infeasible), $ per K and step. Defaults to ``10.0``.
         guard_c: the step it plays must be predicted to end this far inside the band, room
