@@ -157,21 +157,19 @@ def _policy_env(
             f"the MPC's model is the RC preset of the same name; building {preset.name!r} has "
             "none (evaluate the rules, dqn, ftf or filter on it)"
         )
+    steps_of = {}  # the env steps as often as the MPC acts
     if not controller.startswith("mpc"):
         building = {**qnet_env_options(parts.get("qnet"), preset), **building}
-    elif mpc.act_minutes is not None:  # the env steps as often as the MPC acts
-        building = {**building, "step_minutes": mpc.act_minutes}
+    elif mpc.act_minutes is not None:
+        steps_of = {"step_minutes": mpc.act_minutes}
     # The estimators' per-minute decisions feed the detection metrics (DetectionCounter).
     where["keep_minutes"] = bool(faults) and bool(extra)
-    env = make_env(preset, backend, faults=list(faults), **where, **extra, **building)
+    env = make_env(preset, backend, faults=list(faults), **where, **extra, **building, **steps_of)
     steps = period.minutes // env.base_env.step_minutes
     if controller.startswith("mpc"):
         from torchrl_hvac.control import MPCController
 
-        model_options = {k: v for k, v in building.items() if k != "step_minutes"}
-        model = make_building(
-            preset, "rc", period=period, weather=env.base_env.weather, **model_options
-        )
+        model = make_building(preset, "rc", period=period, weather=env.base_env.weather, **building)
         return env, MPCController(model, config=mpc, step_minutes=env.base_env.step_minutes), steps
     return env, actor_from_qnet(parts.get("qnet"), env), steps
 
