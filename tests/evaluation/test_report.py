@@ -55,7 +55,7 @@ def test_papers_own_tables_pass_the_papers_claims_where_the_paper_says_so():
 @pytest.mark.slow
 def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
     """(Slow: about 6 min, most of it the closed-loop FTF cells, the 22 per-minute rule cells
-    and the 44 MPC cells; `pytest -m slow` runs it.)"""
+    and the 46 MPC cells; `pytest -m slow` runs it.)"""
     out = tmp_path / "rc"
     assert main(["reproduce", "--quick", "--out", str(out), "--workers", "2"]) == 0
     for name in (
@@ -95,9 +95,12 @@ def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
     assert set(results["bound"]) == {"single_zone", "four_zone"}
     assert "## The perfect-foresight bound (no faults)" in report
     assert "costs ≤ 1.08× the perfect-foresight bound" in report
-    # 11 fault cells per controller (5 and the 2 MPC rows) and preset, a bound per preset,
-    # and 4 attacks for DQN, Hampel and FTF
-    assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 7 + 2 + 2 * 4 * 3
+    # the fault-free MPC acting every minute beside the bound, and the MPC claim reads it
+    assert all("mpc_cost" in bound for bound in results["bound"].values())
+    assert "levels, acting every minute) without faults costs ≤ 1.03× the bound" in report
+    # 11 fault cells per controller (5 and the 2 MPC rows) and preset, a bound and a
+    # per-minute MPC per preset, and 4 attacks for DQN, Hampel and FTF
+    assert len(list((out / "cells").glob("*.json"))) == 2 * 11 * 7 + 2 * 2 + 2 * 4 * 3
     attacks = json.loads((out / "attacks.json").read_text())
     assert set(attacks["tables"]["four_zone"]["ftf"]) == {
         "none",
@@ -185,8 +188,38 @@ def test_the_rc_report_runs_the_mpc_rows_at_the_dqns_levels_and_energyplus_has_n
 
     rc, energyplus = report_cells("rc"), report_cells("energyplus")
     mpc = [cell for cell in rc if cell.controller.startswith("mpc")]
-    assert len(mpc) == 2 * 2 * 11  # two rows, two presets, the 11 columns of the two tables
+    # two rows, two presets, the 11 columns of the two tables; and a benchmark per preset
+    assert len(mpc) == 2 * 2 * 11 + 2
     assert {cell.airflow_levels for cell in mpc} == {MPC_AIRFLOW_LEVELS}
     assert not any(cell.controller.startswith("mpc") for cell in energyplus)
     assert table_cell("four_zone", "iid", 0.4, "mpc_ftf").name == "four_zone-iid-0.4-mpc_ftf-5lv"
     assert table_cell("four_zone", "iid", 0.4, "ftf").name == "four_zone-iid-0.4-ftf"  # as cached
+    # beside the bound, the fault-free MPC acting every minute, named so no cached cell is it
+    benchmark = [cell for cell in mpc if cell.act_minutes]
+    assert [cell.name for cell in benchmark] == [
+        "single_zone-clean-mpc-5lv-1min",
+        "four_zone-clean-mpc-5lv-1min",
+    ]
+    assert len({cell.name for cell in rc}) == len(rc)
+
+
+def _mpc_tables(cost: float, theta: float) -> tuple[dict, dict]:
+    """``(iid, continuous)`` controllers of a preset whose MPC costs ``cost`` at ``theta`` %
+    without faults and behind FTF leaves the band less in every faulty column."""
+    raw = {"cost": [cost] * 6, "theta": [[theta]] + [[5.0]] * 5}
+    behind = {"cost": [cost] * 6, "theta": [[theta]] + [[1.0]] * 5}
+    return {"mpc": raw, "mpc_ftf": behind}, {"mpc": raw, "mpc_ftf": behind}
+
+
+def test_the_mpc_claim_reads_the_per_minute_mpc_where_the_report_has_it():
+    from torchrl_hvac.evaluation.report import _mpc_claims
+
+    iid, cont = _mpc_tables(cost=105.0, theta=0.0)  # the tables' MPC: 1.05× the bound
+    before = _mpc_claims("one", iid, cont, {"bound": 100.0})
+    assert "acting once per step" in before[0][0] and before[0][1] is False
+    bound = {"bound": 100.0, "mpc_cost": 102.5, "mpc_theta": [0.05]}
+    claim, holds, numbers = _mpc_claims("one", iid, cont, bound)[0]
+    assert "acting every minute" in claim and holds is True
+    assert numbers.startswith("1.025× (102.50 $) at θ 0.05 %") and "1.050× (105.00 $)" in numbers
+    bound["mpc_theta"] = [0.2]  # out of the band more than the target's 0.1 %
+    assert _mpc_claims("one", iid, cont, bound)[0][1] is False

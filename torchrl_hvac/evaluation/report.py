@@ -39,6 +39,11 @@ MPC_CONTROLLERS = ("mpc", "mpc_ftf")
 #: The MPC rows' airflow levels per zone, the shipped DQN's (both choose among the same
 #: actions).
 MPC_AIRFLOW_LEVELS = 5
+#: The fault-free MPC of the bound section acts every minute on its plan (its program is still
+#: solved once per control step): issue 17's MPC target, 1.03× the bound, is about the best
+#: a model-based controller does, and the fault tables' MPC acts once per step, the DQN's
+#: timing.
+MPC_BENCHMARK_ACT_MINUTES = 1
 LABELS = {
     "dqn": "DQN",
     "ftf": "FTF",
@@ -62,14 +67,21 @@ def bound_cell(preset: str) -> Cell:
     return Cell(preset, "iid", 0, "bound")
 
 
+def mpc_benchmark_cell(preset: str) -> Cell:
+    """The fault-free cell of ``preset``'s MPC acting every minute
+    (:data:`MPC_BENCHMARK_ACT_MINUTES`), at the MPC rows' levels."""
+    return Cell(preset, "iid", 0, "mpc", MPC_AIRFLOW_LEVELS, MPC_BENCHMARK_ACT_MINUTES)
+
+
 def report_cells(backend: str) -> list[Cell]:
     """The sweep of a report: every fault table's cells for :data:`TABLE_CONTROLLERS`, and on
-    RC those of :data:`MPC_CONTROLLERS` and the fault-free ``bound`` cell of each preset (the
-    bound and the MPC's model are the RC model's)."""
+    RC those of :data:`MPC_CONTROLLERS` and, per preset, the fault-free ``bound`` cell and the
+    MPC acting every minute (the bound and the MPC's model are the RC model's)."""
     cells = grid(PRESETS, controllers=TABLE_CONTROLLERS)
     if backend == "rc":
         cells += grid(PRESETS, controllers=MPC_CONTROLLERS, airflow_levels=_MPC_LEVELS)
         cells += [bound_cell(preset) for preset in PRESETS]
+        cells += [mpc_benchmark_cell(preset) for preset in PRESETS]
     return cells
 
 
@@ -84,7 +96,8 @@ def table_cell(preset: str, table: str, x: float, controller: str) -> Cell:
 def build_bounds(records: dict[str, dict], presets=PRESETS) -> dict:
     """``results.json``'s ``bound``: per preset the perfect-foresight bound ($) and its plan
     tracked in the env (cost, θ per zone), from the sweep's ``bound`` cells where it has
-    them (RC)."""
+    them (RC), and the MPC acting every minute (``mpc_cost``, ``mpc_theta``) where the sweep
+    has its cell."""
     bounds = {}
     for preset in presets:
         record = records.get(bound_cell(preset).name)
@@ -95,6 +108,10 @@ def build_bounds(records: dict[str, dict], presets=PRESETS) -> dict:
                 "tracked_cost": result["cost"],
                 "tracked_theta": result["theta"],
             }
+            mpc = records.get(mpc_benchmark_cell(preset).name)
+            if mpc is not None:
+                result = mpc["result"]
+                bounds[preset].update(mpc_cost=result["cost"], mpc_theta=result["theta"])
     return bounds
 
 
@@ -387,12 +404,21 @@ def _mpc_claims(preset: str, iid: dict, cont: dict, bound: dict | None) -> list[
     claims = []
     cost, theta = iid["mpc"]["cost"][0], _mean(iid["mpc"]["theta"][0])
     if bound is not None:
+        numbers = f"{cost / bound['bound']:.3f}× ({cost:.2f} $) at θ {theta:.2f} %"
+        acts = "acting once per step"  # a report made before the benchmark cell
+        if "mpc_cost" in bound:  # the benchmark acts every minute; the tables' MPC once a step
+            once, acts = numbers, "acting every minute"
+            cost, theta = bound["mpc_cost"], _mean(bound["mpc_theta"])
+            numbers = (
+                f"{cost / bound['bound']:.3f}× ({cost:.2f} $) at θ {theta:.2f} %; acting once per "
+                f"step (the tables' MPC) {once}"
+            )
         claims.append(
             (
-                f"{preset}: the MPC (perfect forecasts, {MPC_AIRFLOW_LEVELS} levels, acting once "
-                "per step) without faults costs ≤ 1.03× the bound at θ ≤ 0.1 %",
+                f"{preset}: the MPC (perfect forecasts, {MPC_AIRFLOW_LEVELS} levels, {acts}) "
+                "without faults costs ≤ 1.03× the bound at θ ≤ 0.1 %",
                 cost <= 1.03 * bound["bound"] and theta <= 0.1,
-                f"{cost / bound['bound']:.3f}× ({cost:.2f} $) at θ {theta:.2f} %",
+                numbers,
             )
         )
     cuts = [reduction_pct(d, f) for d, f in _paired(iid, cont, "mpc", "mpc_ftf")]
@@ -464,17 +490,33 @@ def write_report(out: Path, results: dict) -> Path:
             "19–24 °C every minute, knowing August's weather and its own plant "
             "(`torchrl_hvac.control.perfect_foresight_bound`, mean over the replicas), and its "
             "plan played in the env by the plan tracker (`evaluate --controller bound`).",
-            "",
-            "| building | bound ($) | tracked plan ($) | tracked θ (%) | DQN ($) | DQN / bound |",
-            "|---|---|---|---|---|---|",
         ]
+        benchmark = all("mpc_cost" in bound for bound in bounds.values())
+        header = (
+            "| building | bound ($) | tracked plan ($) | tracked θ (%) | DQN ($) | DQN / bound |"
+        )
+        if benchmark:
+            lines[-1] += (
+                " The MPC columns are the MPC with perfect forecasts acting every minute on its "
+                "plan, re-planned every control step (`evaluate --controller mpc "
+                f"--airflow-levels {MPC_AIRFLOW_LEVELS} --mpc-act-minutes "
+                f"{MPC_BENCHMARK_ACT_MINUTES}`); the tables' MPC acts once per step."
+            )
+            header += " MPC ($) | MPC θ (%) | MPC / bound |"
+        lines += ["", header, "|---" * (header.count("|") - 1) + "|"]
         for preset, bound in bounds.items():
             dqn_cost = tables[f"iid_{preset}"]["controllers"]["dqn"]["cost"][0]
-            lines.append(
+            row = (
                 f"| {PRESET_TITLES.get(preset, preset)} | {bound['bound']:.2f} | "
                 f"{bound['tracked_cost']:.2f} | {_mean(bound['tracked_theta']):.2f} | "
                 f"{dqn_cost:.2f} | {dqn_cost / bound['bound']:.3f} |"
             )
+            if benchmark:
+                row += (
+                    f" {bound['mpc_cost']:.2f} | {_mean(bound['mpc_theta']):.2f} | "
+                    f"{bound['mpc_cost'] / bound['bound']:.3f} |"
+                )
+            lines.append(row)
     lines += ["", "## Tables", ""]
     for name, ours in tables.items():
         lines += _table_markdown(name, ours, PAPER_TABLES.get(name))

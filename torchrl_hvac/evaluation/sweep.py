@@ -99,6 +99,9 @@ class Cell:
         airflow_levels: the building's airflow levels for this cell, ``0`` for the sweep's
             (:class:`~torchrl_hvac.configs.SweepSettings`); a cell with its own says so in
             its name (``...-mpc-5lv``). Defaults to ``0``.
+        act_minutes: the MPC's ``act_minutes`` for this cell
+            (:class:`~torchrl_hvac.configs.MPCConfig`), ``0`` for the sweep's; a cell with its
+            own says so in its name (``...-mpc-5lv-1min``). Defaults to ``0``.
     """
 
     preset: str
@@ -106,6 +109,7 @@ class Cell:
     x: float
     controller: str
     airflow_levels: int = 0
+    act_minutes: int = 0
 
     @property
     def clean(self) -> bool:
@@ -115,6 +119,7 @@ class Cell:
     def name(self) -> str:
         building = building_name(self.preset)
         row = self.controller + (f"-{self.airflow_levels}lv" if self.airflow_levels else "")
+        row += f"-{self.act_minutes}min" if self.act_minutes else ""
         if self.clean:
             return f"{building}-clean-{row}"
         return f"{building}-{self.table}-{self.x:g}-{row}"
@@ -175,7 +180,7 @@ def run_cell(
         mpc=MPCConfig(
             forecast=settings.mpc_forecast,
             horizon_hours=settings.mpc_horizon_hours,
-            act_minutes=settings.mpc_act_minutes or None,
+            act_minutes=cell.act_minutes or settings.mpc_act_minutes or None,
         ),
         airflow_levels=cell.airflow_levels or settings.airflow_levels or None,
         weather=settings.weather or None,
