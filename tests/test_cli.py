@@ -443,8 +443,7 @@ def test_train_dqn_recipe_tuned_fills_the_flags_left_at_their_defaults(capsys):
 
     def settings(*flags):
         args = cli.build_parser().parse_args(["train-dqn", *flags])
-        fields = cli.TrainDQNSettings.__dataclass_fields__
-        return cli.TrainDQNSettings(**{name: getattr(args, name) for name in fields})
+        return cli.settings_from_args(cli.TrainDQNSettings, args)
 
     paper = settings("--preset", "four_zone")
     assert cli.with_recipe(paper) == paper  # the default recipe is the paper's: no change
@@ -457,6 +456,13 @@ def test_train_dqn_recipe_tuned_fills_the_flags_left_at_their_defaults(capsys):
     flags = ("--preset", "single_zone", "--recipe", "tuned", "--seed", "7", "--backend", "fmu")
     mine = cli.with_recipe(settings(*flags))
     assert (mine.seed, mine.frames, mine.reward_offset) == (7, paper.frames, 2.4e-4)
+    # Given, a flag wins even at its default value: seed 0 is asked for, not the recipe's 2.
+    flags = ("--preset", "single_zone", "--recipe", "tuned", "--seed", "0", "--dueling")
+    mine = cli.with_recipe(settings(*flags))
+    assert (mine.seed, mine.dueling, mine.airflow_levels) == (0, True, 5)
+    assert mine.given == {"preset", "recipe", "seed", "dueling"}
+    # Built in code, with nothing marked given, the flags at their defaults take the recipe's.
+    assert cli.with_recipe(cli.TrainDQNSettings(preset="single_zone", recipe="tuned")).seed == 2
     # The Makefile's shipped weights are this recipe, not a copy of its flags.
     assert "--recipe tuned" in (Path(__file__).parents[1] / "Makefile").read_text()
     # A building the recipe was not tuned for is a clear error.

@@ -355,7 +355,7 @@ class TrainDQNSettings:
         metadata={
             "help": "paper (the paper's DQN: these defaults) or tuned (torchrl_hvac.configs."
             "TUNED_DQN, with RC_DQN's frames and seed on rc: the shipped weights); the flags "
-            "left at their defaults take the recipe's values",
+            "not given take the recipe's values",
             "choices": ("paper", "tuned"),
         },
     )
@@ -417,11 +417,14 @@ class TrainDQNSettings:
         metadata={"help": "reward weight β on degree-minutes (0 = the building's, 6.25e-4)"},
     )
     out: Path = _flag(DQNConfig, "log_dir", "folder for logs + weights")
+    given: frozenset = field(default=frozenset(), metadata={"cli": False})
 
 
 def with_recipe(settings: TrainDQNSettings) -> TrainDQNSettings:
     """``settings`` with ``--recipe``'s values (:func:`~torchrl_hvac.configs.dqn_recipe`) in
-    every flag still at its default; ``--recipe paper`` changes nothing."""
+    every flag not given on the command line (``settings.given``; built in code, with no
+    ``given``: every flag still at its default); ``--recipe paper`` changes nothing. So
+    ``--recipe tuned --seed 0`` trains seed 0, though 0 is also the flag's default."""
     if settings.recipe == "paper":
         return settings
     from torchrl_hvac.configs import dqn_recipe
@@ -430,7 +433,8 @@ def with_recipe(settings: TrainDQNSettings) -> TrainDQNSettings:
     changes = {}
     for key, value in dqn_recipe(settings.preset, settings.backend).items():
         name = "frames" if key == "total_frames" else key
-        if getattr(settings, name) == defaults[name]:
+        given = name in settings.given
+        if not given and getattr(settings, name) == defaults[name]:
             changes[name] = value
     return dataclasses.replace(settings, **changes)
 
@@ -885,7 +889,7 @@ def _command_line(name: str, settings, always: Sequence[str] = ()) -> str:
     """The command that reruns ``settings``: the flags in ``always`` and those not at their
     default (a ``store_true`` flag only when set), recorded in reports."""
     words = [f"torchrl-hvac {name}"]
-    for f in dataclasses.fields(settings):
+    for f in _cli_fields(settings):
         value = getattr(settings, f.name)
         if isinstance(value, bool):
             if value:
@@ -1074,12 +1078,43 @@ COMMANDS: dict[str, tuple[type, Callable[[object], int]]] = {
 }
 
 
+#: The namespace attribute the parser lists the flags given on the command line in.
+GIVEN = "_given_flags"
+
+
+class _Given(argparse.Action):
+    """Stores a flag's value (``True`` for a switch) and notes in :data:`GIVEN` that it was
+    given, so a recipe fills only the flags a user left out, whatever values they gave."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, True if self.nargs == 0 else values)
+        setattr(namespace, GIVEN, getattr(namespace, GIVEN, frozenset()) | {self.dest})
+
+
+def _cli_fields(settings) -> list[dataclasses.Field]:
+    """The fields of a settings dataclass that are command-line flags."""
+    return [f for f in dataclasses.fields(settings) if f.metadata.get("cli", True)]
+
+
+def settings_from_args(settings_type: type, args: argparse.Namespace):
+    """The ``settings_type`` of parsed ``args``, with the flags given (``given``) where it
+    keeps them."""
+    values = {f.name: getattr(args, f.name) for f in _cli_fields(settings_type)}
+    if "given" in settings_type.__dataclass_fields__:
+        values["given"] = frozenset(getattr(args, GIVEN, ()))
+    return settings_type(**values)
+
+
 def _add_settings(parser: argparse.ArgumentParser, settings_type: type) -> None:
     hints = typing.get_type_hints(settings_type)
-    for f in dataclasses.fields(settings_type):
+    for f in _cli_fields(settings_type):
         if hints[f.name] is bool:
             parser.add_argument(
-                "--" + f.name.replace("_", "-"), action="store_true", help=f.metadata.get("help")
+                "--" + f.name.replace("_", "-"),
+                action=_Given,
+                nargs=0,
+                default=False,
+                help=f.metadata.get("help"),
             )
             continue
         text = f.metadata.get("help", "")
@@ -1088,6 +1123,7 @@ def _add_settings(parser: argparse.ArgumentParser, settings_type: type) -> None:
             shown = "''" if "''" in text else "none"
         parser.add_argument(
             "--" + f.name.replace("_", "-"),
+            action=_Given,
             type=hints[f.name],
             default=f.default,
             choices=f.metadata.get("choices"),
@@ -1122,7 +1158,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     settings_type, run = COMMANDS[args.command]
-    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(settings_type)}
     from torchrl_hvac import _io
 
     shown = _io.SHOW_PROGRESS
@@ -1132,7 +1167,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from torchrl_hvac.evaluation.sweep import SweepError
 
         try:
-            return run(settings_type(**values))
+            return run(settings_from_args(settings_type, args))
         except (ValueError, MissingExtraError, ClusterError, SweepError) as err:
             print(f"torchrl-hvac {args.command}: error: {err}", file=sys.stderr)
             return 2
