@@ -314,6 +314,16 @@ def test_pretrain_refuses_attacks_for_the_open_loop_pair(tmp_path, capsys):
     assert not any(tmp_path.iterdir())
 
 
+def test_pretrain_refuses_the_newest_row_as_the_open_loop_predictors_reference(tmp_path):
+    from torchrl_hvac.trainers.pretrain import pretrain
+
+    with pytest.raises(ValueError, match="reference='last' is for the closed-loop pair"):
+        pretrain("single_zone", tmp_path, closed_loop=False, reference="last")
+    with pytest.raises(ValueError, match="reference must be one of"):
+        pretrain("single_zone", tmp_path, reference="newest")
+    assert not any(tmp_path.iterdir())
+
+
 def _stderr_on_a_terminal(*args):
     """A command's stderr when it is a terminal (a pseudo-terminal), as a user sees it."""
     import fcntl

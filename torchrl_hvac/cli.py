@@ -22,6 +22,7 @@ import torchrl_hvac
 from torchrl_hvac import keys
 from torchrl_hvac._io import versions, write_json
 from torchrl_hvac.configs import (
+    REFERENCES,
     DQNConfig,
     ModelAssistedConfig,
     PredictorConfig,
@@ -220,7 +221,8 @@ class TrainPredictorSettings:
     reference: str = _flag(
         PredictorConfig,
         "reference",
-        "predict the deviation from the window 'median' or the 'fixed' T_ofs",
+        "predict the deviation from the window 'median', the 'fixed' T_ofs or the newest row "
+        "held near the median ('last', for closed-loop windows)",
     )
     lr: float = _flag(PredictorTrainingConfig, "lr", "Adam learning rate")
     batch_size: int = _flag(PredictorTrainingConfig, "batch_size", "windows per step")
@@ -954,6 +956,15 @@ class PretrainSettings:
             "(hold, ramp, replay, adversarial; docs/predictor.md)"
         },
     )
+    reference: str = field(
+        default=PredictorConfig.reference,
+        metadata={
+            "help": "what the predictor predicts the deviation from: the window's median, the "
+            "fixed T_ofs, or its newest row held within 0.5 K of the median (last; closed-loop "
+            "pair only)",
+            "choices": REFERENCES,
+        },
+    )
 
 
 def pretrain(settings: PretrainSettings) -> int:
@@ -978,6 +989,7 @@ def pretrain(settings: PretrainSettings) -> int:
         policies=settings.policies,
         qnet=settings.qnet or None,
         attacks=settings.attacks,
+        reference=settings.reference,
     )
     print(
         f"{report['preset']}: predictor RMSE clean (K) "

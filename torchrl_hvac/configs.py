@@ -16,8 +16,9 @@ from pathlib import Path
 #: state, the paper's plus what drives the bill (price, day of week, current airflow), or that
 #: plus the last hour's estimates and airflows (what the building's hidden mass did).
 OBSERVATIONS = ("paper", "tariff", "trend")
-#: What the networks predict relative to, the window's median reading or the paper's T_ofs.
-REFERENCES = ("median", "fixed")
+#: What the networks predict relative to: the window's median reading, the paper's T_ofs, or
+#: the window's newest row (for a closed-loop history, whose rows are the loop's estimates).
+REFERENCES = ("median", "fixed", "last")
 #: Loggers of the DQN trainer.
 LOGGERS = ("csv", "tensorboard", "none")
 #: The ways frames are collected (one ``Collector`` on a batched env in this process, a
@@ -44,9 +45,15 @@ class PredictorConfig:
         offset_c: T_ofs, the paper's fixed reference (used when ``reference="fixed"``, and
             to scale absolute temperatures). Defaults to ``22.0``.
         reference: what the network predicts the deviation from: ``"median"`` (the window's
-            median reading per zone) or ``"fixed"`` (T_ofs, the paper). Defaults to
-            ``"median"``.
+            median reading per zone), ``"fixed"`` (T_ofs, the paper) or ``"last"`` (the
+            window's newest row, held within ``last_within_k`` of the window's median, so
+            that an untrained correction is persistence; only for a closed-loop history,
+            where that row is the loop's own estimate and never a raw faulty reading).
+            Defaults to ``"median"``.
         clip_k: relative readings are clipped to ± ``clip_k`` K. Defaults to ``3.0``.
+        last_within_k: with ``reference="last"``, the newest row is moved to within this
+            many K of the window's median before it is the reference, so that a fault the
+            loop let into its window is not persisted. Defaults to ``0.5``.
     """
 
     n_zones: int = 4
@@ -55,6 +62,7 @@ class PredictorConfig:
     offset_c: float = 22.0
     reference: str = "median"
     clip_k: float = 3.0
+    last_within_k: float = 0.5
 
     def __post_init__(self):
         if self.n_zones < 1 or self.k < 1 or not self.hidden or min(self.hidden) < 1:
@@ -65,6 +73,8 @@ class PredictorConfig:
         _check_reference(self.reference)
         if not self.clip_k > 0:
             raise ValueError(f"clip_k must be > 0 K, got {self.clip_k}")
+        if not self.last_within_k >= 0:
+            raise ValueError(f"last_within_k must be >= 0 K, got {self.last_within_k}")
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
 
     @property
@@ -88,8 +98,8 @@ class SelectorConfig:
         stride: Conv1d stride: 2 halves the sequence at every layer, which keeps training
             on 2 CPU cores to minutes (the paper does not say). Defaults to ``2``.
         offset_c: T_ofs, used to scale absolute temperatures. Defaults to ``22.0``.
-        reference: ``"median"`` or ``"fixed"``, as in :class:`PredictorConfig`; proposals are
-            measured from the same reference. Defaults to ``"median"``.
+        reference: ``"median"``, ``"fixed"`` or ``"last"``, as in :class:`PredictorConfig`;
+            proposals are measured from the same reference. Defaults to ``"median"``.
         closed_loop: the selector was trained on closed-loop windows (cleaned histories,
             :mod:`torchrl_hvac.transforms.closed_loop`), so
             :func:`~torchrl_hvac.transforms.make_env` runs it there; ``False``: on the raw

@@ -54,8 +54,9 @@ fig.tight_layout()
 # The whole stack
 # ---------------
 # :func:`~torchrl_hvac.transforms.make_env` adds the 20-minute history (built from the
-# per-minute blocks, which it then drops), the predictor and the selector (here the shipped weights), the DQN observation and the
-# joint action. What comes out is an ordinary TorchRL env.
+# per-minute blocks, which it then drops), the predictor and the selector (here the shipped
+# weights), the DQN observation and the joint action. What comes out is an ordinary TorchRL
+# env.
 env = make_env(
     "four_zone",
     faults=[IIDFault(0.2)],

@@ -46,6 +46,20 @@ def test_median_reference_ignores_a_minority_of_faulty_readings():
     assert torch.equal(net(history), torch.tensor([[21.1, 25.0]]))
 
 
+def test_last_reference_makes_an_untrained_correction_persistence_near_the_median():
+    net = _zeroed(PredictorNet(PredictorConfig(n_zones=2, k=5, reference="last")))
+    history = torch.zeros(1, 5, 6)
+    history[0, :, 1] = torch.tensor([21.0, 21.2, 21.4, 21.6, 21.8])  # 0.4 K over the median
+    history[0, :, 2] = torch.tensor([23.0, 23.0, 23.0, 23.0, 30.0])  # a fault let in, 7 K off
+    # the newest row where it is near the window's median, held 0.5 K from it where it is not
+    assert torch.allclose(net(history), torch.tensor([[21.8, 23.5]]))
+
+
+def test_an_unknown_reference_is_refused_naming_the_choices():
+    with pytest.raises(ValueError, match=r"reference must be one of \('median', 'fixed', 'last'\)"):
+        PredictorConfig(reference="newest")
+
+
 def test_one_wild_reading_cannot_swamp_the_first_layer():
     net = PredictorNet(PredictorConfig(n_zones=1, k=5))
     history = torch.full((2, 5, 4), 22.0)

@@ -90,6 +90,14 @@ def test_masked_task_masks_only_its_step():
         tasks(history, 5)
 
 
+def test_masked_tasks_refuse_a_predictor_referenced_to_the_newest_row():
+    from dataclasses import replace
+
+    net = PredictorNet(replace(NETWORK, reference="last"))
+    with pytest.raises(ValueError, match="reference the mask cannot hide"):
+        MaskedTemperatureTasks(net)
+
+
 @pytest.mark.parametrize("sign", [1, -1])
 def test_redirected_step_moves_phi_toward_theta_for_plus_and_away_for_minus(sign):
     phi, theta = PredictorNet(NETWORK), PredictorNet(NETWORK)

@@ -6,10 +6,11 @@ constants before the first layer, so no statistics have to travel with a checkpo
 
 Zone readings enter relative to a per-zone *reference*: by default the median of the zone's k
 readings in the window, which stays on the true temperature while fewer than half the readings
-are faulty; ``reference="fixed"`` uses the paper's constant T_ofs = 22 °C instead. Relative
-readings are squashed (clipped to ±3 K for the predictor, ``sign·log1p|x|`` for the selector) so
-that one reading 20 K off cannot swamp the first layer. docs/predictor.md gives the measurements
-behind this default.
+are faulty; ``reference="fixed"`` uses the paper's constant T_ofs = 22 °C instead, and
+``reference="last"`` the window's newest row held near the median (a closed-loop window's
+newest row is the loop's estimate). Relative readings are squashed (clipped to ±3 K for the
+predictor, ``sign·log1p|x|`` for the selector) so that one reading 20 K off cannot swamp the
+first layer. docs/predictor.md gives the measurements behind this default.
 """
 
 from __future__ import annotations
@@ -47,10 +48,11 @@ def _check_history(history: torch.Tensor, k: int, features: int, name: str) -> N
 class _HistoryScaling(nn.Module):
     """Fixed input scaling of a history window, and the per-zone reference temperature."""
 
-    def __init__(self, n_zones: int, reference: str, offset_c: float):
+    def __init__(self, n_zones: int, reference: str, offset_c: float, last_within_k: float = 0.5):
         super().__init__()
         _check_reference(reference)
         self.n_zones, self.reference, self.offset_c = n_zones, reference, float(offset_c)
+        self.last_within_k = float(last_within_k)
         features = 2 + 2 * n_zones
         shift, scale = torch.zeros(features), torch.ones(features)
         scale[0] = 24.0
@@ -60,15 +62,20 @@ class _HistoryScaling(nn.Module):
         self.register_buffer("input_scale", scale)
 
     def zone_reference(self, history: torch.Tensor) -> torch.Tensor:
-        """``[*B, n]``: the window median per zone, or T_ofs."""
+        """``[*B, n]``: the window median per zone, its newest reading (held within
+        ``last_within_k`` of the median), or T_ofs."""
         readings = history[..., 1 : 1 + self.n_zones]
+        if self.reference == "fixed":
+            return torch.full_like(readings[..., 0, :], self.offset_c)
+        median = readings.median(-2).values
         if self.reference == "median":
-            return readings.median(-2).values
-        return torch.full_like(readings[..., 0, :], self.offset_c)
+            return median
+        step = (readings[..., -1, :] - median).clamp(-self.last_within_k, self.last_within_k)
+        return median + step
 
     def forward(self, history: torch.Tensor, reference: torch.Tensor, squash) -> torch.Tensor:
         x = (history - self.input_shift) / self.input_scale
-        if self.reference == "median":
+        if self.reference != "fixed":
             readings = history[..., 1 : 1 + self.n_zones] - reference.unsqueeze(-2)
             x = torch.cat([x[..., :1], squash(readings), x[..., 1 + self.n_zones :]], -1)
         return x
@@ -106,7 +113,7 @@ class PredictorNet(nn.Module):
         super().__init__()
         self.config = config if config is not None else PredictorConfig()
         c = self.config
-        self.scaling = _HistoryScaling(c.n_zones, c.reference, c.offset_c)
+        self.scaling = _HistoryScaling(c.n_zones, c.reference, c.offset_c, c.last_within_k)
         self.mlp = _mlp([c.features * c.k, *c.hidden, c.n_zones])
 
     def _squash(self, relative: torch.Tensor) -> torch.Tensor:
@@ -164,7 +171,7 @@ class SelectorNet(nn.Module):
         self.head = _mlp([width * length + 2 * c.n_zones, *c.hidden, 2 * c.n_zones])
 
     def _squash(self, relative: torch.Tensor) -> torch.Tensor:
-        if self.config.reference == "median":
+        if self.config.reference != "fixed":
             return _signed_log1p(relative)
         return relative / self.scaling.input_scale[1]
 

@@ -106,6 +106,11 @@ class MaskedTemperatureTasks(nn.Module):
         c = net.config
         if not 1 <= shared_layers <= len(c.hidden):
             raise ValueError(f"shared_layers must be in [1, {len(c.hidden)}], got {shared_layers}")
+        if c.reference == "last":  # the last task would mask its own reference
+            raise ValueError(
+                "the masked-temperature tasks need a predictor whose reference the mask cannot "
+                "hide ('median' or 'fixed'), got reference='last'"
+            )
         self.net, self.mask_value_c = net, float(mask_value_c)
         self.trunk = net.mlp[: 2 * shared_layers]  # Linear, ReLU pairs: a view, not a copy
         width = c.hidden[shared_layers - 1]

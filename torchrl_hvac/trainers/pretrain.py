@@ -15,7 +15,7 @@ from pathlib import Path
 from torchrl_hvac import _io, keys
 from torchrl_hvac import pretrained as shipped
 from torchrl_hvac._io import versions, write_json
-from torchrl_hvac.configs import TrainingData
+from torchrl_hvac.configs import TrainingData, _check_reference
 from torchrl_hvac.envs import BuildingSpec, Period, make_building
 from torchrl_hvac.envs.spec import building_name, resolve_building
 from torchrl_hvac.modules import (
@@ -79,6 +79,7 @@ def pretrain(
     policies: str = TrainingData.policies,
     qnet=None,
     attacks: bool = False,
+    reference: str = PredictorConfig.reference,
 ) -> dict:
     """Trains and measures ``preset``'s predictor and selector; writes them under ``out``.
 
@@ -121,11 +122,22 @@ def pretrain(
         attacks: the closed-loop selector also trains on the plausible-value attacks
             (:func:`~torchrl_hvac.trainers.closed_loop.training_faults`). Defaults to
             ``False`` (docs/predictor.md measures both).
+        reference: what the predictor predicts the deviation from
+            (:class:`~torchrl_hvac.configs.PredictorConfig` ``reference``); ``"last"`` only
+            for the closed-loop pair. Defaults to ``"median"``.
 
     Raises:
         ValueError: if ``out`` is the shipped weights' folder and ``overwrite_shipped`` is not
-            set, or if ``attacks`` is asked of the paper's (open-loop) pair.
+            set, if ``attacks`` is asked of the paper's (open-loop) pair, or ``reference`` is
+            not one of :data:`~torchrl_hvac.configs.REFERENCES` (``"last"`` for the open-loop
+            pair: its window holds raw readings, whose newest may be a fault).
     """
+    _check_reference(reference)
+    if reference == "last" and not closed_loop:
+        raise ValueError(
+            "reference='last' is for the closed-loop pair: the paper's predictor reads the raw "
+            "sensor window, whose newest reading may be the fault; use 'median' or 'fixed'"
+        )
     if attacks and not closed_loop:
         raise ValueError(
             "attacks=True trains the closed-loop selector on attacks; the paper's open-loop "
@@ -191,7 +203,7 @@ def pretrain(
     predictor = train_predictor(
         train,
         PredictorTrainingConfig(
-            network=PredictorConfig(n_zones, k),
+            network=PredictorConfig(n_zones, k, reference=reference),
             epochs=predictor_epochs,
             seed=seed,
             progress=progress,
