@@ -324,6 +324,17 @@ def test_pretrain_refuses_the_newest_row_as_the_open_loop_predictors_reference(t
     assert not any(tmp_path.iterdir())
 
 
+def test_a_recorded_command_quotes_its_empty_values_so_it_reruns():
+    import shlex
+
+    from torchrl_hvac import cli
+
+    line = cli._command_line("pretrain", cli.PretrainSettings(), always=["weather", "seed"])
+    assert "--weather '' --seed 0" in line
+    args = cli.build_parser().parse_args(shlex.split(line)[1:])
+    assert args.weather == "" and args.seed == 0
+
+
 def _stderr_on_a_terminal(*args):
     """A command's stderr when it is a terminal (a pseudo-terminal), as a user sees it."""
     import fcntl

@@ -897,7 +897,7 @@ def _command_line(name: str, settings, always: Sequence[str] = ()) -> str:
             if value:
                 words.append(f"--{f.name.replace('_', '-')}")
         elif f.name in always or value != f.default:
-            words.append(f"--{f.name.replace('_', '-')} {value}")
+            words.append(f"--{f.name.replace('_', '-')} {value if value != '' else repr('')}")
     return " ".join(words)
 
 
