@@ -16,7 +16,7 @@ from pathlib import Path
 #: state, the paper's plus what drives the bill (price, day of week, current airflow), or that
 #: plus the last hour's estimates and airflows (what the building's hidden mass did).
 OBSERVATIONS = ("paper", "tariff", "trend")
-#: What the networks predict relative to: the window's median reading, the paper's T_ofs, or
+#: What the networks predict relative to, the window's median reading, the paper's T_ofs or
 #: the window's newest row (for a closed-loop history, whose rows are the loop's estimates).
 REFERENCES = ("median", "fixed", "last")
 #: Loggers of the DQN trainer.
