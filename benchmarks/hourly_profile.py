@@ -18,7 +18,7 @@ import argparse
 import numpy as np
 import torch
 
-from torchrl_hvac import keys
+from torchrl_hvac import keys, pretrained
 from torchrl_hvac.control import perfect_foresight_bound
 from torchrl_hvac.envs import Period
 from torchrl_hvac.trainers.data import collect_mix
@@ -38,7 +38,7 @@ def main() -> None:
     parser.add_argument("--qnet", default="", help="the DQN's checkpoint ('' = the shipped)")
     args = parser.parse_args()
     torch.set_num_threads(2)
-    qnet = args.qnet or f"torchrl_hvac/pretrained/{args.preset}_qnet.pt"
+    qnet = args.qnet or pretrained.load(args.preset, "qnet")
     columns = {}
     for policy in ("dqn", "precool"):
         days = collect_mix(args.preset, policy, START, DAYS, seed=SEED, qnet=qnet, progress=False)

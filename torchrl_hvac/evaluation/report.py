@@ -404,15 +404,18 @@ def _mpc_claims(preset: str, iid: dict, cont: dict, bound: dict | None) -> list[
     claims = []
     cost, theta = iid["mpc"]["cost"][0], _mean(iid["mpc"]["theta"][0])
     if bound is not None:
-        numbers = f"{cost / bound['bound']:.3f}× ({cost:.2f} $) at θ {theta:.2f} %"
-        acts = "acting once per step"  # a report made before the benchmark cell
-        if "mpc_cost" in bound:  # the benchmark acts every minute; the tables' MPC once a step
-            once, acts = numbers, "acting every minute"
+
+        def ratio(cost: float, theta: float) -> str:
+            return f"{cost / bound['bound']:.3f}× ({cost:.2f} $) at θ {theta:.2f} %"
+
+        # The benchmark acts every minute, the tables' MPC once a step; a report made before
+        # the benchmark cell has only the latter.
+        acts, numbers = "acting once per step", ratio(cost, theta)
+        if "mpc_cost" in bound:
+            once = numbers
             cost, theta = bound["mpc_cost"], _mean(bound["mpc_theta"])
-            numbers = (
-                f"{cost / bound['bound']:.3f}× ({cost:.2f} $) at θ {theta:.2f} %; acting once per "
-                f"step (the tables' MPC) {once}"
-            )
+            acts = "acting every minute"
+            numbers = f"{ratio(cost, theta)}; acting once per step (the tables' MPC) {once}"
         claims.append(
             (
                 f"{preset}: the MPC (perfect forecasts, {MPC_AIRFLOW_LEVELS} levels, {acts}) "
