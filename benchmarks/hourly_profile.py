@@ -6,7 +6,7 @@ the pre-cooling rule as :func:`~torchrl_hvac.trainers.data.collect_mix` runs the
 from its own reset), and the plan of the per-minute perfect-foresight bound
 (:func:`~torchrl_hvac.control.perfect_foresight_bound`, ``hold_minutes=1``) over the same
 fortnight from one reset. What it shows is a strategy, not a cost: which hours each one cools
-in and how close to the band's top it rides. About 40 s for one zone (2 cores).
+in and how close to the band's top it rides. About 1.5 min for one zone (2 cores).
 
     python benchmarks/hourly_profile.py --preset single_zone
 """
