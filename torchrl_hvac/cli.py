@@ -405,6 +405,12 @@ class TrainDQNSettings:
     reward_offset: float = _flag(
         DQNConfig, "reward_offset", "added to every training reward (reward centering)"
     )
+    demo_days: int = _flag(
+        DQNConfig,
+        "demo_days",
+        "days of the MPC's transitions (from June 1) put in the replay buffer before training",
+    )
+    demo_envs: int = _flag(DQNConfig, "demo_envs", "buildings the demonstrations run on")
     frames_per_batch: int = _flag(
         DQNConfig, "frames_per_batch", "control steps per collection, a multiple of --num-envs"
     )

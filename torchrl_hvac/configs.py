@@ -357,6 +357,12 @@ class SelectorTrainingConfig:
 # The DQN controller.
 
 
+#: The first day of the DQN's demonstrations (:class:`DQNConfig` ``demo_days``), and how many
+#: days they may run: the training months, June to September.
+DEMO_START = "06-01"
+DEMO_DAYS_MAX = 122
+
+
 @dataclass
 class DQNConfig:
     """Everything :func:`~torchrl_hvac.trainers.dqn.make_dqn_trainer` builds; the defaults are
@@ -409,6 +415,14 @@ class DQNConfig:
         prioritized: prioritized replay (``TensorDictPrioritizedReplayBuffer``, α = 0.6,
             β = 0.4; the stock trainer updates the priorities from the TD errors) instead of
             uniform. Defaults to ``False``.
+        demo_days: days of demonstrations put in the replay buffer before training: the
+            receding-horizon MPC (:class:`MPCConfig` ``()``: perfect forecast, acting once per
+            control step on the RC model of the preset) run from June 1 on ``demo_envs``
+            buildings of the training env, its transitions collected by a stock ``Collector``
+            (with the same ``MultiStep``) and added as the trainer adds its own; collected
+            frames then replace them in turn (first in, first out). ``0``: none. Defaults to
+            ``0``.
+        demo_envs: buildings the demonstrations run on at once. Defaults to ``8``.
         cost_weight: α, or ``None`` for the building's. Defaults to ``None``.
         violation_weight: β, or ``None`` for the building's. Defaults to ``None``.
         eval_interval: frames between greedy evaluations; ``0`` never. Defaults to ``10_000``.
@@ -462,6 +476,8 @@ class DQNConfig:
     factored: bool = False
     reward_offset: float = 0.0
     prioritized: bool = False
+    demo_days: int = 0
+    demo_envs: int = 8
     cost_weight: float | None = None
     violation_weight: float | None = None
     eval_interval: int = 10_000
@@ -492,6 +508,7 @@ class DQNConfig:
             "eval_days": self.eval_days,
             "n_steps": self.n_steps,
             "num_collectors": self.num_collectors,
+            "demo_envs": self.demo_envs,
         }
         bad = {name: value for name, value in positive.items() if int(value) < 1}
         if bad:
@@ -500,6 +517,11 @@ class DQNConfig:
             raise ValueError(
                 f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs "
                 f"({self.num_envs})"
+            )
+        if not 0 <= int(self.demo_days) <= DEMO_DAYS_MAX:
+            raise ValueError(
+                f"demo_days must be in [0, {DEMO_DAYS_MAX}] (June to September), got "
+                f"{self.demo_days}"
             )
         if not 0.0 < self.gamma <= 1.0 or not self.lr > 0:
             raise ValueError(f"gamma must be in (0, 1] and lr > 0, got {self.gamma}, {self.lr}")

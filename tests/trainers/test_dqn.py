@@ -122,6 +122,53 @@ def test_n_steps_must_be_positive():
         DQNConfig(n_steps=0)
 
 
+def test_mpc_demonstrations_come_first_in_the_replay_buffer(tmp_path):
+    """``demo_days``: one day of the MPC on two buildings (2 × 96 steps) is in the buffer
+    before the trainer's own 320 frames, with the training env's reward offset, and the MPC
+    kept the zones in the band while it moved the airflow."""
+    config = _config(
+        tmp_path, logger="none", demo_days=1, demo_envs=2, reward_offset=1e-3, airflow_levels=3
+    )
+    trainer = make_dqn_trainer(config)
+    demos = trainer.replay_buffer[:]
+    assert len(demos) == 192
+    assert sorted(demos["step_count"].flatten().tolist()) == sorted(list(range(96)) * 2)
+    truth = demos["next", "truth", "zone_temperature"]
+    assert truth.min() > 19.0 and truth.max() < 24.0
+    assert demos["action"].unique().numel() > 1
+    plain = make_dqn_trainer(
+        _config(tmp_path, logger="none", demo_days=1, demo_envs=2, airflow_levels=3)
+    ).replay_buffer[:]
+    assert torch.allclose(
+        demos["next", "reward"] - plain["next", "reward"],
+        torch.full_like(plain["next", "reward"], 1e-3),
+    )
+    trainer.train()
+    assert len(trainer.replay_buffer) == 192 + 320
+
+
+def test_demonstrations_need_an_rc_preset_for_the_mpc(tmp_path):
+    from torchrl_hvac.envs import BuildingSpec
+    from torchrl_hvac.trainers.dqn import add_demonstrations, make_replay_buffer
+
+    spec = BuildingSpec(
+        name="small_office",
+        backend="energyplus",
+        model="small_office",
+        options={"zones": ["Core_ZN"], "actuation": "setpoint", "setpoints_c": [26.0, 22.0]},
+    ).to_json(tmp_path / "office.json")
+    config = _config(tmp_path, preset=str(spec), backend="energyplus", demo_days=1)
+    with pytest.raises(ValueError, match="building 'small_office' has none"):
+        add_demonstrations(config, make_replay_buffer(config))
+
+
+def test_demo_settings_are_checked():
+    with pytest.raises(ValueError, match=r"demo_days must be in \[0, 122\].*got 200"):
+        DQNConfig(demo_days=200)
+    with pytest.raises(ValueError, match=r"must be >= 1: \{'demo_envs': 0\}"):
+        DQNConfig(demo_envs=0)
+
+
 def test_reward_offset_shifts_the_training_rewards_only(tmp_path):
     from torchrl_hvac.trainers.dqn import training_env
 

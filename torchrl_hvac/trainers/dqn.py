@@ -33,9 +33,14 @@ from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from torchrl_hvac import _io, keys
-from torchrl_hvac.configs import COLLECTORS, LOGGERS, DQNConfig  # noqa: F401  (re-exported)
+from torchrl_hvac.configs import (  # noqa: F401  (COLLECTORS, LOGGERS re-exported)
+    COLLECTORS,
+    DEMO_START,
+    LOGGERS,
+    DQNConfig,
+)
 from torchrl_hvac.envs import Period
-from torchrl_hvac.envs.spec import building_name, building_zones
+from torchrl_hvac.envs.spec import PRESETS, building_name, building_zones
 from torchrl_hvac.modules.checkpoint import load_checkpoint, save_checkpoint
 from torchrl_hvac.modules.networks import QNet, QNetConfig, seeded
 from torchrl_hvac.transforms.pipeline import make_env, zone_columns
@@ -136,6 +141,8 @@ def make_dqn_trainer(config: DQNConfig | None = None, env=None):
     )
     loss.make_value_estimator(gamma=config.gamma)
     buffer = make_replay_buffer(config)
+    if config.demo_days:
+        add_demonstrations(config, buffer)
     logger = _make_logger(config)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="DQNTrainer is an experimental")
@@ -177,6 +184,78 @@ def make_replay_buffer(config: DQNConfig) -> ReplayBuffer:
             alpha=0.6, beta=0.4, storage=storage, batch_size=config.batch_size
         )
     return ReplayBuffer(storage=storage, batch_size=config.batch_size)
+
+
+def add_demonstrations(config: DQNConfig, buffer: ReplayBuffer) -> int:
+    """Puts ``config.demo_days`` days of the MPC's transitions in ``buffer``
+    (:class:`~torchrl_hvac.configs.DQNConfig` ``demo_days``) and returns how many.
+
+    The MPC (:class:`~torchrl_hvac.control.MPCController`, perfect forecast) drives
+    ``config.demo_envs`` buildings of the training env (its observation, airflow levels,
+    reward weights and offset) from June 1; a stock ``Collector`` steps them a day per batch,
+    with the training collector's ``MultiStep``, and TorchRL's ``ReplayBufferTrainer.extend``
+    adds each batch as the trainer adds its own.
+    """
+    from torchrl.trainers import ReplayBufferTrainer
+
+    from torchrl_hvac.control import MPCController
+    from torchrl_hvac.envs import make_building
+
+    if config.preset not in PRESETS:
+        raise ValueError(
+            f"the demonstrations' MPC plans on the RC preset of the same name; building "
+            f"{building_name(config.preset)!r} has none (train it with demo_days=0)"
+        )
+    period = Period(start=DEMO_START, days=int(config.demo_days))
+    env = make_env(
+        config.preset,
+        config.backend,
+        batch_size=(config.demo_envs,),
+        period=period,
+        seed=config.seed + 20_000,
+        **config.env_options(),
+    )
+    if config.reward_offset:
+        env.append_transform(RewardScaling(loc=config.reward_offset, scale=1.0))
+    model = make_building(
+        config.preset,
+        "rc",
+        period=period,
+        weather=env.base_env.weather,
+        airflow_levels=int(config.airflow_levels),
+    )
+    policy = MPCController(model, step_minutes=env.base_env.step_minutes)
+    day = 24 * 60 // env.base_env.step_minutes * config.demo_envs
+    collector = Collector(
+        env,
+        policy,
+        frames_per_batch=day,
+        total_frames=day * int(config.demo_days),
+        postproc=MultiStep(config.gamma, config.n_steps) if config.n_steps > 1 else None,
+        auto_register_policy_transforms=False,
+    )
+    adder = ReplayBufferTrainer(buffer, batch_size=None, flatten_tensordicts=True, memmap=False)
+    _io.stage(
+        config.progress,
+        f"{config.demo_days} days of MPC demonstrations on {config.demo_envs} buildings "
+        f"({day * int(config.demo_days):,} frames) before training",
+        prefix="train-dqn",
+    )
+    bar = _io.progress_bar(
+        total=int(config.demo_days),
+        desc=f"MPC demonstrations, {config.demo_envs} buildings",
+        unit="day",
+        progress=config.progress,
+    )
+    frames = 0
+    try:
+        for batch in collector:
+            frames += adder.extend(batch).numel()
+            bar.update()
+    finally:
+        bar.close()
+        collector.shutdown()
+    return frames
 
 
 def training_env(config: DQNConfig, shard: int, num_envs: int):
