@@ -5,8 +5,9 @@ stack on a batch of buildings (each episode one day from a random June–Septemb
 a ``QValueActor`` around the paper's :class:`~torchrl_hvac.modules.QNet`, ``EGreedyModule``,
 a ``Collector``, ``DQNLoss`` with ``HardUpdate``, a ``ReplayBuffer`` and
 ``torchrl.trainers.algorithms.DQNTrainer``. There is no hand-written DQN loop here; what this
-module adds is the configuration, a periodic greedy evaluation on a fixed August week (a
-trainer hook) and atomic checkpoints of the Q-network.
+module adds is the configuration, a periodic greedy evaluation on a fixed July week (a
+trainer hook), atomic checkpoints of the Q-network and, as an option, the MPC's transitions
+in the replay buffer before training (:func:`add_demonstrations`).
 
 One frame is one control step (15 simulated minutes): one step of the block-stepped env.
 """
@@ -207,16 +208,7 @@ def add_demonstrations(config: DQNConfig, buffer: ReplayBuffer) -> int:
             f"{building_name(config.preset)!r} has none (train it with demo_days=0)"
         )
     period = Period(start=DEMO_START, days=int(config.demo_days))
-    env = make_env(
-        config.preset,
-        config.backend,
-        batch_size=(config.demo_envs,),
-        period=period,
-        seed=config.seed + 20_000,
-        **config.env_options(),
-    )
-    if config.reward_offset:
-        env.append_transform(RewardScaling(loc=config.reward_offset, scale=1.0))
+    env = _reward_env(config, config.demo_envs, period, config.seed + 20_000)
     model = make_building(
         config.preset,
         "rc",
@@ -231,7 +223,7 @@ def add_demonstrations(config: DQNConfig, buffer: ReplayBuffer) -> int:
         policy,
         frames_per_batch=day,
         total_frames=day * int(config.demo_days),
-        postproc=MultiStep(config.gamma, config.n_steps) if config.n_steps > 1 else None,
+        postproc=_n_step(config),
         auto_register_policy_transforms=False,
     )
     adder = ReplayBufferTrainer(buffer, batch_size=None, flatten_tensordicts=True, memmap=False)
@@ -255,6 +247,7 @@ def add_demonstrations(config: DQNConfig, buffer: ReplayBuffer) -> int:
     finally:
         bar.close()
         collector.shutdown()
+        env.close()  # an EnergyPlus building holds worker processes
     return frames
 
 
@@ -262,17 +255,30 @@ def training_env(config: DQNConfig, shard: int, num_envs: int):
     """The training env of collector worker ``shard``: ``num_envs`` fault-free buildings on
     random training days, seeded ``config.seed + shard``, rewards offset by
     ``config.reward_offset``."""
+    return _reward_env(config, num_envs, "train", config.seed + shard)
+
+
+def _reward_env(config: DQNConfig, num_envs: int, period, seed: int):
+    """``num_envs`` fault-free buildings of ``config`` over ``period``, with its observation,
+    levels and reward weights, rewards offset by ``config.reward_offset``."""
     env = make_env(
         config.preset,
         config.backend,
         batch_size=(num_envs,),
-        period="train",
-        seed=config.seed + shard,
+        period=period,
+        seed=seed,
         **config.env_options(),
     )
     if config.reward_offset:
         env.append_transform(RewardScaling(loc=config.reward_offset, scale=1.0))
     return env
+
+
+def _n_step(config: DQNConfig) -> MultiStep | None:
+    """n-step targets: the stock ``MultiStep`` rewrites each batch (reward sums, the state n
+    steps on, ``"steps_to_next_obs"`` for the estimator's ``gamma ** n``); ``None`` for one
+    step."""
+    return MultiStep(config.gamma, config.n_steps) if config.n_steps > 1 else None
 
 
 def make_collector(config: DQNConfig, env, policy):
@@ -287,9 +293,7 @@ def make_collector(config: DQNConfig, env, policy):
         "frames_per_batch": config.frames_per_batch,
         "total_frames": config.total_frames,
         "init_random_frames": config.init_random_frames,
-        # n-step targets: the stock MultiStep rewrites each batch (reward sums, the state n
-        # steps on, "steps_to_next_obs" for the estimator's gamma ** n)
-        "postproc": MultiStep(config.gamma, config.n_steps) if config.n_steps > 1 else None,
+        "postproc": _n_step(config),
     }
     if config.collector == "single":
         return Collector(env, policy, auto_register_policy_transforms=False, **common)
