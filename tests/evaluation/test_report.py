@@ -52,6 +52,32 @@ def test_papers_own_tables_pass_the_papers_claims_where_the_paper_says_so():
     assert not claims["four_zone: FTF cuts violations vs DQN by ≥ 80 % at every ϖ ≥ 2"]
 
 
+def test_a_missed_hampel_column_says_how_far_apart_and_the_fault_free_theta():
+    tables = {}
+    for name, paper in PAPER_TABLES.items():
+        controllers = {c: dict(v) for c, v in paper["controllers"].items()}
+        ftf = controllers["ftf"]["theta"]
+        # the filter 5 pp over FTF everywhere except at the first faulty column: 0.1 pp
+        apart = [0.0, 0.1] + [5.0] * (len(ftf) - 2)
+        controllers["filter"] = {
+            "theta": [[t + d for t in zones] for zones, d in zip(ftf, apart, strict=True)],
+            "cost": controllers["ftf"]["cost"],
+        }
+        controllers["onoff"] = {"theta": controllers["dqn"]["theta"], "cost": [1e9] * 6}
+        tables[name] = {**paper, "controllers": controllers}
+    measured = {
+        claim: (holds, text) for claim, holds, text in check_claims(tables) if "Hampel" in claim
+    }
+    holds, text = measured[
+        "single_zone: FTF beats the Hampel filter (θ lower by ≥ 0.2 pp, or both ≤ 0.2 %) "
+        "in every faulty column"
+    ]
+    clean = tables["iid_single_zone"]["controllers"]["ftf"]["theta"][0][0]
+    assert not holds and text.startswith("8 of 10 columns; not at p₁=0.1 (FTF ")
+    assert "0.100 pp apart" in text and f"FTF without faults {clean:.2f} %" in text
+    assert "ϖ=1 (FTF" in text  # the continuous table's first column is its own
+
+
 @pytest.mark.slow
 def test_reproduce_quick_writes_every_artifact(tmp_path, capsys):
     """(Slow: about 6 min, most of it the closed-loop FTF cells, the 22 per-minute rule cells

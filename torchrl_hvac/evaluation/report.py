@@ -371,9 +371,13 @@ def check_claims(
         columns += [(f"ϖ={x:g}", "continuous") for x in TABLES["continuous"][1][1:]]
         ftf_mean = [_mean(t) for t in iid["ftf"]["theta"][1:] + cont["ftf"]["theta"][1:]]
         filt_mean = [_mean(t) for t in iid["filter"]["theta"][1:] + cont["filter"]["theta"][1:]]
-        # FTF must beat the filter by 0.2 pp of θ, unless both are already under 0.2 %.
+        # FTF must beat the filter by 0.2 pp of θ, unless both are already under 0.2 %. A
+        # missed column shows how far the filter is from FTF's own fault-free θ: no estimator
+        # can win by more than that.
+        clean = _mean(iid["ftf"]["theta"][0])
         missed = [
-            name
+            f"{name} (FTF {g:.2f} %, Hampel {f:.2f} %, {f - g:.3f} pp apart; FTF without "
+            f"faults {clean:.2f} %)"
             for (name, _), f, g in zip(columns, filt_mean, ftf_mean, strict=True)
             if not (g <= f - 0.2 or (f <= 0.2 and g <= 0.2))
         ]
@@ -383,7 +387,7 @@ def check_claims(
                 "in every faulty column",
                 not missed,
                 f"{len(columns) - len(missed)} of {len(columns)} columns"
-                + (f"; not at {', '.join(missed)}" if missed else ""),
+                + (f"; not at {'; '.join(missed)}" if missed else ""),
             )
         )
     return claims
