@@ -39,9 +39,13 @@ def test_trainer_is_the_stock_dqn_trainer_and_trains(tmp_path):
     assert any(not torch.equal(a, b) for a, b in zip(before, qnet.parameters(), strict=True))
 
 
-def test_train_dqn_evaluates_logs_and_checkpoints(tmp_path):
-    result = train_dqn(_config(tmp_path, eval_interval=128))
+def test_train_dqn_evaluates_logs_and_checkpoints(tmp_path, capsys):
+    result = train_dqn(_config(tmp_path, eval_interval=128, progress=True))
     assert [e["frames"] for e in result.metrics["eval"]] == [128, 256, 320]
+    # each evaluation says where training stands, on stderr, terminal or log
+    lines = [line for line in capsys.readouterr().err.splitlines() if "validation" in line]
+    assert len(lines) == 3 and lines[0].startswith("train-dqn: frame 128 of 320 (40 %), ")
+    assert "min left; validation return -" in lines[0] and "(frame 128)" in lines[0]
     assert len(result.metrics["final"]["theta"]) == 1
     net, meta = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=1)
     assert isinstance(net, QNet) and meta["eval"]["frames"] in (128, 256, 320)

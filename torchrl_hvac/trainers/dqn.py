@@ -378,6 +378,7 @@ class GreedyEvaluation:
         self.history: list[dict] = []
         self.best: dict | None = None
         self.best_state: dict | None = None
+        self.started = time.perf_counter()
 
     def __call__(self) -> None:
         frames = self.trainer.collected_frames
@@ -396,6 +397,20 @@ class GreedyEvaluation:
             self.best = result
             self.best_state = {k: v.clone() for k, v in qnet_of(self.actor).state_dict().items()}
             self.save(result)
+        _io.stage(self.config.progress, self.progress_line(result), prefix="train-dqn")
+
+    def progress_line(self, result: dict) -> str:
+        """Where training stands after evaluation ``result``: frames, minutes so far and
+        left at this pace, the validation return and the best one."""
+        frames, total = result["frames"], self.config.total_frames
+        minutes = (time.perf_counter() - self.started) / 60
+        left = minutes * (total - frames) / max(frames, 1)
+        best = self.best
+        return (
+            f"frame {frames:,} of {total:,} ({100 * frames / total:.0f} %), {minutes:.1f} min "
+            f"so far, ~{left:.0f} min left; validation return {result['return']:.5f}, best "
+            f"{best['return']:.5f} (frame {best['frames']:,})"
+        )
 
     def save(self, result: dict) -> None:
         """Writes the current Q-network with ``result`` (its evaluation) to ``log_dir``."""
