@@ -236,6 +236,17 @@ class MPCController(_ModelPolicy):
         return target
 
 
+def mpc_for(env, preset: str, period, config: MPCConfig | None = None, **building):
+    """The :class:`MPCController` of ``env`` (a :func:`~torchrl_hvac.transforms.make_env`
+    stack on ``preset`` over ``period``, any backend): its model is the RC preset of the same
+    name with the env's period and weather and ``building``'s settings (``airflow_levels``),
+    and it acts every env step."""
+    from torchrl_hvac.envs import make_building
+
+    model = make_building(preset, "rc", period=period, weather=env.base_env.weather, **building)
+    return MPCController(model, config=config, step_minutes=env.base_env.step_minutes)
+
+
 class PlanTracker(_ModelPolicy):
     """Plays a precomputed plan: each step, the action that ends closest to the plan's
     temperatures (how the perfect-foresight bound is checked against the simulator).

@@ -167,10 +167,9 @@ def _policy_env(
     env = make_env(preset, backend, faults=list(faults), **where, **extra, **building, **steps_of)
     steps = period.minutes // env.base_env.step_minutes
     if controller.startswith("mpc"):
-        from torchrl_hvac.control import MPCController
+        from torchrl_hvac.control.mpc import mpc_for
 
-        model = make_building(preset, "rc", period=period, weather=env.base_env.weather, **building)
-        return env, MPCController(model, config=mpc, step_minutes=env.base_env.step_minutes), steps
+        return env, mpc_for(env, preset, period, mpc, **building), steps
     return env, actor_from_qnet(parts.get("qnet"), env), steps
 
 

@@ -199,8 +199,7 @@ def add_demonstrations(config: DQNConfig, buffer: ReplayBuffer) -> int:
     """
     from torchrl.trainers import ReplayBufferTrainer
 
-    from torchrl_hvac.control import MPCController
-    from torchrl_hvac.envs import make_building
+    from torchrl_hvac.control.mpc import mpc_for
 
     if config.preset not in PRESETS:
         raise ValueError(
@@ -209,14 +208,7 @@ def add_demonstrations(config: DQNConfig, buffer: ReplayBuffer) -> int:
         )
     period = Period(start=DEMO_START, days=int(config.demo_days))
     env = _reward_env(config, config.demo_envs, period, config.seed + 20_000)
-    model = make_building(
-        config.preset,
-        "rc",
-        period=period,
-        weather=env.base_env.weather,
-        airflow_levels=int(config.airflow_levels),
-    )
-    policy = MPCController(model, step_minutes=env.base_env.step_minutes)
+    policy = mpc_for(env, config.preset, period, airflow_levels=int(config.airflow_levels))
     day = 24 * 60 // env.base_env.step_minutes * config.demo_envs
     collector = Collector(
         env,
