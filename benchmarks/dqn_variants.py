@@ -45,6 +45,8 @@ def overrides(text: str, recipe: dict) -> dict:
                 out[name] = value.lower() in ("1", "true", "yes")
             elif isinstance(default, (int, float, str)):
                 out[name] = type(default)(value)
+            elif isinstance(default, tuple):  # setpoints: "19.6,23.4"
+                out[name] = tuple(float(part) for part in value.split(","))
             else:  # the reward weights, None for the building's
                 out[name] = float(value)
         else:

@@ -32,6 +32,17 @@ def test_bad_preset_is_a_clear_error_not_a_traceback(tmp_path, capsys):
     assert "unknown building preset 'office'" in capsys.readouterr().err
 
 
+def test_bad_setpoints_are_a_clear_error(tmp_path, capsys):
+    args = ["train-dqn", "--preset", "single_zone", "--out", str(tmp_path)]
+    assert main([*args, "--setpoints", "20,warm"]) == 2
+    assert "--setpoints must be comma-separated temperatures in °C, got '20,warm'" in (
+        capsys.readouterr().err
+    )
+    assert main([*args, "--setpoints", "20,23", "--airflow-levels", "5"]) == 2
+    assert "leave airflow_levels at 2, got 5" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
 def test_collect_train_predictor_train_selector_chain(tmp_path, capsys):
     import json
 

@@ -394,6 +394,13 @@ class TrainDQNSettings:
         "estimates and airflows)",
     )
     airflow_levels: int = _flag(DQNConfig, "airflow_levels", "airflow levels per zone")
+    setpoints: str = field(
+        default="",
+        metadata={
+            "help": "comma-separated zone setpoints in °C the DQN picks from every step, tracked "
+            "every minute by an on/off deadband loop (RC only; '' = it picks the airflow)"
+        },
+    )
     n_steps: int = _flag(
         DQNConfig, "n_steps", "rewards summed into one target (TorchRL's MultiStep); 1 = one-step"
     )
@@ -447,6 +454,16 @@ def with_recipe(settings: TrainDQNSettings) -> TrainDQNSettings:
     return dataclasses.replace(settings, **changes)
 
 
+def _temperatures(text: str, flag: str) -> tuple[float, ...]:
+    """A comma list of temperatures (°C), or a clear error naming ``flag``."""
+    try:
+        return tuple(float(part) for part in text.split(",") if part.strip())
+    except ValueError as err:
+        raise ValueError(
+            f"{flag} must be comma-separated temperatures in °C, got {text!r}"
+        ) from err
+
+
 def train_dqn(settings: TrainDQNSettings) -> int:
     from torchrl_hvac.trainers.dqn import train_dqn as train
 
@@ -459,6 +476,7 @@ def train_dqn(settings: TrainDQNSettings) -> int:
         eps_frames=max(1, settings.frames // 2),
         cost_weight=settings.cost_weight or None,
         violation_weight=settings.violation_weight or None,
+        setpoints=_temperatures(settings.setpoints, "--setpoints"),
     )
     result = train(config)
     metrics = {

@@ -163,6 +163,9 @@ class QNetConfig:
             values. The bill and the degree-minutes are sums over zones, so this is the shape
             of the true Q-function where zones do not interact, with n·m outputs to learn
             instead of mⁿ. Defaults to ``()`` (one MLP over the joint actions).
+        setpoints_c: the zone setpoints its actions pick (the env's ``setpoints_c``), so that
+            :func:`~torchrl_hvac.evaluation.evaluate` builds the env it needs. Defaults to
+            ``()``: its actions are airflow levels.
     """
 
     n_observations: int = 13
@@ -171,8 +174,10 @@ class QNetConfig:
     features: str = "paper"
     dueling: bool = False
     zone_columns: tuple[tuple[int, ...], ...] = ()
+    setpoints_c: tuple[float, ...] = ()
 
     def __post_init__(self):
+        object.__setattr__(self, "setpoints_c", tuple(float(c) for c in self.setpoints_c))
         if self.features not in OBSERVATIONS:
             raise ValueError(
                 f"QNetConfig features must be one of {OBSERVATIONS}, got {self.features!r}"
@@ -435,6 +440,11 @@ class DQNConfig:
         features: the observation, one of :data:`OBSERVATIONS`. Defaults to ``"paper"``.
         airflow_levels: airflow levels per zone (the action has ``airflow_levels ** n``
             joint settings). Defaults to ``2`` (the paper's on/off).
+        setpoints: the zone setpoints the action picks from, °C (the building's
+            ``setpoints_c``): every control step the DQN picks one per zone and a per-minute
+            deadband loop in the building tracks it with on/off airflow (the action has
+            ``len(setpoints) ** n`` joint settings; ``airflow_levels`` must stay ``2``).
+            Defaults to ``()``: the DQN picks the airflow itself, held over the step.
         init_qnet: start from the Q-network in this checkpoint (e.g. one trained on the RC
             building, to fine-tune on EnergyPlus) instead of a fresh one; ``hidden`` is then
             the checkpoint's. Defaults to ``None``.
@@ -487,6 +497,7 @@ class DQNConfig:
     seed: int = 0
     features: str = "paper"
     airflow_levels: int = 2
+    setpoints: tuple[float, ...] = ()
     init_qnet: Path | None = None
     collector: str = "single"
     num_collectors: int = 2
@@ -549,6 +560,17 @@ class DQNConfig:
             raise ValueError(f"features must be one of {OBSERVATIONS}, got {self.features!r}")
         if int(self.airflow_levels) < 2:
             raise ValueError(f"airflow_levels must be >= 2, got {self.airflow_levels}")
+        self.setpoints = tuple(float(c) for c in self.setpoints)
+        if self.setpoints and int(self.airflow_levels) != 2:
+            raise ValueError(
+                f"setpoints={self.setpoints} run each zone's on/off loop: leave airflow_levels "
+                f"at 2, got {self.airflow_levels}"
+            )
+        if self.setpoints and self.demo_days:
+            raise ValueError(
+                "the demonstrations' MPC acts on airflow levels, not setpoints: use "
+                "demo_days=0 with setpoints"
+            )
         self.hidden = tuple(int(h) for h in self.hidden)
         self.log_dir = Path(self.log_dir)
 
@@ -559,10 +581,12 @@ class DQNConfig:
 
     def env_options(self) -> dict:
         """What :func:`~torchrl_hvac.transforms.make_env` needs beyond the preset: the
-        observation, the airflow levels and the reward weights."""
+        observation, the airflow levels (or setpoints) and the reward weights."""
+        setpoints = {"setpoints_c": self.setpoints} if self.setpoints else {}
         return {
             "features": self.features,
             "airflow_levels": int(self.airflow_levels),
+            **setpoints,
             **self.reward_overrides(),
         }
 

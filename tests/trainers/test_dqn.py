@@ -201,3 +201,47 @@ def test_a_factored_q_network_on_the_trend_observation_trains_and_reloads(tmp_pa
     assert all(len(zone) == 1 + 1 + 4 + 4 for zone in net.config.zone_columns)
     assert qnet_env_options(net, "four_zone") == {"features": "trend", "airflow_levels": 3}
     assert len(result.metrics["final"]["theta"]) == 4
+
+
+def test_a_setpoint_dqn_trains_reloads_and_evaluates(tmp_path):
+    """``setpoints``: the DQN picks each zone's setpoint, the building's loop tracks it; the
+    checkpoint records the setpoints, so ``evaluate`` builds the env the network needs."""
+    from torchrl_hvac.envs import Period
+    from torchrl_hvac.evaluation import LearnedParts, evaluate
+    from torchrl_hvac.trainers.dqn import qnet_env_options
+
+    setpoints = (20.0, 22.0, 23.4)
+    config = _config(
+        tmp_path, preset="four_zone", features="tariff", factored=True, setpoints=setpoints
+    )
+    assert config.env_options()["setpoints_c"] == setpoints
+    train_dqn(config)
+    net, _ = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=4)
+    assert net.config.n_actions == 3**4 and net.config.setpoints_c == setpoints
+    assert qnet_env_options(net, "four_zone") == {"features": "tariff", "setpoints_c": setpoints}
+    day = evaluate(
+        "dqn", "four_zone", parts=LearnedParts(qnet=net), period=Period("08-01", 1), progress=False
+    )
+    assert day["cost"] > 0 and len(day["theta"]) == 4
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"setpoints": (20.0, 23.0), "airflow_levels": 5}, r"leave airflow_levels at 2, got 5"),
+        ({"setpoints": (20.0, 23.0), "demo_days": 3}, r"acts on airflow levels, not setpoints"),
+    ],
+)
+def test_bad_setpoint_settings_are_clear_errors(options, message):
+    with pytest.raises(ValueError, match=message):
+        DQNConfig(**options)
+
+
+def test_a_setpoint_dqn_under_faults_is_a_clear_error():
+    from torchrl_hvac.evaluation import LearnedParts, evaluate
+    from torchrl_hvac.modules import QNetConfig
+    from torchrl_hvac.transforms import IIDFault
+
+    net = QNet(QNetConfig(n_observations=16, n_actions=2, features="tariff", setpoints_c=(20, 23)))
+    with pytest.raises(ValueError, match=r"picks setpoints.*evaluate it without faults"):
+        evaluate("dqn", "single_zone", [IIDFault(0.2)], parts=LearnedParts(qnet=net))

@@ -57,6 +57,14 @@ class BuildingConfig:
             in minutes. Defaults to ``15``.
         initial_temperature_range_c: every thermal node starts uniformly in this range at
             reset. Defaults to ``(21.0, 25.0)``.
+        setpoints_c: the zone setpoints a supervisory action picks from, °C. When given, the
+            action of a zone is the index of its setpoint for the step, and every minute a local
+            deadband loop (the zone's thermostat) runs its airflow: full above ``setpoint +
+            setpoint_deadband_c``, off below ``setpoint − setpoint_deadband_c``, otherwise as
+            the minute before, on the zone's own reading after the minute before. Defaults to
+            ``()``: the action is the airflow level, held over the step.
+        setpoint_deadband_c: half the width of the local loop's deadband, K. Defaults to
+            ``0.4`` (the band-edge thermostat's 23.0–23.8 °C around 23.4 °C).
     """
 
     comfort_low_c: float = 19.0
@@ -68,6 +76,8 @@ class BuildingConfig:
     forecast_steps: int = 3
     control_step_minutes: int = 15
     initial_temperature_range_c: tuple[float, float] = (21.0, 25.0)
+    setpoints_c: tuple[float, ...] = ()
+    setpoint_deadband_c: float = 0.4
 
     def __post_init__(self):
         if not self.comfort_low_c < self.comfort_high_c:
@@ -85,6 +95,26 @@ class BuildingConfig:
         low, high = self.initial_temperature_range_c
         if low > high:
             raise ValueError(f"initial_temperature_range_c must be (low, high), got {(low, high)}")
+        try:
+            setpoints = tuple(float(c) for c in self.setpoints_c)
+        except (TypeError, ValueError) as err:
+            raise ValueError(
+                f"setpoints_c must be a sequence of temperatures in °C, got {self.setpoints_c!r}"
+            ) from err
+        object.__setattr__(self, "setpoints_c", setpoints)
+        if len(setpoints) == 1 or len(set(setpoints)) != len(setpoints):
+            raise ValueError(
+                f"setpoints_c must hold at least 2 distinct setpoints (or none), got {setpoints}"
+            )
+        if not self.setpoint_deadband_c >= 0:
+            raise ValueError(
+                f"setpoint_deadband_c must be >= 0 K, got {self.setpoint_deadband_c!r}"
+            )
+
+    @property
+    def action_levels(self) -> int:
+        """The choices of one zone's action: its setpoints, or its airflow levels."""
+        return len(self.setpoints_c) or self.airflow_levels
 
 
 class BuildingEnv(EnvBase):
@@ -121,7 +151,10 @@ class BuildingEnv(EnvBase):
     been simulated yet, its T rows all repeat the reset observation.
 
     * **Action**: ``"action"``, ``[*B, n]`` integers in ``[0, m)``: the airflow level of each
-      zone, level ``j`` meaning ``j / (m - 1)`` of the zone's maximum airflow.
+      zone, level ``j`` meaning ``j / (m - 1)`` of the zone's maximum airflow. With
+      ``config.setpoints_c`` (k setpoints), integers in ``[0, k)``: each zone's setpoint for
+      the step, which a per-minute deadband loop tracks with the top airflow level or none
+      (:class:`BuildingConfig`); ``("hvac","airflow")`` then changes minute by minute.
     * **Reward** of a step: the sum over its T minutes of ``α·R_c + β·R_v``, with
       ``R_c = −(cost of the minute in $)`` and ``R_v = −Σᵢ (max(T_l − Tᵢ, 0) + max(Tᵢ − T_u,
       0))`` on the true temperatures at the end of the minute, so the reward is always
@@ -189,6 +222,12 @@ class BuildingEnv(EnvBase):
             )
         fractions = torch.linspace(0.0, 1.0, self.config.airflow_levels)
         self.airflow_levels_kg_per_s = max_airflow[:, None] * fractions[None, :]
+        if self.config.setpoints_c and type(self)._physics_step is BuildingEnv._physics_step:
+            raise ValueError(
+                f"setpoints_c runs a local loop every minute, and {type(self).__name__} "
+                "advances whole steps only: use the rc backend, or leave setpoints_c empty"
+            )
+        self._setpoints = torch.tensor(self.config.setpoints_c, dtype=torch.float32)
         self._build_tables()
         self._rng = torch.Generator()
         self._make_spec()
@@ -258,7 +297,7 @@ class BuildingEnv(EnvBase):
             shape=shape,
         )
         self.action_spec = Categorical(
-            n=self.config.airflow_levels, shape=(*shape, n), dtype=torch.int64
+            n=self.config.action_levels, shape=(*shape, n), dtype=torch.int64
         )
         self.reward_spec = Unbounded(shape=(*shape, 1))
         self.done_spec = Composite(
@@ -389,28 +428,57 @@ class BuildingEnv(EnvBase):
         return out
 
     def _levels(self, action: torch.Tensor | None) -> torch.Tensor:
-        """The action as ``[N, n]`` integer levels, or a clear error."""
+        """The action as ``[N, n]`` integer levels (or setpoint indices), or a clear error."""
         expected = (*self.batch_size, self.n_zones)
+        what = "setpoint" if self.config.setpoints_c else "airflow level"
+        top = self.config.action_levels - 1
         if action is None:
             raise KeyError(f"step() needs an {keys.ACTION!r} entry of shape {list(expected)}")
         if tuple(action.shape) != expected:
             raise ValueError(
-                f"action must have shape {list(expected)} (one airflow level per zone), got "
+                f"action must have shape {list(expected)} (one {what} per zone), got "
                 f"{list(action.shape)}"
             )
         if action.dtype.is_floating_point or action.dtype.is_complex or action.dtype == torch.bool:
             raise ValueError(
-                f"action must hold integer airflow levels in [0, {self.config.airflow_levels - 1}]"
-                f", got dtype {action.dtype}"
+                f"action must hold integer {what}s in [0, {top}], got dtype {action.dtype}"
             )
         levels = action.reshape(self._n, self.n_zones).long()
         low, high = torch.aminmax(levels)
-        if low < 0 or high >= self.config.airflow_levels:
+        if low < 0 or high > top:
             raise ValueError(
-                f"action levels must be integers in [0, {self.config.airflow_levels - 1}], got "
-                f"values in [{int(low)}, {int(high)}]"
+                f"action {'setpoints' if self.config.setpoints_c else 'levels'} must be "
+                f"integers in [0, {top}], got values in "
+                f"[{int(low)}, {int(high)}]"
             )
         return levels
+
+    def _setpoint_block(
+        self, choice: torch.Tensor, minute: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """T minutes of each zone's local deadband loop around its chosen setpoint:
+        ``(temperature [N, T, n], power [N, T, 1], airflow [N, T, n])``.
+
+        Each minute a zone runs its top airflow level if its reading after the minute before
+        is above ``setpoint + deadband``, none below ``setpoint − deadband``, and what it ran
+        the minute before in between (the rules' :class:`~torchrl_hvac.modules.OnOffController`
+        logic, so a fixed setpoint is that thermostat).
+        """
+        setpoint = self._setpoints[choice]  # [N, n]
+        on_above = setpoint + self.config.setpoint_deadband_c
+        off_below = setpoint - self.config.setpoint_deadband_c
+        top = self.config.airflow_levels - 1
+        full = self.airflow_levels_kg_per_s[:, -1]
+        temperature, on = self._physics_temperature(), self._airflow > 0
+        temperatures, powers, airflows = [], [], []
+        for offset in range(self.step_minutes):
+            on = (temperature > on_above) | (on & ~(temperature < off_below))
+            airflow = on * full
+            temperature, power = self._physics_step(on.long() * top, airflow, minute + offset)
+            temperatures.append(temperature)
+            powers.append(power)
+            airflows.append(airflow)
+        return torch.stack(temperatures, 1), torch.stack(powers, 1), torch.stack(airflows, 1)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         levels = self._levels(tensordict.get(keys.ACTION, None))
@@ -420,9 +488,15 @@ class BuildingEnv(EnvBase):
                 "buildings first (collectors and rollout() do this for you)"
             )
         t = self.step_minutes
-        airflow = self.airflow_levels_kg_per_s.gather(1, levels.T).T
         minute = self._minute
-        temperature, power = self._physics_block(levels, airflow, minute)  # [N, T, n], [N, T, 1]
+        if self.config.setpoints_c:
+            temperature, power, airflows = self._setpoint_block(levels, minute)
+            airflow = airflows[:, -1]
+        else:
+            airflow = self.airflow_levels_kg_per_s.gather(1, levels.T).T
+            # [N, T, n], [N, T, 1]
+            temperature, power = self._physics_block(levels, airflow, minute)
+            airflows = airflow.unsqueeze(1).expand(-1, t, -1)
         lookup = self._lookup(minute, self._offsets)  # rows m .. m + T, then the forecasts
         price = lookup[:, :t, 2:3]
         energy = power / 60.0
@@ -442,7 +516,9 @@ class BuildingEnv(EnvBase):
             self.config.cost_weight * cost.sum(1)
             + self.config.violation_weight * violation.sum((1, 2)).unsqueeze(-1)
         )
-        out = self._observation(temperature, power, lookup[:, 1 : t + 1], lookup[:, t + 1 :])
+        out = self._observation(
+            temperature, power, lookup[:, 1 : t + 1], lookup[:, t + 1 :], airflows
+        )
         done = self._elapsed.unsqueeze(-1) >= self.period.minutes
         out.update(
             {
@@ -473,13 +549,15 @@ class BuildingEnv(EnvBase):
         power: torch.Tensor,
         now: torch.Tensor,
         forecast: torch.Tensor,
+        airflow: torch.Tensor | None = None,
     ) -> TensorDictBase:
         """The observation of a step from its per-minute ``temperature`` ``[N, T, n]``,
-        ``power`` ``[N, T, 1]``, table rows ``now`` ``[N, T, 5]`` (after each minute) and
-        ``forecast`` ``[N, h, 5]``."""
+        ``power`` ``[N, T, 1]``, table rows ``now`` ``[N, T, 5]`` (after each minute),
+        ``forecast`` ``[N, h, 5]`` and ``airflow`` ``[N, T, n]`` (``None``: the held one)."""
         view = self._view
         t = self.step_minutes
-        airflow = self._airflow.unsqueeze(1).expand(-1, t, -1)
+        if airflow is None:
+            airflow = self._airflow.unsqueeze(1).expand(-1, t, -1)
         fault = self._fault.unsqueeze(1).expand(-1, t, -1)
         series = {
             keys.SENSOR_TEMPERATURE: temperature.clone(),

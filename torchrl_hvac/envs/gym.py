@@ -63,7 +63,7 @@ class GymBuildingEnv(gymnasium.Env):
                 f"the gymnasium adapter is unbatched, got batch_size={kwargs['batch_size']}"
             )
         self.env = make_building(preset, **kwargs)
-        n, m = self.env.n_zones, self.env.config.airflow_levels
+        n, m = self.env.n_zones, self.env.config.action_levels
         widths = [self.env.observation_spec[key].shape[-1] for key in OBSERVATION_KEYS]
         bounds = list(OBSERVATION_KEYS.values())
         low = np.concatenate([np.full(w, lo) for w, (lo, _) in zip(widths, bounds, strict=True)])

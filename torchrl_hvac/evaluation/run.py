@@ -160,6 +160,12 @@ def _policy_env(
     steps_of = {}  # the env steps as often as the MPC acts
     if not controller.startswith("mpc"):
         building = {**qnet_env_options(parts.get("qnet"), preset), **building}
+        if faults and building.get("setpoints_c"):
+            raise ValueError(
+                "this Q-network picks setpoints, and the zones' loops that track them run "
+                "inside the building on its own readings, which the fault models do not reach: "
+                "evaluate it without faults"
+            )
     elif mpc.act_minutes is not None:
         steps_of = {"step_minutes": mpc.act_minutes}
     # The estimators' per-minute decisions feed the detection metrics (DetectionCounter).

@@ -23,7 +23,7 @@ _KINDS = {
     "selector": (SelectorNet, SelectorConfig),
     "qnet": (QNet, QNetConfig),
 }
-_TUPLE_FIELDS = ("hidden", "channels")
+_TUPLE_FIELDS = ("hidden", "channels", "setpoints_c")
 
 
 def save_checkpoint(

@@ -64,6 +64,7 @@ def make_actor(
         features=features,
         dueling=dueling,
         zone_columns=zone_columns(env, features) if factored else (),
+        setpoints_c=getattr(env, "base_env", env).config.setpoints_c,
     )
     return actor_from_qnet(QNet(config), env)
 
@@ -396,7 +397,7 @@ class GreedyEvaluation:
         left at this pace, the validation return and the best one."""
         frames, total = result["frames"], self.config.total_frames
         minutes = (time.perf_counter() - self.started) / 60
-        left = minutes * (total - frames) / max(frames, 1)
+        left = minutes * max(total - frames, 0) / max(frames, 1)
         best = self.best
         return (
             f"frame {frames:,} of {total:,} ({100 * frames / total:.0f} %), {minutes:.1f} min "
@@ -473,15 +474,20 @@ def train_dqn(config: DQNConfig | None = None) -> DQNResult:
 
 
 def qnet_env_options(qnet: torch.nn.Module, preset) -> dict:
-    """The observation and airflow levels the Q-network was trained with, as
+    """The observation and airflow levels (or setpoints) the Q-network was trained with, as
     :func:`~torchrl_hvac.transforms.make_env` options for ``preset`` (a checkpoint from
     before they were recorded observes the paper's state)."""
     config = qnet.config
     n_zones = building_zones(preset)
     levels = round(config.n_actions ** (1.0 / n_zones))
-    if levels**n_zones != config.n_actions:
+    setpoints = tuple(getattr(config, "setpoints_c", ()))
+    if levels**n_zones != config.n_actions or (setpoints and len(setpoints) != levels):
         raise ValueError(
-            f"the Q-network has {config.n_actions} actions, which is no number of airflow "
-            f"levels for {building_name(preset)}'s {n_zones} zones"
+            f"the Q-network has {config.n_actions} actions, which is no number of "
+            f"{'setpoints' if setpoints else 'airflow levels'} for {building_name(preset)}'s "
+            f"{n_zones} zones"
         )
-    return {"features": getattr(config, "features", "paper"), "airflow_levels": levels}
+    features = getattr(config, "features", "paper")
+    if setpoints:
+        return {"features": features, "setpoints_c": setpoints}
+    return {"features": features, "airflow_levels": levels}

@@ -233,7 +233,7 @@ def make_env(
     transforms += [
         CatTensors(list(FEATURES[features]), out_key=keys.OBSERVATION, del_keys=False, sort=False),
         ObservationNorm(loc=loc, scale=scale, in_keys=[keys.OBSERVATION], standard_normal=True),
-        JointAction(base.n_zones, config.airflow_levels),
+        JointAction(base.n_zones, config.action_levels),
         RewardSum(),
         StepCounter(),
     ]
