@@ -94,3 +94,13 @@ def test_a_backend_without_minute_steps_refuses_setpoints():
     config = BuildingConfig(setpoints_c=SETPOINTS)
     with pytest.raises(ValueError, match=r"setpoints_c runs a local loop every minute.*rc backend"):
         _WholeSteps(1, torch.tensor([0.5]), config=config)
+
+
+def test_the_gymnasium_adapter_offers_the_setpoints():
+    from torchrl_hvac.envs.gym import GymBuildingEnv
+
+    env = GymBuildingEnv("four_zone", period=DAY, setpoints_c=(20.0, 22.0, 23.4))
+    assert list(env.action_space.nvec) == [3, 3, 3, 3]
+    env.reset(seed=0)
+    _, reward, *_ = env.step(env.action_space.sample())
+    assert reward <= 0

@@ -1,0 +1,79 @@
+"""The pre-cooling rule's window and band, picked on the July validation week as a
+practitioner would tune them, then scored over August.
+
+The ``precool`` rule (:class:`~torchrl_hvac.configs.RuleConfig`) cools weekday mornings from
+``--starts`` to 12:00 (the tariff's peak) inside a 0.8 K band centred on each of
+``--centres``, and rides 23.0-23.8 °C otherwise. Every pair runs over the July week the DQN's
+seeds are picked on (07-18, 7 days, 3 replicas, seed 0, no faults); the cheapest one at
+θ ≤ 0.1 % is then run over August, beside the shipped rule (06:00, 19.6-20.4 °C), as ``torchrl-hvac
+evaluate --controller precool`` runs it (every minute, on the raw sensor). About 20 s per
+pair on one zone (2 cores).
+
+    python benchmarks/precool_window.py --preset single_zone
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+from torchrl_hvac.configs import RuleConfig
+from torchrl_hvac.envs import Period
+from torchrl_hvac.evaluation import evaluate
+
+JULY = Period("07-18", 7)
+#: θ (%) a window must hold over the July week to be picked (benchmarks/energyplus_rules.py's)
+HELD_THETA = 0.1
+
+
+def _rule(start: float, centre: float) -> RuleConfig:
+    return dataclasses.replace(
+        RuleConfig(),
+        precool_hours=(start, 12.0),
+        precool_off_below_c=centre - 0.4,
+        precool_on_above_c=centre + 0.4,
+    )
+
+
+def _floats(text: str) -> list[float]:
+    return [float(part) for part in text.split(",")]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="single_zone")
+    parser.add_argument("--starts", default="0,2,3,4,5,6", help="window starts, hours")
+    parser.add_argument("--centres", default="19.6,20.0,20.4", help="band centres, °C")
+    args = parser.parse_args()
+    pairs = [(s, c) for s in _floats(args.starts) for c in _floats(args.centres)]
+    started, july = time.perf_counter(), {}
+    for i, (start, centre) in enumerate(pairs, 1):
+        out = evaluate(
+            "precool", args.preset, period=JULY, rules=_rule(start, centre), progress=False
+        )
+        july[start, centre] = out
+        minutes = (time.perf_counter() - started) / 60
+        print(
+            f"July, {start:04.1f}-12 h at {centre - 0.4:.1f}-{centre + 0.4:.1f} °C: "
+            f"{out['cost']:.2f} $ at θ {out['theta_mean']:.3f} % ({i}/{len(pairs)}, "
+            f"{minutes:.1f} min, ~{minutes * (len(pairs) - i) / i:.1f} min left)",
+            flush=True,
+        )
+    held = {pair: out for pair, out in july.items() if out["theta_mean"] <= HELD_THETA}
+    if not held:
+        raise SystemExit("no window held the band over the July week")
+    pick = min(held, key=lambda pair: held[pair]["cost"])
+    for name, rule in (("picked", _rule(*pick)), ("shipped", RuleConfig())):
+        out = evaluate("precool", args.preset, rules=rule, progress=False)
+        start, end = rule.precool_hours
+        print(
+            f"August, {name} rule ({start:04.1f}-{end:04.1f} h at {rule.precool_off_below_c:.1f}-"
+            f"{rule.precool_on_above_c:.1f} °C): {out['cost']:.2f} $ at θ "
+            f"{out['theta_mean']:.2f} %, {out['energy_kwh']:.0f} kWh",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
