@@ -277,6 +277,7 @@ NOT_FROM_A_CONFIG = {
     ("train-dqn", "ray_address"): "'' for None",
     ("train-dqn", "cost_weight"): "0 for None (the building's)",
     ("train-dqn", "violation_weight"): "0 for None (the building's)",
+    ("train-dqn", "setpoints"): "a comma list for the tuple, '' for ()",
     ("pretrain", "seed"): "one seed for both trainers and the data",
 }
 
