@@ -113,7 +113,7 @@ class BuildingConfig:
 
     @property
     def action_levels(self) -> int:
-        """The choices of one zone's action: its setpoints, or its airflow levels."""
+        """How many choices one zone's action has (its setpoints, or else its airflow levels)."""
         return len(self.setpoints_c) or self.airflow_levels
 
 
