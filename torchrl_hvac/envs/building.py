@@ -36,6 +36,13 @@ from torchrl_hvac.envs.tariff import TimeOfUseTariff
 from torchrl_hvac.envs.weather import Weather, load_weather
 
 
+def deadband_on(temperature, was_on, on_above, off_below) -> torch.Tensor:
+    """A cooling deadband: on above ``on_above``, off below ``off_below``, otherwise as before
+    (``was_on``). A NaN reading (sensor dropout) compares False both ways: the zone keeps its
+    state. The rules' thermostats and the setpoint loop share it."""
+    return (temperature > on_above) | (was_on & ~(temperature < off_below))
+
+
 @dataclass(frozen=True)
 class BuildingConfig:
     """Settings shared by every building backend; the defaults are the paper's.
@@ -472,7 +479,7 @@ class BuildingEnv(EnvBase):
         temperature, on = self._physics_temperature(), self._airflow > 0
         temperatures, powers, airflows = [], [], []
         for offset in range(self.step_minutes):
-            on = (temperature > on_above) | (on & ~(temperature < off_below))
+            on = deadband_on(temperature, on, on_above, off_below)
             airflow = on * full
             temperature, power = self._physics_step(on.long() * top, airflow, minute + offset)
             temperatures.append(temperature)

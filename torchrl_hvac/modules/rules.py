@@ -9,6 +9,7 @@ from torch import nn
 
 from torchrl_hvac import keys
 from torchrl_hvac.configs import RuleConfig
+from torchrl_hvac.envs.building import deadband_on
 
 
 class _Deadband(nn.Module):
@@ -19,9 +20,7 @@ class _Deadband(nn.Module):
         self.top_level = top_level
 
     def forward(self, temperature: torch.Tensor, airflow: torch.Tensor) -> torch.Tensor:
-        was_on = airflow > 0
-        # A NaN reading (sensor dropout) compares False both ways: the zone keeps its state.
-        on = (temperature > self.on_above_c) | (was_on & ~(temperature < self.off_below_c))
+        on = deadband_on(temperature, airflow > 0, self.on_above_c, self.off_below_c)
         return on.long() * self.top_level
 
 
