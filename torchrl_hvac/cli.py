@@ -390,8 +390,9 @@ class TrainDQNSettings:
     features: str = _flag(
         DQNConfig,
         "features",
-        "observation: paper, tariff (+ price, day of week, airflow) or trend (+ the last hour's "
-        "estimates and airflows)",
+        "observation: paper, tariff (+ price, day of week, airflow), trend (+ the last hour's "
+        "estimates and airflows) or mass (tariff + each zone's wall temperature, from an RC "
+        "model)",
     )
     airflow_levels: int = _flag(DQNConfig, "airflow_levels", "airflow levels per zone")
     setpoints: str = field(

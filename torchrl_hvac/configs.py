@@ -14,8 +14,9 @@ from pathlib import Path
 
 #: What the DQN observes (:data:`torchrl_hvac.transforms.pipeline.FEATURES`), the paper's
 #: state, the paper's plus what drives the bill (price, day of week, current airflow), or that
-#: plus the last hour's estimates and airflows (what the building's hidden mass did).
-OBSERVATIONS = ("paper", "tariff", "trend")
+#: plus the last hour's estimates and airflows (what the building's hidden mass did), or the
+#: tariff's plus each zone's mass temperature as an RC model estimates it.
+OBSERVATIONS = ("paper", "tariff", "trend", "mass")
 #: What the networks predict relative to, the window's median reading, the paper's T_ofs or
 #: the window's newest row (for a closed-loop history, whose rows are the loop's estimates).
 REFERENCES = ("median", "fixed", "last")

@@ -49,6 +49,8 @@ HISTORY_STATES = ("history", "states")
 PROPOSAL_PREDICTED = ("proposal", "predicted")
 PROPOSAL_USE_PREDICTED = ("proposal", "use_predicted")
 ESTIMATE_TEMPERATURE = ("estimate", "zone_temperature")
+#: Each zone's thermal-mass temperature, estimated from an RC model (``MassEstimate``).
+MASS_ESTIMATE = ("estimate", "mass_temperature")
 
 OBSERVATION = "observation"
 

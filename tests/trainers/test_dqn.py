@@ -203,6 +203,30 @@ def test_a_factored_q_network_on_the_trend_observation_trains_and_reloads(tmp_pa
     assert len(result.metrics["final"]["theta"]) == 4
 
 
+def test_a_dqn_on_the_mass_observation_trains_reloads_and_evaluates_under_faults(tmp_path):
+    """``features="mass"``: the checkpoint rebuilds the mass estimate, which reads the estimate,
+    so the same network runs behind FTF's or the raw sensor under faults."""
+    from torchrl_hvac.envs import Period
+    from torchrl_hvac.evaluation import LearnedParts, evaluate
+    from torchrl_hvac.trainers.dqn import qnet_env_options
+    from torchrl_hvac.transforms import IIDFault
+
+    train_dqn(_config(tmp_path, preset="four_zone", features="mass", factored=True))
+    net, _ = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=4)
+    # each zone reads its estimate, its airflow and its mass
+    assert all(len(zone) == 3 for zone in net.config.zone_columns)
+    assert qnet_env_options(net, "four_zone") == {"features": "mass", "airflow_levels": 2}
+    day = evaluate(
+        "dqn",
+        "four_zone",
+        [IIDFault(0.4)],
+        parts=LearnedParts(qnet=net),
+        period=Period("08-01", 1),
+        progress=False,
+    )
+    assert day["cost"] > 0 and len(day["theta"]) == 4
+
+
 def test_a_setpoint_dqn_trains_reloads_and_evaluates(tmp_path):
     """``setpoints``: the DQN picks each zone's setpoint, the building's loop tracks it; the
     checkpoint records the setpoints, so ``evaluate`` builds the env the network needs."""

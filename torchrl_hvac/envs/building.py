@@ -537,6 +537,15 @@ class BuildingEnv(EnvBase):
         )
         return out
 
+    @property
+    def minute_of_year(self) -> torch.Tensor:
+        """The minute of the year each building's clock is at, ``[*B]`` (int64; a copy).
+
+        After a reset, the first minute of the episode; after a step, the first minute of the
+        next step (the step just simulated ended one minute before it).
+        """
+        return self._view(self._minute.clone())
+
     def _lookup(self, minute: torch.Tensor, offsets: torch.Tensor) -> torch.Tensor:
         """Table rows ``minute + offsets``: ``[N, len(offsets), 5]``."""
         index = (minute[:, None] + offsets).view(-1)

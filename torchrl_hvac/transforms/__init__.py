@@ -24,6 +24,7 @@ from torchrl_hvac.transforms.history import DropMinuteSeries, SensorHistory
 from torchrl_hvac.transforms.pipeline import HVACEnv, make_env
 from torchrl_hvac.transforms.predictor import TemperaturePredictor
 from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
+from torchrl_hvac.transforms.thermal import MassEstimate
 
 __all__ = [
     "AdversarialAttack",
@@ -39,6 +40,7 @@ __all__ = [
     "HoldAttack",
     "IIDFault",
     "JointAction",
+    "MassEstimate",
     "ProposalSelector",
     "RampAttack",
     "ReplayAttack",

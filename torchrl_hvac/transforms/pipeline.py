@@ -9,6 +9,7 @@
       └─ predictor                   ("proposal","predicted")        (when given)
       └─ selector | SensorEstimate   ("estimate","zone_temperature")
       └─ CatFrames                   the last hour's estimates and airflows  (features="trend")
+      └─ MassEstimate                the walls' temperatures, an RC model's  (features="mass")
       └─ CatTensors                  "observation": hour, estimates, T_out, solar, forecasts
                                      (+ price, day of week, airflow: features="tariff")
       └─ ObservationNorm             fixed physical scales (OBSERVATION_SCALES)
@@ -39,6 +40,7 @@ from torchrl.envs import (
 
 from torchrl_hvac import keys
 from torchrl_hvac.envs import BuildingEnv, BuildingSpec, Period, make_building
+from torchrl_hvac.envs.rc import RCBuildingEnv
 from torchrl_hvac.transforms.actions import JointAction
 from torchrl_hvac.transforms.closed_loop import ClosedLoopEstimate
 from torchrl_hvac.transforms.faults import FaultModel, SensorFault
@@ -49,6 +51,7 @@ from torchrl_hvac.transforms.history import (
 )
 from torchrl_hvac.transforms.predictor import TemperaturePredictor
 from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
+from torchrl_hvac.transforms.thermal import MassEstimate
 
 #: The ``(loc, scale)`` of each observation part; the Q-network sees ``(x - loc) / scale``.
 OBSERVATION_SCALES = {
@@ -77,14 +80,19 @@ TREND_SCALES = {
     keys.RECENT_ESTIMATES: OBSERVATION_SCALES[keys.ESTIMATE_TEMPERATURE],
     keys.RECENT_AIRFLOW: TARIFF_SCALES[keys.AIRFLOW],
 }
+#: (loc, scale) of what the ``"mass"`` observation adds: each zone's mass temperature.
+MASS_SCALES = {keys.MASS_ESTIMATE: OBSERVATION_SCALES[keys.ESTIMATE_TEMPERATURE]}
 #: The DQN's observation, by name (:data:`~torchrl_hvac.configs.OBSERVATIONS`): the paper's
 #: state; the paper's plus the price of the next minute, the day of week (the tariff has no
-#: weekend peak) and the airflow held now; or that plus each zone's estimate and airflow over
-#: the last :data:`TREND_STEPS` control steps (stock ``CatFrames``, oldest first).
+#: weekend peak) and the airflow held now; that plus each zone's estimate and airflow over
+#: the last :data:`TREND_STEPS` control steps (stock ``CatFrames``, oldest first); or the
+#: tariff's plus each zone's mass temperature as an RC model estimates it
+#: (:class:`~torchrl_hvac.transforms.MassEstimate`).
 FEATURES = {
     "paper": tuple(OBSERVATION_SCALES),
     "tariff": (*OBSERVATION_SCALES, *TARIFF_SCALES),
     "trend": (*OBSERVATION_SCALES, *TARIFF_SCALES, *TREND_SCALES),
+    "mass": (*OBSERVATION_SCALES, *TARIFF_SCALES, *MASS_SCALES),
 }
 
 
@@ -154,8 +162,12 @@ def make_env(
         history: k, the history window in minutes. Defaults to ``20``.
         features: what ``"observation"`` holds, a name of :data:`FEATURES`: ``"paper"``
             (1 + n + 1 + 1 + 2h entries), ``"tariff"`` (2 + n more: price, day of week and
-            each zone's airflow) or ``"trend"`` (the tariff's and 2 · 4 · n more: each zone's
-            estimate and airflow over the last four control steps). Defaults to ``"paper"``.
+            each zone's airflow), ``"trend"`` (the tariff's and 2 · 4 · n more: each zone's
+            estimate and airflow over the last four control steps) or ``"mass"`` (the
+            tariff's and n more: each zone's mass temperature,
+            :class:`~torchrl_hvac.transforms.MassEstimate`, from the building's RC model or,
+            on another backend, the RC preset of the same name).
+            Defaults to ``"paper"``.
         closed_loop: run the predictor and the selector every minute on a history of their
             own estimates (:class:`~torchrl_hvac.transforms.ClosedLoopEstimate`) instead of
             once per step on the raw readings (the paper's stack); needs both networks.
@@ -230,6 +242,8 @@ def make_env(
                 out_keys=[keys.RECENT_ESTIMATES, keys.RECENT_AIRFLOW],
             )
         )
+    if keys.MASS_ESTIMATE in FEATURES[features]:
+        transforms.append(MassEstimate(_mass_model(preset, base)))
     transforms += [
         CatTensors(list(FEATURES[features]), out_key=keys.OBSERVATION, del_keys=False, sort=False),
         ObservationNorm(loc=loc, scale=scale, in_keys=[keys.OBSERVATION], standard_normal=True),
@@ -238,6 +252,20 @@ def make_env(
         StepCounter(),
     ]
     return HVACEnv(base, Compose(*transforms))
+
+
+def _mass_model(preset, base: BuildingEnv) -> RCBuildingEnv:
+    """The RC model :class:`~torchrl_hvac.transforms.MassEstimate` runs: the building itself
+    on RC, else the RC preset of the same name over the same period and weather."""
+    if isinstance(base, RCBuildingEnv):
+        return base
+    if not isinstance(preset, str):
+        raise ValueError(
+            f"features='mass' estimates the walls with an RC model: a {type(base).__name__} "
+            "given as a spec or an env has none; use a preset name, or append "
+            "MassEstimate(model) with an RC model of your building yourself"
+        )
+    return make_building(preset, "rc", period=base.period, weather=base.weather)
 
 
 def _estimate_transforms(predictor, selector) -> list[Transform]:
@@ -279,6 +307,7 @@ PER_ZONE = {
     keys.AIRFLOW: 1,
     keys.RECENT_ESTIMATES: TREND_STEPS,
     keys.RECENT_AIRFLOW: TREND_STEPS,
+    keys.MASS_ESTIMATE: 1,
 }
 
 
@@ -315,7 +344,7 @@ def zone_columns(env, features: str) -> tuple[tuple[int, ...], ...]:
 
 
 def _observation_scales(base, features: str) -> tuple[torch.Tensor, torch.Tensor]:
-    scales = {**OBSERVATION_SCALES, **TARIFF_SCALES, **TREND_SCALES}
+    scales = {**OBSERVATION_SCALES, **TARIFF_SCALES, **TREND_SCALES, **MASS_SCALES}
     max_airflow = base.airflow_levels_kg_per_s[:, -1].tolist()
     loc, scale = [], []
     for key, zone in _observation_columns(base, features):

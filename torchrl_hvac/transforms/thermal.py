@@ -1,0 +1,150 @@
+"""What the walls hold: an estimate of each zone's thermal-mass temperature for the policy.
+
+A zone's air follows its airflow within minutes; its walls, floor and furniture take a day
+(the single-zone RC preset's slow mode is 26 h). Pre-cooling stores cold in that mass, and
+the zone air a controller reads says little about it an hour after the cooling stops, so a
+policy that sees only the air cannot tell a pre-cooled afternoon from one that is not.
+:class:`MassEstimate` writes ``("estimate","mass_temperature")`` from an RC model's mass
+nodes, driven by what the controller knows: the temperature it reads (the estimate, so it
+runs behind the raw sensor, the Hampel filter or the fault-tolerant pair alike), the
+measured weather and the scheduled gains. It never reads the simulator's state.
+
+The mass nodes of the RC network exchange heat with their zone's air, the outdoor air and
+the gains (:class:`~torchrl_hvac.envs.rc.RCNetwork`); the airflow acts on the air only. With
+the air temperatures as an input, the mass is a linear system of its own, discretised
+exactly per minute with the inputs held; over a control step the air input moves linearly
+from the last reading to the new one. An episode starts with each zone's mass at its
+reading, as the env starts every node of a zone at one temperature.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
+from torchrl.envs import Transform
+
+from torchrl_hvac import keys
+from torchrl_hvac.envs.building import BuildingEnv
+from torchrl_hvac.envs.rc import RCBuildingEnv
+
+
+class MassEstimate(Transform):
+    """Writes ``("estimate","mass_temperature")`` ``[*B, n]``: each zone's mass node, from an
+    RC model driven by the temperature the controller reads (module docstring).
+
+    Append it after the estimate (:func:`~torchrl_hvac.transforms.make_env` does, for
+    ``features="mass"``). Its clock is the building env's
+    :attr:`~torchrl_hvac.envs.BuildingEnv.minute_of_year`, so the weather and gains it uses
+    are those of the minutes just simulated.
+
+    Args:
+        model: the RC building whose mass nodes, weather and gains are used: the env's own
+            building on RC, the RC preset of the same name on EnergyPlus or an FMU (an
+            approximation, as for the MPC).
+
+    Keyword Args:
+        in_key: the air temperature it reads. Defaults to ``("estimate","zone_temperature")``.
+
+    Raises:
+        TypeError: for a model that is not an :class:`~torchrl_hvac.envs.rc.RCBuildingEnv`.
+
+    Examples:
+        >>> from torchrl_hvac.envs import Period
+        >>> from torchrl_hvac.transforms import make_env
+        >>> env = make_env("single_zone", period=Period("08-01", 1), features="mass", seed=0)
+        >>> td = env.rollout(8)
+        >>> td["next", "estimate", "mass_temperature"].shape
+        torch.Size([8, 1])
+    """
+
+    def __init__(self, model: RCBuildingEnv, *, in_key=keys.ESTIMATE_TEMPERATURE):
+        if not isinstance(model, RCBuildingEnv):
+            raise TypeError(
+                f"MassEstimate needs an RC model's mass nodes: got a {type(model).__name__}, "
+                "expected an RCBuildingEnv (make_building(..., backend='rc'))"
+            )
+        super().__init__(in_keys=[in_key], out_keys=[keys.MASS_ESTIMATE])
+        network = model.network
+        n = model.n_zones
+        k, b = network.heat_flow_matrices(torch.zeros(n, dtype=torch.float64))
+        inverse_c = 1.0 / network.capacitances()
+        a, b = inverse_c[:, None] * k, inverse_c[:, None] * b
+        # dm/dt = A_mm m + [A_ma  B_m] [air; w]: one minute, inputs held (exact).
+        p = b.shape[1]
+        augmented = torch.zeros(n + n + p, n + n + p, dtype=torch.float64)
+        augmented[:n, :n] = a[n:, n:]
+        augmented[:n, n : 2 * n] = a[n:, :n]
+        augmented[:n, 2 * n :] = b[n:]
+        exp = torch.linalg.matrix_exp(augmented * network.step_s)
+        self.n = n
+        self.register_buffer("_phi", exp[:n, :n].T.contiguous())  # row-vector form
+        self.register_buffer("_gamma_air", exp[:n, n : 2 * n].T.contiguous())
+        self.register_buffer("_gamma_w", exp[:n, 2 * n :].T.contiguous())
+        table = network.input_table(
+            model.weather, model.period, model.config.supply_air_temperature_c
+        )
+        self.register_buffer("_inputs", table.double())
+        self._mass: torch.Tensor | None = None  # [N, n] at the last call
+        self._air: torch.Tensor | None = None  # [N, n] the reading at the last call
+
+    def _building(self) -> BuildingEnv:
+        parent = self.parent
+        base = getattr(parent, "base_env", None)
+        if not isinstance(base, BuildingEnv):
+            raise RuntimeError(
+                "MassEstimate keeps its clock from the building env: append it to a "
+                f"TransformedEnv over a BuildingEnv, got {type(base).__name__}"
+            )
+        return base
+
+    def _reading(self, tensordict: TensorDictBase) -> torch.Tensor:
+        reading = keys.require(tensordict, self.in_keys[0], type(self).__name__)
+        return reading.reshape(-1, self.n).double()
+
+    def _write(self, tensordict: TensorDictBase, shape) -> TensorDictBase:
+        mass = self._mass.to(torch.float32).reshape(*shape, self.n)
+        tensordict.set(keys.MASS_ESTIMATE, mass)
+        return tensordict
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        reading = self._reading(tensordict_reset)
+        shape = tensordict_reset.get(self.in_keys[0]).shape[:-1]
+        start = torch.nan_to_num(reading, nan=22.0)
+        mask = None if tensordict is None else tensordict.get(keys.RESET, None)
+        if mask is None or self._mass is None or self._mass.shape != start.shape:
+            self._mass, self._air = start.clone(), start.clone()
+        else:
+            fresh = mask.reshape(-1, 1)
+            self._mass = torch.where(fresh, start, self._mass)
+            self._air = torch.where(fresh, start, self._air)
+        return self._write(tensordict_reset, shape)
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        if self._mass is None:
+            raise RuntimeError("MassEstimate stepped before a reset: reset the env first")
+        reading = self._reading(next_tensordict)
+        shape = next_tensordict.get(self.in_keys[0]).shape[:-1]
+        new = torch.where(torch.isfinite(reading), reading, self._air)  # a dropout: hold
+        building = self._building()
+        end = building.minute_of_year.reshape(-1)
+        t = int(building.step_minutes)
+        minutes = end[:, None] - t + torch.arange(t)  # [N, T] the minutes just simulated
+        w = self._inputs.index_select(0, minutes.reshape(-1) % self._inputs.shape[0])
+        w = w.view(*minutes.shape, -1)
+        mass, old = self._mass, self._air
+        for j in range(t):
+            air = old + (new - old) * ((j + 0.5) / t)  # the air input, mid-minute
+            mass = mass @ self._phi + air @ self._gamma_air + w[:, j] @ self._gamma_w
+        self._mass, self._air = mass, new
+        return self._write(next_tensordict, shape)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        raise RuntimeError("MassEstimate is stateful: append it to an env, it has no offline use")
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        n = observation_spec[self.in_keys[0]].shape[-1]
+        observation_spec[keys.MASS_ESTIMATE] = Unbounded(shape=(*observation_spec.shape, n))
+        return observation_spec
