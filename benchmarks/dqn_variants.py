@@ -64,7 +64,8 @@ def main() -> None:
     for i, text in enumerate(args.settings):
         changes = overrides(text, recipe)
         out = Path(args.out) / str(i)
-        config = DQNConfig(preset=args.preset, **{**recipe, **changes}, log_dir=out, progress=False)
+        config = DQNConfig(preset=args.preset, **{**recipe, **changes}, log_dir=out)
+        print(f"setting {i + 1} of {len(args.settings)}: {text}", flush=True)
         started = time.perf_counter()
         july = train_dqn(config).metrics["final"]
         minutes = (time.perf_counter() - started) / 60

@@ -419,6 +419,9 @@ class TrainDQNSettings:
         "days of the MPC's transitions (from June 1) put in the replay buffer before training",
     )
     demo_envs: int = _flag(DQNConfig, "demo_envs", "buildings the demonstrations run on")
+    demo_epsilon: float = _flag(
+        DQNConfig, "demo_epsilon", "fraction of the demonstrations' steps acted at random"
+    )
     frames_per_batch: int = _flag(
         DQNConfig, "frames_per_batch", "control steps per collection, a multiple of --num-envs"
     )

@@ -429,6 +429,10 @@ class DQNConfig:
             frames then replace them in turn (first in, first out). ``0``: none. Defaults to
             ``0``.
         demo_envs: buildings the demonstrations run on at once. Defaults to ``8``.
+        demo_epsilon: the fraction of the demonstrations' steps whose action is drawn
+            uniformly at random instead of the MPC's (TorchRL's ``EGreedyModule`` after the
+            MPC), so the buffer also holds the actions the MPC would not take. Defaults to
+            ``0.0``.
         cost_weight: α, or ``None`` for the building's. Defaults to ``None``.
         violation_weight: β, or ``None`` for the building's. Defaults to ``None``.
         eval_interval: frames between greedy evaluations; ``0`` never. Defaults to ``10_000``.
@@ -489,6 +493,7 @@ class DQNConfig:
     prioritized: bool = False
     demo_days: int = 0
     demo_envs: int = 8
+    demo_epsilon: float = 0.0
     cost_weight: float | None = None
     violation_weight: float | None = None
     eval_interval: int = 10_000
@@ -535,6 +540,8 @@ class DQNConfig:
                 f"demo_days must be in [0, {DEMO_DAYS_MAX}] (June to September), got "
                 f"{self.demo_days}"
             )
+        if not 0.0 <= self.demo_epsilon <= 1.0:
+            raise ValueError(f"demo_epsilon must be in [0, 1], got {self.demo_epsilon}")
         if not 0.0 < self.gamma <= 1.0 or not self.lr > 0:
             raise ValueError(f"gamma must be in (0, 1] and lr > 0, got {self.gamma}, {self.lr}")
         if not 0.0 <= self.eps_end <= self.eps_init <= 1.0:

@@ -151,6 +151,27 @@ def test_mpc_demonstrations_come_first_in_the_replay_buffer(tmp_path):
     assert len(trainer.replay_buffer) == 192 + 320
 
 
+def test_demonstrations_can_act_at_random_some_of_the_time(tmp_path):
+    """``demo_epsilon``: that fraction of the demonstrations' steps takes a uniform action, so
+    at 1.0 the three levels come up about equally often, where the MPC alone rarely takes one."""
+    counts = {}
+    for epsilon in (0.0, 1.0):
+        config = _config(
+            tmp_path,
+            logger="none",
+            demo_days=1,
+            demo_envs=2,
+            airflow_levels=3,
+            demo_epsilon=epsilon,
+        )
+        actions = make_dqn_trainer(config).replay_buffer[:]["action"].flatten()
+        counts[epsilon] = torch.bincount(actions, minlength=3)
+    assert counts[1.0].sum() == 192 and (counts[1.0] > 40).all()
+    assert counts[0.0].min() < 30
+    with pytest.raises(ValueError, match=r"demo_epsilon must be in \[0, 1\], got 1.5"):
+        DQNConfig(demo_epsilon=1.5)
+
+
 def test_demonstrations_need_an_rc_preset_for_the_mpc(tmp_path):
     from torchrl_hvac.envs import BuildingSpec
     from torchrl_hvac.trainers.dqn import add_demonstrations, make_replay_buffer

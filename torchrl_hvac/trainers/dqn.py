@@ -194,7 +194,8 @@ def add_demonstrations(config: DQNConfig, buffer: ReplayBuffer) -> int:
 
     The MPC (:class:`~torchrl_hvac.control.MPCController`, perfect forecast) drives
     ``config.demo_envs`` buildings of the training env (its observation, airflow levels,
-    reward weights and offset) from June 1; a stock ``Collector`` steps them a day per batch,
+    reward weights and offset) from June 1, with ``config.demo_epsilon`` of its steps acted at
+    random (``EGreedyModule``); a stock ``Collector`` steps them a day per batch,
     with the training collector's ``MultiStep``, and TorchRL's ``ReplayBufferTrainer.extend``
     adds each batch as the trainer adds its own.
     """
@@ -210,6 +211,10 @@ def add_demonstrations(config: DQNConfig, buffer: ReplayBuffer) -> int:
     period = Period(start=DEMO_START, days=int(config.demo_days))
     env = _reward_env(config, config.demo_envs, period, config.seed + 20_000)
     policy = mpc_for(env, config.preset, period, airflow_levels=int(config.airflow_levels))
+    if config.demo_epsilon > 0:
+        epsilon = float(config.demo_epsilon)
+        explore = EGreedyModule(env.full_action_spec, eps_init=epsilon, eps_end=epsilon)
+        policy = TensorDictSequential(policy, explore)
     day = 24 * 60 // env.base_env.step_minutes * config.demo_envs
     collector = Collector(
         env,
