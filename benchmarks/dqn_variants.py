@@ -67,7 +67,8 @@ def main() -> None:
         config = DQNConfig(preset=args.preset, **{**recipe, **changes}, log_dir=out)
         print(f"setting {i + 1} of {len(args.settings)}: {text}", flush=True)
         started = time.perf_counter()
-        july = train_dqn(config).metrics["final"]
+        metrics = train_dqn(config).metrics
+        july = metrics["picked"] or metrics["final"]  # the return that kept the network
         minutes = (time.perf_counter() - started) / 60
         parts = LearnedParts(qnet=out / "qnet.pt")
         august = evaluate("dqn", args.preset, parts=parts, progress=False)

@@ -47,6 +47,10 @@ def test_train_dqn_evaluates_logs_and_checkpoints(tmp_path, capsys):
     assert len(lines) == 3 and lines[0].startswith("train-dqn: frame 128 of 320 (40 %), ")
     assert "min left; validation return -" in lines[0] and "(frame 128)" in lines[0]
     assert len(result.metrics["final"]["theta"]) == 1
+    # the evaluation that kept the network is the best of the three
+    best = max(result.metrics["eval"], key=lambda e: e["return"])
+    assert result.metrics["picked"] == best
+    assert result.metrics["final"]["frames"] == best["frames"]
     net, meta = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=1)
     assert isinstance(net, QNet) and meta["eval"]["frames"] in (128, 256, 320)
     assert meta["preset"] == "single_zone"

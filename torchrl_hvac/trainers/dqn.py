@@ -451,8 +451,10 @@ def train_dqn(config: DQNConfig | None = None) -> DQNResult:
 
     Returns:
         A :class:`DQNResult`, the greedy actor (the best by validation return with
-        ``keep_best``) and its metrics, ``eval`` (the periodic evaluations), ``final`` (the
-        kept network's), ``wall_time_s`` and ``frames``.
+        ``keep_best``) and its metrics, ``eval`` (the periodic evaluations), ``picked`` (the
+        evaluation that kept it, or ``None``), ``final`` (the kept network's, rerun on the
+        validation week from a fresh start state, so its return differs from the picking one a
+        little), ``wall_time_s`` and ``frames``.
     """
     config = config if config is not None else DQNConfig()
     started = time.perf_counter()
@@ -471,6 +473,7 @@ def train_dqn(config: DQNConfig | None = None) -> DQNResult:
     evaluation.save(final)
     metrics = {
         "eval": evaluation.history,
+        "picked": evaluation.best if config.keep_best else None,
         "final": final,
         "frames": trainer.collected_frames,
         "wall_time_s": time.perf_counter() - started,
