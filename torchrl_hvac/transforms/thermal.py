@@ -84,7 +84,7 @@ class MassEstimate(Transform):
         table = network.input_table(
             model.weather, model.period, model.config.supply_air_temperature_c
         )
-        self.register_buffer("_inputs", table.double())
+        self.register_buffer("_inputs", table)  # float32, as the env stores it
         self._mass: torch.Tensor | None = None  # [N, n] at the last call
         self._air: torch.Tensor | None = None  # [N, n] the reading at the last call
 
@@ -133,7 +133,7 @@ class MassEstimate(Transform):
         t = int(building.step_minutes)
         minutes = end[:, None] - t + torch.arange(t)  # [N, T] the minutes just simulated
         w = self._inputs.index_select(0, minutes.reshape(-1) % self._inputs.shape[0])
-        w = w.view(*minutes.shape, -1)
+        w = w.view(*minutes.shape, -1).double()
         mass, old = self._mass, self._air
         for j in range(t):
             air = old + (new - old) * ((j + 0.5) / t)  # the air input, mid-minute
