@@ -94,6 +94,16 @@ def test_minute_series_follow_the_clock_inside_a_step():
     )
 
 
+def test_minute_of_year_is_the_clock_in_the_batch_shape():
+    """2021-08-02 is day 213 of the year (0-based); each step moves it 15 minutes."""
+    env = make_building("single_zone", period=Period(start="08-02", days=1), batch_size=(2, 3))
+    env.reset()
+    start = 213 * 1440
+    assert env.minute_of_year.shape == (2, 3) and (env.minute_of_year == start).all()
+    env.rand_step()
+    assert (env.minute_of_year == start + 15).all()
+
+
 @pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
 def test_a_block_step_is_its_minutes(preset):
     """T = 15 under held actions equals T = 1 with each action repeated 15 times."""
