@@ -69,7 +69,7 @@ class RCModel:
         )
         #: electric W per W of heat removed (chiller plus the relaxed fan)
         self.per_watt = 1.0 / parameters.cooling_cop + fan
-        self._inputs = env._inputs
+        self._inputs = env.inputs
         self._price = env._table[:, 2]
 
     def inputs(self, start: int, minutes: int) -> np.ndarray:

@@ -536,6 +536,13 @@ class RCBuildingEnv(BuildingEnv):
         return self._x
 
     @property
+    def inputs(self) -> torch.Tensor:
+        """The network inputs ``w`` of every minute of the year, ``[525600, p]``: the table
+        the env steps with (:meth:`~torchrl_hvac.envs.rc.RCNetwork.input_table`; the env's
+        own, not a copy)."""
+        return self._inputs
+
+    @property
     def cooling_w(self) -> torch.Tensor:
         """Mean cooling power per zone over the last step ``[N, n]``, in W."""
         return self._cooling_w

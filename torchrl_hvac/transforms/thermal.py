@@ -81,10 +81,9 @@ class MassEstimate(Transform):
         self.register_buffer("_phi", exp[:n, :n].T.contiguous())  # row-vector form
         self.register_buffer("_gamma_air", exp[:n, n : 2 * n].T.contiguous())
         self.register_buffer("_gamma_w", exp[:n, 2 * n :].T.contiguous())
-        table = network.input_table(
-            model.weather, model.period, model.config.supply_air_temperature_c
-        )
-        self.register_buffer("_inputs", table)  # float32, as the env stores it
+        self._inputs = model.inputs  # the model's own table, shared
+        #: where the walls start when the first reading is missing: the band's middle
+        self._unknown_c = 0.5 * (model.config.comfort_low_c + model.config.comfort_high_c)
         self._mass: torch.Tensor | None = None  # [N, n] at the last call
         self._air: torch.Tensor | None = None  # [N, n] the reading at the last call
 
@@ -112,7 +111,7 @@ class MassEstimate(Transform):
     ) -> TensorDictBase:
         reading = self._reading(tensordict_reset)
         shape = tensordict_reset.get(self.in_keys[0]).shape[:-1]
-        start = torch.nan_to_num(reading, nan=22.0)
+        start = torch.nan_to_num(reading, nan=self._unknown_c)
         mask = None if tensordict is None else tensordict.get(keys.RESET, None)
         if mask is None or self._mass is None or self._mass.shape != start.shape:
             self._mass, self._air = start.clone(), start.clone()
