@@ -422,6 +422,12 @@ class TrainDQNSettings:
     demo_epsilon: float = _flag(
         DQNConfig, "demo_epsilon", "fraction of the demonstrations' steps acted at random"
     )
+    value_shaping: bool = _flag(
+        DQNConfig,
+        "value_shaping",
+        "add the bound's shadow prices of the air and walls as a potential to the training "
+        "reward (needs --features mass)",
+    )
     frames_per_batch: int = _flag(
         DQNConfig, "frames_per_batch", "control steps per collection, a multiple of --num-envs"
     )

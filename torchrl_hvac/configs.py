@@ -433,6 +433,14 @@ class DQNConfig:
             uniformly at random instead of the MPC's (TorchRL's ``EGreedyModule`` after the
             MPC), so the buffer also holds the actions the MPC would not take. Defaults to
             ``0.0``.
+        value_shaping: add a potential-based shaping term to the training reward
+            (:class:`~torchrl_hvac.transforms.ValueShaping`): the perfect-foresight bound's
+            shadow prices of each zone's air and walls over July, by time of week, on the RC
+            preset of the same name (:func:`~torchrl_hvac.control.state_values`).
+            It leaves the optimal policy unchanged and pays for cold when it is stored; the
+            validation week and every evaluation score the unshaped reward. Needs
+            ``features="mass"`` (the potential is a function of the walls' temperature) and a
+            preset. Defaults to ``False``.
         cost_weight: α, or ``None`` for the building's. Defaults to ``None``.
         violation_weight: β, or ``None`` for the building's. Defaults to ``None``.
         eval_interval: frames between greedy evaluations; ``0`` never. Defaults to ``10_000``.
@@ -494,6 +502,7 @@ class DQNConfig:
     demo_days: int = 0
     demo_envs: int = 8
     demo_epsilon: float = 0.0
+    value_shaping: bool = False
     cost_weight: float | None = None
     violation_weight: float | None = None
     eval_interval: int = 10_000
@@ -540,6 +549,15 @@ class DQNConfig:
                 f"demo_days must be in [0, {DEMO_DAYS_MAX}] (June to September), got "
                 f"{self.demo_days}"
             )
+        if self.value_shaping:
+            from torchrl_hvac.envs.spec import PRESETS, building_name
+
+            if self.features != "mass" or self.preset not in PRESETS:
+                raise ValueError(
+                    "value_shaping needs features='mass' (its potential reads the walls' "
+                    f"temperature) and an RC preset for the bound {list(PRESETS)}, got "
+                    f"features={self.features!r} and preset {building_name(self.preset)!r}"
+                )
         if not 0.0 <= self.demo_epsilon <= 1.0:
             raise ValueError(f"demo_epsilon must be in [0, 1], got {self.demo_epsilon}")
         if not 0.0 < self.gamma <= 1.0 or not self.lr > 0:

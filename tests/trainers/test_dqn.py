@@ -211,6 +211,31 @@ def test_reward_offset_shifts_the_training_rewards_only(tmp_path):
     assert torch.allclose(rewards[1] - rewards[0], torch.full_like(rewards[0], 1e-3))
 
 
+def test_value_shaping_shapes_the_training_reward_and_not_the_validation(tmp_path):
+    """``value_shaping``: the training env ends in ValueShaping (on July's shadow prices)
+    before the offset, its rewards differ from the plain env's on the same
+    seed and actions, and the validation week scores the plain reward."""
+    from torchrl.envs import RewardScaling
+
+    from torchrl_hvac.trainers.dqn import training_env
+    from torchrl_hvac.transforms import ValueShaping
+
+    config = _config(tmp_path, features="mass", value_shaping=True, reward_offset=1e-3)
+    shaped = training_env(config, 0, 2)
+    kinds = [type(t) for t in shaped.transform]
+    assert kinds[-2:] == [ValueShaping, RewardScaling]
+    plain = training_env(_config(tmp_path, features="mass", reward_offset=1e-3), 0, 2)
+    actions = plain.full_action_spec.zero()
+    rewards = [
+        env.rollout(8, lambda td: td.update(actions.clone()))["next", "reward"]
+        for env in (plain, shaped)
+    ]
+    assert not torch.allclose(rewards[0], rewards[1])
+    trainer = make_dqn_trainer(config)
+    assert not any(isinstance(t, ValueShaping) for t in trainer.evaluation.env.transform)
+    trainer.train()
+
+
 def test_a_factored_q_network_on_the_trend_observation_trains_and_reloads(tmp_path):
     """``factored=True`` with ``features="trend"``: the stock trainer trains the zone-shared
     network on the joint action, and the checkpoint rebuilds the env it needs."""

@@ -1,12 +1,17 @@
-"""MassEstimate: the walls' temperature from an RC model, driven by what the controller reads."""
+"""MassEstimate: the walls' temperature from an RC model, driven by what the controller reads;
+ValueShaping: the bound's shadow prices of that state as a potential on the reward."""
+
+import dataclasses
 
 import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
 from torchrl_hvac import keys
+from torchrl_hvac.configs import DQNConfig
+from torchrl_hvac.control import state_values
 from torchrl_hvac.envs import Period, make_building
-from torchrl_hvac.transforms import MassEstimate, make_env
+from torchrl_hvac.transforms import MassEstimate, ValueShaping, make_env
 from torchrl_hvac.transforms.pipeline import zone_columns
 
 TWO_DAYS = Period("08-03", 2)
@@ -86,3 +91,48 @@ def test_bad_uses_are_named():
         MassEstimate(model)(make_env("single_zone").reset())
     with pytest.raises(ValueError, match="features must be one of"):
         make_env("single_zone", features="walls")
+
+
+@pytest.fixture(scope="module")
+def two_week_values():
+    env = make_building("single_zone", period=Period("07-05", 14), seed=0)
+    env.reset()
+    return state_values(env)
+
+
+def test_the_shaping_adds_gamma_phi_next_minus_phi_across_a_reset(two_week_values):
+    """Two envs on the same seed and actions: the shaped reward is the raw one plus
+    γ Φ(s') − Φ(s), Φ from the raw rollout's own estimates at the building's clock, over two
+    one-day episodes (the second starts from a reset)."""
+    shaping = dict(cost_weight=3e-3, gamma=0.99, reference_c=23.8)
+    potential = ValueShaping(two_week_values, **shaping).potential
+    envs = [make_env("single_zone", period=Period("08-02", 1), features="mass", seed=3)]
+    envs.append(make_env("single_zone", period=Period("08-02", 1), features="mass", seed=3))
+    envs[1].append_transform(ValueShaping(two_week_values, **shaping))
+    tds = [env.reset() for env in envs]
+    for step in range(120):
+        expected = None
+        for i, env in enumerate(envs):
+            tds[i]["action"] = torch.tensor(int(step % 5 == 4) * 4)  # full airflow 1 in 5
+            before = potential(tds[i], env.base_env.minute_of_year) if i == 0 else None
+            tds[i] = env.step(tds[i])
+            if i == 0:
+                after = potential(tds[i]["next"], env.base_env.minute_of_year)
+                expected = tds[i]["next", "reward"].double() + 0.99 * after - before
+        shaped = tds[1]["next", "reward"].double()
+        assert shaped.item() == pytest.approx(expected.item(), abs=1e-7)
+        for i, env in enumerate(envs):
+            tds[i] = env.step_mdp(tds[i])
+            if tds[i]["done"].all():
+                tds[i] = env.reset()
+    assert step > 96  # the second episode ran
+
+
+def test_the_shaping_checks_its_table_and_discount(two_week_values):
+    with pytest.raises(ValueError, match=r"\[7, 96, 2 \* zones\]"):
+        bad = dataclasses.replace(two_week_values, table=two_week_values.table[:, :48])
+        ValueShaping(bad, cost_weight=1e-3, gamma=0.99)
+    with pytest.raises(ValueError, match="gamma must be in"):
+        ValueShaping(two_week_values, cost_weight=1e-3, gamma=1.5)
+    with pytest.raises(ValueError, match="value_shaping needs features='mass'"):
+        DQNConfig(preset="single_zone", features="tariff", value_shaping=True)

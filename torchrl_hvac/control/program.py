@@ -221,7 +221,8 @@ class CoolingProgram:
             bounds=self.bounds,
             method="highs-ipm" if self.blocks > 200 else "highs",
         )
-        return LPResult(result.status, result.x, result.fun, result.message), c
+        duals = result.eqlin.marginals if result.status == 0 else None
+        return LPResult(result.status, result.x, result.fun, result.message, duals), c
 
     def _right_hand_side(self, x0, w, price):
         """``(cost, b_ub, b_eq, c)`` of the program from ``x0``, ``w`` and ``price``."""
@@ -269,12 +270,16 @@ class LPResult:
         x: the solution (``None`` unless optimal).
         fun: the optimal cost, $ (``None`` unless optimal).
         message: the solver's word on it.
+        duals: the optimal cost's derivative with respect to each equality row's right-hand
+            side (the dynamics rows' shadow prices, $/K; :mod:`~torchrl_hvac.control.values`),
+            from a solve from scratch; ``None`` otherwise.
     """
 
     status: int
     x: np.ndarray | None
     fun: float | None
     message: str
+    duals: np.ndarray | None = None
 
 
 class WarmSolver:

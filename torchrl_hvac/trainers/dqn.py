@@ -15,6 +15,7 @@ One frame is one control step (15 simulated minutes): one step of the block-step
 from __future__ import annotations
 
 import dataclasses
+import functools
 import sys
 import time
 import warnings
@@ -45,6 +46,7 @@ from torchrl_hvac.envs.spec import PRESETS, building_name, building_zones
 from torchrl_hvac.modules.checkpoint import load_checkpoint, save_checkpoint
 from torchrl_hvac.modules.networks import QNet, QNetConfig, seeded
 from torchrl_hvac.transforms.pipeline import make_env, zone_columns
+from torchrl_hvac.transforms.thermal import ValueShaping
 
 
 def make_actor(
@@ -267,9 +269,44 @@ def _reward_env(config: DQNConfig, num_envs: int, period, seed: int):
         seed=seed,
         **config.env_options(),
     )
+    if config.value_shaping:
+        building = env.base_env.config
+        env.append_transform(
+            ValueShaping(
+                shadow_prices(config.preset),
+                cost_weight=building.cost_weight,
+                gamma=config.gamma,
+                reference_c=building.comfort_high_c,
+            )
+        )
     if config.reward_offset:
         env.append_transform(RewardScaling(loc=config.reward_offset, scale=1.0))
     return env
+
+
+#: The month the shadow prices are solved over: July, inside the training months. Its
+#: time-of-week table is within 0.017 $/K (one zone) and 0.005 $/K (four zones) of the one
+#: solved over all of June–September, in 4 s and 1 min instead of 12 s and 17 min.
+SHADOW_PRICE_PERIOD = Period(start="07-01", days=31)
+
+
+@functools.cache
+def shadow_prices(preset: str):
+    """The bound's shadow prices (:func:`~torchrl_hvac.control.state_values`) of the RC
+    preset over :data:`SHADOW_PRICE_PERIOD`, for :class:`ValueShaping`; solved once per
+    process."""
+    from torchrl_hvac.control.values import state_values
+    from torchrl_hvac.envs import make_building
+
+    _io.stage(
+        True,
+        f"solving {preset}'s bound over July for the reward shaping's shadow prices (one "
+        "zone about 4 s, four zones about a minute)",
+        prefix="train-dqn",
+    )
+    env = make_building(preset, "rc", period=SHADOW_PRICE_PERIOD)
+    env.reset()
+    return state_values(env)
 
 
 def _n_step(config: DQNConfig) -> MultiStep | None:

@@ -24,7 +24,7 @@ from torchrl_hvac.transforms.history import DropMinuteSeries, SensorHistory
 from torchrl_hvac.transforms.pipeline import HVACEnv, make_env
 from torchrl_hvac.transforms.predictor import TemperaturePredictor
 from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
-from torchrl_hvac.transforms.thermal import MassEstimate
+from torchrl_hvac.transforms.thermal import MassEstimate, ValueShaping
 
 __all__ = [
     "AdversarialAttack",
@@ -50,5 +50,6 @@ __all__ = [
     "SpoofFault",
     "StuckFault",
     "TemperaturePredictor",
+    "ValueShaping",
     "make_env",
 ]

@@ -15,10 +15,14 @@ the air temperatures as an input, the mass is a linear system of its own, discre
 exactly per minute with the inputs held; over a control step the air input moves linearly
 from the last reading to the new one. An episode starts with each zone's mass at its
 reading, as the env starts every node of a zone at one temperature.
+
+:class:`ValueShaping` uses that state for training: the bound's shadow prices of the air and
+the walls make a potential, so the reward pays for cold when it is stored.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
@@ -27,6 +31,17 @@ from torchrl.envs import Transform
 from torchrl_hvac import keys
 from torchrl_hvac.envs.building import BuildingEnv
 from torchrl_hvac.envs.rc import RCBuildingEnv
+
+
+def _building(transform: Transform) -> BuildingEnv:
+    """The building env under ``transform``, whose clock it keeps."""
+    base = getattr(transform.parent, "base_env", None)
+    if not isinstance(base, BuildingEnv):
+        raise RuntimeError(
+            f"{type(transform).__name__} keeps its clock from the building env: append it to "
+            f"a TransformedEnv over a BuildingEnv, got {type(base).__name__}"
+        )
+    return base
 
 
 class MassEstimate(Transform):
@@ -87,16 +102,6 @@ class MassEstimate(Transform):
         self._mass: torch.Tensor | None = None  # [N, n] at the last call
         self._air: torch.Tensor | None = None  # [N, n] the reading at the last call
 
-    def _building(self) -> BuildingEnv:
-        parent = self.parent
-        base = getattr(parent, "base_env", None)
-        if not isinstance(base, BuildingEnv):
-            raise RuntimeError(
-                "MassEstimate keeps its clock from the building env: append it to a "
-                f"TransformedEnv over a BuildingEnv, got {type(base).__name__}"
-            )
-        return base
-
     def _reading(self, tensordict: TensorDictBase) -> torch.Tensor:
         reading = keys.require(tensordict, self.in_keys[0], type(self).__name__)
         return reading.reshape(-1, self.n).double()
@@ -127,7 +132,7 @@ class MassEstimate(Transform):
         reading = self._reading(next_tensordict)
         shape = next_tensordict.get(self.in_keys[0]).shape[:-1]
         new = torch.where(torch.isfinite(reading), reading, self._air)  # a dropout: hold
-        building = self._building()
+        building = _building(self)
         end = building.minute_of_year.reshape(-1)
         t = int(building.step_minutes)
         minutes = end[:, None] - t + torch.arange(t)  # [N, T] the minutes just simulated
@@ -147,3 +152,88 @@ class MassEstimate(Transform):
         n = observation_spec[self.in_keys[0]].shape[-1]
         observation_spec[keys.MASS_ESTIMATE] = Unbounded(shape=(*observation_spec.shape, n))
         return observation_spec
+
+
+class ValueShaping(Transform):
+    """Adds a potential-based shaping term to the reward (Ng, Harada and Russell, 1999):
+    ``r + γ Φ(s') − Φ(s)`` with ``Φ(s) = −α Σⱼ ν(t)ⱼ (xⱼ − T_ref)``, the bound's shadow prices
+    ``ν`` (:func:`~torchrl_hvac.control.values.state_values`, $/K by time of week) on the
+    state the controller reads: each zone's estimate and its mass temperature.
+
+    ``Φ`` is a linear estimate of the cost-to-go in the reward's units, so cold stored in the
+    walls earns its worth when it is stored, not hours later at the afternoon peak when the
+    cooling it saves is not spent. A term of this form leaves the optimal policy of the
+    discounted problem unchanged, whatever ``ν`` is (its sum along a trajectory telescopes to
+    ``γᵀ Φ(s_T) − Φ(s_0)``); it changes only how fast Q-learning sees the payoff. It is a
+    training signal: evaluate on the unshaped reward.
+
+    Append it after :class:`MassEstimate`, before any reward offset.
+
+    Args:
+        values: the shadow prices, on the building's control step.
+
+    Keyword Args:
+        cost_weight: α, the reward's weight on cost ($ to reward units).
+        gamma: γ, the discount of the loss that learns on these rewards.
+        reference_c: ``T_ref``; any constant leaves the optimum unchanged, and one near the
+            temperatures the zones keep makes the term small. Defaults to ``23.8``, the top
+            of the comfort band.
+
+    Raises:
+        ValueError: for a table that is not ``[7, steps per day, 2 · zones]``, or a ``gamma``
+            outside ``(0, 1]``.
+    """
+
+    def __init__(self, values, *, cost_weight: float, gamma: float, reference_c: float = 23.8):
+        table = torch.as_tensor(values.table, dtype=torch.float64)
+        steps = 24 * 60 // int(values.step_minutes)
+        if table.dim() != 3 or table.shape[:2] != (7, steps) or table.shape[2] % 2:
+            raise ValueError(
+                f"the shadow prices must be [7, {steps}, 2 * zones], got {tuple(table.shape)}"
+            )
+        if not 0.0 < gamma <= 1.0:
+            raise ValueError(f"gamma must be in (0, 1], got {gamma}")
+        super().__init__(
+            in_keys=[keys.ESTIMATE_TEMPERATURE, keys.MASS_ESTIMATE], out_keys=[keys.REWARD]
+        )
+        self.n, self.step_minutes = table.shape[2] // 2, int(values.step_minutes)
+        self.cost_weight, self.gamma, self.reference = cost_weight, gamma, reference_c
+        # every control step of the year -> its row of the flattened table
+        dow, step = values.index(np.arange(0, 365 * 24 * 60, self.step_minutes))
+        self.register_buffer("_row", torch.as_tensor(dow * steps + step))
+        self.register_buffer("_table", table.reshape(7 * steps, -1))
+        self._potential: torch.Tensor | None = None  # [N] Φ at the last call
+
+    def potential(self, tensordict: TensorDictBase, minute_of_year: torch.Tensor) -> torch.Tensor:
+        """``Φ`` ``[N]`` of the state in ``tensordict`` at those minutes (flat over the batch)."""
+        owner = type(self).__name__
+        air = keys.require(tensordict, keys.ESTIMATE_TEMPERATURE, owner).reshape(-1, self.n)
+        mass = keys.require(tensordict, keys.MASS_ESTIMATE, owner).reshape(-1, self.n)
+        x = torch.cat([air, mass], -1).double() - self.reference
+        step = (minute_of_year.reshape(-1) // self.step_minutes) % self._row.shape[0]
+        nu = self._table.index_select(0, self._row.index_select(0, step))
+        return -self.cost_weight * (nu * x).sum(-1)
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        now = self.potential(tensordict_reset, _building(self).minute_of_year)
+        mask = None if tensordict is None else tensordict.get(keys.RESET, None)
+        if mask is None or self._potential is None or self._potential.shape != now.shape:
+            self._potential = now
+        else:
+            self._potential = torch.where(mask.reshape(-1), now, self._potential)
+        return tensordict_reset
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        if self._potential is None:
+            raise RuntimeError("ValueShaping stepped before a reset: reset the env first")
+        after = self.potential(next_tensordict, _building(self).minute_of_year)
+        reward = next_tensordict.get(keys.REWARD)
+        shaping = (self.gamma * after - self._potential).to(reward.dtype)
+        next_tensordict.set(keys.REWARD, reward + shaping.reshape(reward.shape))
+        self._potential = after
+        return next_tensordict
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        raise RuntimeError("ValueShaping is stateful: append it to an env, it has no offline use")
