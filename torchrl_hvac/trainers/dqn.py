@@ -273,7 +273,7 @@ def _reward_env(config: DQNConfig, num_envs: int, period, seed: int):
         building = env.base_env.config
         env.append_transform(
             ValueShaping(
-                shadow_prices(config.preset),
+                shadow_prices(config.preset, config.progress),
                 cost_weight=building.cost_weight,
                 gamma=config.gamma,
                 reference_c=building.comfort_high_c,
@@ -291,15 +291,15 @@ SHADOW_PRICE_PERIOD = Period(start="07-01", days=31)
 
 
 @functools.cache
-def shadow_prices(preset: str):
+def shadow_prices(preset: str, progress: bool = True):
     """The bound's shadow prices (:func:`~torchrl_hvac.control.state_values`) of the RC
     preset over :data:`SHADOW_PRICE_PERIOD`, for :class:`ValueShaping`; solved once per
-    process."""
+    process (``progress`` says so on stderr)."""
     from torchrl_hvac.control.values import state_values
     from torchrl_hvac.envs import make_building
 
     _io.stage(
-        True,
+        progress,
         f"solving {preset}'s bound over July for the reward shaping's shadow prices (one "
         "zone about 4 s, four zones about a minute)",
         prefix="train-dqn",
