@@ -441,6 +441,9 @@ class DQNConfig:
             validation week and every evaluation score the unshaped reward. Needs
             ``features="mass"`` (the potential is a function of the walls' temperature) and a
             preset. Defaults to ``False``.
+        shaping_scale: multiplies the shaping's potential; ``1`` takes the bound's
+            cost-to-go as it is, and any positive scale leaves the optimum unchanged.
+            Defaults to ``1.0``.
         cost_weight: α, or ``None`` for the building's. Defaults to ``None``.
         violation_weight: β, or ``None`` for the building's. Defaults to ``None``.
         eval_interval: frames between greedy evaluations; ``0`` never. Defaults to ``10_000``.
@@ -503,6 +506,7 @@ class DQNConfig:
     demo_envs: int = 8
     demo_epsilon: float = 0.0
     value_shaping: bool = False
+    shaping_scale: float = 1.0
     cost_weight: float | None = None
     violation_weight: float | None = None
     eval_interval: int = 10_000
@@ -558,6 +562,8 @@ class DQNConfig:
                     f"temperature) and an RC preset for the bound {list(PRESETS)}, got "
                     f"features={self.features!r} and preset {building_name(self.preset)!r}"
                 )
+        if not self.shaping_scale > 0.0:
+            raise ValueError(f"shaping_scale must be > 0, got {self.shaping_scale}")
         if not 0.0 <= self.demo_epsilon <= 1.0:
             raise ValueError(f"demo_epsilon must be in [0, 1], got {self.demo_epsilon}")
         if not 0.0 < self.gamma <= 1.0 or not self.lr > 0:

@@ -134,5 +134,22 @@ def test_the_shaping_checks_its_table_and_discount(two_week_values):
         ValueShaping(bad, cost_weight=1e-3, gamma=0.99)
     with pytest.raises(ValueError, match="gamma must be in"):
         ValueShaping(two_week_values, cost_weight=1e-3, gamma=1.5)
+    with pytest.raises(ValueError, match="scale must be > 0, got 0.0"):
+        ValueShaping(two_week_values, cost_weight=1e-3, gamma=0.99, scale=0.0)
     with pytest.raises(ValueError, match="value_shaping needs features='mass'"):
         DQNConfig(preset="single_zone", features="tariff", value_shaping=True)
+    with pytest.raises(ValueError, match="shaping_scale must be > 0, got -1"):
+        DQNConfig(preset="single_zone", features="mass", value_shaping=True, shaping_scale=-1)
+
+
+def test_the_shaping_scale_multiplies_the_potential(two_week_values):
+    env = make_env("single_zone", period=Period("08-03", 1), features="mass", seed=1)
+    td, clock = env.reset(), env.base_env.minute_of_year
+    one, three = (
+        ValueShaping(two_week_values, cost_weight=3e-3, gamma=0.99, scale=scale).potential(
+            td, clock
+        )
+        for scale in (1.0, 3.0)
+    )
+    assert one.abs().item() > 0
+    assert three.item() == pytest.approx(3 * one.item(), rel=1e-12)

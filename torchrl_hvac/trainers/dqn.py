@@ -277,6 +277,7 @@ def _reward_env(config: DQNConfig, num_envs: int, period, seed: int):
                 cost_weight=building.cost_weight,
                 gamma=config.gamma,
                 reference_c=building.comfort_high_c,
+                scale=config.shaping_scale,
             )
         )
     if config.reward_offset:

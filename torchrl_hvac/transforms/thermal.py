@@ -178,13 +178,23 @@ class ValueShaping(Transform):
         reference_c: ``T_ref``; any constant leaves the optimum unchanged, and one near the
             temperatures the zones keep makes the term small. Defaults to ``23.8``, the top
             of the comfort band.
+        scale: multiplies ``Φ``; ``1`` is the bound's cost-to-go as it is. Defaults to
+            ``1.0``.
 
     Raises:
-        ValueError: for a table that is not ``[7, steps per day, 2 · zones]``, or a ``gamma``
-            outside ``(0, 1]``.
+        ValueError: for a table that is not ``[7, steps per day, 2 · zones]``, a ``gamma``
+            outside ``(0, 1]`` or a ``scale`` that is not positive.
     """
 
-    def __init__(self, values, *, cost_weight: float, gamma: float, reference_c: float = 23.8):
+    def __init__(
+        self,
+        values,
+        *,
+        cost_weight: float,
+        gamma: float,
+        reference_c: float = 23.8,
+        scale: float = 1.0,
+    ):
         table = torch.as_tensor(values.table, dtype=torch.float64)
         steps = 24 * 60 // int(values.step_minutes)
         if table.dim() != 3 or table.shape[:2] != (7, steps) or table.shape[2] % 2:
@@ -193,11 +203,14 @@ class ValueShaping(Transform):
             )
         if not 0.0 < gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {gamma}")
+        if not scale > 0.0:
+            raise ValueError(f"scale must be > 0, got {scale}")
         super().__init__(
             in_keys=[keys.ESTIMATE_TEMPERATURE, keys.MASS_ESTIMATE], out_keys=[keys.REWARD]
         )
         self.n, self.step_minutes = table.shape[2] // 2, int(values.step_minutes)
-        self.cost_weight, self.gamma, self.reference = cost_weight, gamma, reference_c
+        self.weight = scale * cost_weight  # Φ's factor on −ν · (x − T_ref)
+        self.gamma, self.reference = gamma, reference_c
         # every control step of the year -> its row of the flattened table
         dow, step = values.index(np.arange(0, 365 * 24 * 60, self.step_minutes))
         self.register_buffer("_row", torch.as_tensor(dow * steps + step))
@@ -212,7 +225,7 @@ class ValueShaping(Transform):
         x = torch.cat([air, mass], -1).double() - self.reference
         step = (minute_of_year.reshape(-1) // self.step_minutes) % self._row.shape[0]
         nu = self._table.index_select(0, self._row.index_select(0, step))
-        return -self.cost_weight * (nu * x).sum(-1)
+        return -self.weight * (nu * x).sum(-1)
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
