@@ -27,7 +27,7 @@ from torchrl_hvac.envs import Period
 from torchrl_hvac.envs.rc import RCBuildingEnv
 
 MINUTES_PER_DAY = 24 * 60
-#: The program's days left out of the average: the start's transient and the period's end.
+#: Days of the program left out of the average, for the start's transient and the period's end.
 SKIP_FIRST_DAYS, SKIP_LAST_DAYS = 1, 2
 
 

@@ -285,7 +285,7 @@ def _reward_env(config: DQNConfig, num_envs: int, period, seed: int):
     return env
 
 
-#: The month the shadow prices are solved over: July, inside the training months. Its
+#: July, the month the shadow prices are solved over (inside the training months). Its
 #: time-of-week table is within 0.017 $/K (one zone) and 0.005 $/K (four zones) of the one
 #: solved over all of June–September, in 4 s and 1 min instead of 12 s and 17 min.
 SHADOW_PRICE_PERIOD = Period(start="07-01", days=31)
