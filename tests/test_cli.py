@@ -418,7 +418,12 @@ def test_ctrl_c_while_the_command_is_still_starting_is_one_line_too():
     assert process.poll() is None
     os.kill(process.pid, signal.SIGINT)
     _, err = process.communicate(timeout=120)
-    assert process.returncode == 130 and err.strip() == "torchrl-hvac evaluate: interrupted", err
+    # A shell reads both as status 130. The exit by the signal is CPython's own: when the
+    # KeyboardInterrupt went through code the interpreter ran for an extension during
+    # torch's import, it sets _Py_UnhandledKeyboardInterrupt and ends by SIGINT after main
+    # returned 130 (8 of 40 Ctrl-Cs at 0.3-1.9 s did, each after the one line).
+    assert process.returncode in (130, -signal.SIGINT), process.returncode
+    assert err.strip() == "torchrl-hvac evaluate: interrupted", err
 
 
 def test_bound_prints_and_writes_the_least_cost(tmp_path, capsys):
