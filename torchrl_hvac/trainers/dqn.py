@@ -15,13 +15,13 @@ One frame is one control step (15 simulated minutes): one step of the block-step
 from __future__ import annotations
 
 import dataclasses
-import functools
 import sys
 import time
 import warnings
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 from tensordict import TensorDict
@@ -47,6 +47,9 @@ from torchrl_hvac.modules.checkpoint import load_checkpoint, save_checkpoint
 from torchrl_hvac.modules.networks import QNet, QNetConfig, seeded
 from torchrl_hvac.transforms.pipeline import make_env, zone_columns
 from torchrl_hvac.transforms.thermal import ValueShaping
+
+if TYPE_CHECKING:
+    from torchrl_hvac.control.values import StateValues
 
 
 def make_actor(
@@ -291,23 +294,27 @@ def _reward_env(config: DQNConfig, num_envs: int, period, seed: int):
 SHADOW_PRICE_PERIOD = Period(start="07-01", days=31)
 
 
-@functools.cache
-def shadow_prices(preset: str, progress: bool = True):
+_SHADOW_PRICES: dict[str, StateValues] = {}  # preset -> its StateValues, solved once per process
+
+
+def shadow_prices(preset: str, progress: bool = True) -> StateValues:
     """The bound's shadow prices (:func:`~torchrl_hvac.control.state_values`) of the RC
     preset over :data:`SHADOW_PRICE_PERIOD`, for :class:`ValueShaping`; solved once per
-    process (``progress`` says so on stderr)."""
-    from torchrl_hvac.control.values import state_values
-    from torchrl_hvac.envs import make_building
+    process (``progress`` says so on stderr when it solves)."""
+    if preset not in _SHADOW_PRICES:
+        from torchrl_hvac.control.values import state_values
+        from torchrl_hvac.envs import make_building
 
-    _io.stage(
-        progress,
-        f"solving {preset}'s bound over July for the reward shaping's shadow prices (one "
-        "zone about 4 s, four zones about a minute)",
-        prefix="train-dqn",
-    )
-    env = make_building(preset, "rc", period=SHADOW_PRICE_PERIOD)
-    env.reset()
-    return state_values(env)
+        _io.stage(
+            progress,
+            f"solving {preset}'s bound over July for the reward shaping's shadow prices (one "
+            "zone a few seconds, four zones about a minute)",
+            prefix="train-dqn",
+        )
+        env = make_building(preset, "rc", period=SHADOW_PRICE_PERIOD)
+        env.reset()
+        _SHADOW_PRICES[preset] = state_values(env)
+    return _SHADOW_PRICES[preset]
 
 
 def _n_step(config: DQNConfig) -> MultiStep | None:
