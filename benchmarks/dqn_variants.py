@@ -2,7 +2,8 @@
 
 Each ``--set`` is a ``;``-separated list of ``field=value`` overrides of the tuned recipe
 (:func:`~torchrl_hvac.configs.dqn_recipe`, the shipped weights' settings on RC) trained with
-:func:`~torchrl_hvac.trainers.dqn.train_dqn` into ``OUT/<i>``, then scored over August (3
+:func:`~torchrl_hvac.trainers.dqn.train_dqn` into ``OUT/<i>`` as ``train-dqn --recipe tuned``
+trains it (epsilon over half the frames where neither sets ``eps_frames``), then scored over August (3
 replicas, seed 0, no faults) as ``torchrl-hvac evaluate --controller dqn --qnet OUT/<i>/qnet.pt``
 does. The kept network's July return is printed beside it: that is what a seed or setting would
 be picked on, never August. Returns are in the reward's own units, so compare them only between
@@ -64,7 +65,9 @@ def main() -> None:
     for i, text in enumerate(args.settings):
         changes = overrides(text, recipe)
         out = Path(args.out) / str(i)
-        config = DQNConfig(preset=args.preset, **{**recipe, **changes}, log_dir=out)
+        fields = {**recipe, **changes}
+        fields.setdefault("eps_frames", max(1, fields["total_frames"] // 2))
+        config = DQNConfig(preset=args.preset, **fields, log_dir=out)
         print(f"setting {i + 1} of {len(args.settings)}: {text}", flush=True)
         started = time.perf_counter()
         metrics = train_dqn(config).metrics

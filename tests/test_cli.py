@@ -278,6 +278,7 @@ NOT_FROM_A_CONFIG = {
     ("train-dqn", "cost_weight"): "0 for None (the building's)",
     ("train-dqn", "violation_weight"): "0 for None (the building's)",
     ("train-dqn", "setpoints"): "a comma list for the tuple, '' for ()",
+    ("train-dqn", "eps_frames"): "0 for half of --frames",
     ("pretrain", "seed"): "one seed for both trainers and the data",
 }
 
@@ -487,18 +488,26 @@ def test_train_dqn_recipe_tuned_fills_the_flags_left_at_their_defaults(capsys):
     assert cli.with_recipe(paper) == paper  # the default recipe is the paper's: no change
     tuned = cli.with_recipe(settings("--preset", "four_zone", "--recipe", "tuned"))
     recipe = configs.dqn_recipe("four_zone", "rc")
-    assert (tuned.airflow_levels, tuned.features, tuned.factored) == (5, "tariff", True)
-    assert (tuned.frames, tuned.seed) == (recipe["total_frames"], recipe["seed"]) == (400_128, 0)
+    assert (tuned.airflow_levels, tuned.features, tuned.factored) == (5, "mass", True)
+    assert (tuned.frames, tuned.seed) == (recipe["total_frames"], recipe["seed"]) == (400_128, 2)
     assert (tuned.cost_weight, tuned.reward_offset) == (3e-3, 4.5e-4)
-    # A flag given beside the recipe wins; elsewhere than RC the recipe has no RC frames.
+    assert (tuned.eps_frames, tuned.value_shaping) == (100_000, True)
+    # A flag given beside the recipe wins; elsewhere than RC the recipe has no RC frames, no
+    # walls' estimate and no shaping (both need an RC model), and epsilon anneals over half.
     flags = ("--preset", "single_zone", "--recipe", "tuned", "--seed", "7", "--backend", "fmu")
     mine = cli.with_recipe(settings(*flags))
     assert (mine.seed, mine.frames, mine.reward_offset) == (7, paper.frames, 2.4e-4)
+    assert (mine.features, mine.value_shaping, mine.eps_frames) == ("tariff", False, 0)
     # Given, a flag wins even at its default value: seed 0 is asked for, not the recipe's 2.
     flags = ("--preset", "single_zone", "--recipe", "tuned", "--seed", "0", "--dueling")
     mine = cli.with_recipe(settings(*flags))
     assert (mine.seed, mine.dueling, mine.airflow_levels) == (0, True, 5)
     assert mine.given == {"preset", "recipe", "seed", "dueling"}
+    # --no-X turns off a switch the recipe turns on: the former tariff recipe, from the CLI.
+    flags = ("--preset", "single_zone", "--recipe", "tuned", "--features", "tariff")
+    mine = cli.with_recipe(settings(*flags, "--no-value-shaping", "--eps-frames", "0"))
+    assert (mine.features, mine.value_shaping, mine.eps_frames) == ("tariff", False, 0)
+    assert not settings("--preset", "single_zone", "--dueling", "--no-dueling").dueling
     # Built in code, with nothing marked given, the flags at their defaults take the recipe's.
     assert cli.with_recipe(cli.TrainDQNSettings(preset="single_zone", recipe="tuned")).seed == 2
     # The Makefile's shipped weights are this recipe, not a copy of its flags.

@@ -367,8 +367,10 @@ class TrainDQNSettings:
     )
     eps_init: float = _flag(DQNConfig, "eps_init", "initial exploration rate")
     eval_days: int = _flag(DQNConfig, "eval_days", "days of the July validation period")
-    frames: int = _flag(
-        DQNConfig, "total_frames", "control steps to train for (epsilon anneals over half)"
+    frames: int = _flag(DQNConfig, "total_frames", "control steps to train for")
+    eps_frames: int = field(
+        default=0,
+        metadata={"help": "frames over which epsilon anneals to its end (0 = half of --frames)"},
     )
     num_envs: int = _flag(DQNConfig, "num_envs", "buildings simulated together")
     collector: str = _flag(
@@ -483,7 +485,7 @@ def train_dqn(settings: TrainDQNSettings) -> int:
         init_qnet=Path(settings.init_qnet) if settings.init_qnet else None,
         init_random_frames=0 if settings.init_qnet else DQNConfig.init_random_frames,
         ray_address=settings.ray_address or None,
-        eps_frames=max(1, settings.frames // 2),
+        eps_frames=settings.eps_frames or max(1, settings.frames // 2),
         cost_weight=settings.cost_weight or None,
         violation_weight=settings.violation_weight or None,
         setpoints=_temperatures(settings.setpoints, "--setpoints"),
@@ -1133,7 +1135,9 @@ class _Given(argparse.Action):
     given, so a recipe fills only the flags a user left out, whatever values they gave."""
 
     def __call__(self, parser, namespace, values, option_string=None):
-        setattr(namespace, self.dest, True if self.nargs == 0 else values)
+        if self.nargs == 0:  # a switch: --x sets it, --no-x clears what a recipe would set
+            values = not option_string.startswith("--no-")
+        setattr(namespace, self.dest, values)
         setattr(namespace, GIVEN, getattr(namespace, GIVEN, frozenset()) | {self.dest})
 
 
@@ -1155,8 +1159,11 @@ def _add_settings(parser: argparse.ArgumentParser, settings_type: type) -> None:
     hints = typing.get_type_hints(settings_type)
     for f in _cli_fields(settings_type):
         if hints[f.name] is bool:
+            flag = f.name.replace("_", "-")
             parser.add_argument(
-                "--" + f.name.replace("_", "-"),
+                f"--{flag}",
+                f"--no-{flag}",
+                dest=f.name,
                 action=_Given,
                 nargs=0,
                 default=False,

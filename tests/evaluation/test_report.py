@@ -249,3 +249,22 @@ def test_the_mpc_claim_reads_the_per_minute_mpc_where_the_report_has_it():
     assert numbers.startswith("1.025× (102.50 $) at θ 0.05 %") and "1.050× (105.00 $)" in numbers
     bound["mpc_theta"] = [0.2]  # out of the band more than the target's 0.1 %
     assert _mpc_claims("one", iid, cont, bound)[0][1] is False
+
+
+def test_the_report_says_how_its_dqn_was_trained(tmp_path):
+    """``dqn_training`` reads the checkpoint's config: the shipped recipe's observation, the
+    reward shaping and the kept frame are in the report's words."""
+    from torchrl_hvac.evaluation.report import dqn_training
+    from torchrl_hvac.modules import QNet, save_checkpoint
+
+    dqn = {"total_frames": 400128, "num_envs": 64, "backend": "rc", "airflow_levels": 5}
+    dqn |= {"features": "mass", "value_shaping": True, "shaping_scale": 1.0, "seed": 2}
+    path = save_checkpoint(tmp_path / "q.pt", QNet(), {"dqn": dqn, "eval": {"frames": 384}})
+    text = dqn_training(path)
+    assert text.startswith("400128 frames on 64 rc buildings (5 airflow levels, the mass")
+    assert "the bound's shadow prices as a reward potential, seed 2)" in text
+    assert text.endswith("kept the network of frame 384")
+    save_checkpoint(path, QNet(), {"dqn": {**dqn, "shaping_scale": 2.0}})
+    assert "reward potential × 2, seed 2)" in dqn_training(path)
+    save_checkpoint(path, QNet(), {"dqn": {**dqn, "value_shaping": False}})
+    assert "shadow prices" not in dqn_training(path)

@@ -560,6 +560,10 @@ def dqn_training(path: str | Path) -> str:
         "factored over the zones" if dqn.get("factored") else "",
         f"α = {dqn['cost_weight']:g}" if dqn.get("cost_weight") is not None else "",
         f"reward offset {dqn['reward_offset']:g}" if dqn.get("reward_offset") else "",
+        "the bound's shadow prices as a reward potential"
+        + (f" × {dqn['shaping_scale']:g}" if dqn.get("shaping_scale", 1.0) != 1.0 else "")
+        if dqn.get("value_shaping")
+        else "",
         f"seed {dqn['seed']}" if "seed" in dqn else "",
     ]
     if any(tuned):
@@ -617,11 +621,14 @@ def train_controller(
 
     The recipe is :data:`~torchrl_hvac.configs.TUNED_DQN` (five levels, the tariff observation,
     α = 3e-3, reward centering, four zones factored). On RC it trains on the 64 buildings with
-    :data:`~torchrl_hvac.configs.RC_DQN`'s frames and seed, the shipped weights' recipe
-    (``make pretrained-dqn``); on another backend on 2 buildings of that backend, with its own
+    :data:`~torchrl_hvac.configs.RC_DQN` on top (its frames, exploration and seed, the walls'
+    temperature in the observation and the bound's shadow prices as a reward potential), the
+    shipped weights' recipe (``make pretrained-dqn``); on another backend on 2 buildings of that backend, with its own
     seed, validated on 3 July days: on EnergyPlus that holds August at θ 0.56 % / 0.03 % where
     the RC weights fine-tuned there left 11.6 % / 6.1 % (``docs/controllers.md``).
-    ``dqn_frames`` replaces the recipe's frames unless it is ``0``; the seed is the recipe's.
+    ``dqn_frames`` replaces the recipe's frames unless it is ``0``; epsilon anneals over the
+    recipe's ``eps_frames`` (at most the frames), else over half the frames; the seed is the
+    recipe's.
     """
     from torchrl_hvac.configs import dqn_recipe
     from torchrl_hvac.trainers.dqn import DQNConfig, train_dqn
@@ -632,7 +639,7 @@ def train_controller(
     budget = {
         "total_frames": frames,
         "init_random_frames": 0 if quick else DQNConfig.init_random_frames,
-        "eps_frames": 384 if quick else frames // 2,
+        "eps_frames": 384 if quick else min(recipe.get("eps_frames", frames // 2), frames),
         "eval_interval": 384 if quick else DQNConfig.eval_interval,
     }
     if backend == "rc":

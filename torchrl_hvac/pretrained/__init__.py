@@ -2,8 +2,9 @@
 
 The weights ship with the package (float16, a few MB). ``make pretrained-dqn`` trains the DQN
 weights (``<preset>_qnet.pt``): the tuned recipe (:data:`torchrl_hvac.configs.TUNED_DQN`, five
-airflow levels, the tariff observation, with :data:`~torchrl_hvac.configs.RC_DQN`'s frames and
-seed); the checkpoint's metadata holds the training settings and the validation result of the
+airflow levels, the tariff observation, with :data:`~torchrl_hvac.configs.RC_DQN` on top: its
+frames and seed, the walls' temperature in the observation and the bound's shadow prices as a
+reward potential); the checkpoint's metadata holds the training settings and the validation result of the
 kept policy. The paper's DQN is ``torchrl-hvac train-dqn --preset P`` (the defaults); its
 former shipped weights are kept in ``results/rc/paper_dqn/``. ``make pretrained`` then runs
 ``torchrl-hvac pretrain --preset P --selector-epochs 15 --policies onoff:4,random:2,dqn:2 --out
