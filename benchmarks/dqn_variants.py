@@ -3,11 +3,12 @@
 Each ``--set`` is a ``;``-separated list of ``field=value`` overrides of the tuned recipe
 (:func:`~torchrl_hvac.configs.dqn_recipe`, the shipped weights' settings on RC) trained with
 :func:`~torchrl_hvac.trainers.dqn.train_dqn` into ``OUT/<i>`` as ``train-dqn --recipe tuned``
-trains it (epsilon over half the frames where neither sets ``eps_frames``), then scored over August (3
-replicas, seed 0, no faults) as ``torchrl-hvac evaluate --controller dqn --qnet OUT/<i>/qnet.pt``
-does. The kept network's July return is printed beside it: that is what a seed or setting would
-be picked on, never August. Returns are in the reward's own units, so compare them only between
-settings with the same reward (``reward_scale`` multiplies α, β and the offset together).
+trains it (epsilon over half the frames where neither sets ``eps_frames``), then scored over
+August (3 replicas, seed 0, no faults) as ``torchrl-hvac evaluate --controller dqn --qnet
+OUT/<i>/qnet.pt`` does. The kept network's July return is printed beside it: that is what a
+seed or setting would be picked on, never August. Returns are in the reward's own units, so
+compare them only between settings with the same reward (``reward_scale`` multiplies α, β and
+the offset together).
 About 7–8 min per setting on one zone (2 cores), 20 min on four zones; one at a time.
 
     python benchmarks/dqn_variants.py --preset single_zone --set "gamma=0.995" \\

@@ -649,10 +649,10 @@ TUNED_DQN = {
 
 #: What the shipped RC weights (``make pretrained-dqn``) add to :data:`TUNED_DQN`: 400,128
 #: frames on the 64 buildings, epsilon annealed over the first 100,000 of them (``train-dqn``
-#: otherwise anneals over half the frames); the walls' temperature in the observation (``"mass"``) with the
-#: bound's shadow prices as a reward potential (``value_shaping``), which only RC has an LP
-#: for; and the seed whose policy had the best July return among the seeds trained so
-#: (one zone 0, 1, 2: seed 2; four zones 0, 2: seed 2). August never picks
+#: otherwise anneals over half the frames); the walls' temperature in the observation
+#: (``"mass"``) with the bound's shadow prices as a reward potential (``value_shaping``),
+#: which only RC has an LP for; and the seed whose policy had the best July return among the
+#: seeds trained so (one zone 0, 1, 2: seed 2; four zones 0, 2: seed 2). August never picks
 #: (docs/controllers.md, "The bound's shadow prices as a reward potential").
 RC_DQN = {
     "single_zone": {

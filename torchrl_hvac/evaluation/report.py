@@ -623,9 +623,10 @@ def train_controller(
     α = 3e-3, reward centering, four zones factored). On RC it trains on the 64 buildings with
     :data:`~torchrl_hvac.configs.RC_DQN` on top (its frames, exploration and seed, the walls'
     temperature in the observation and the bound's shadow prices as a reward potential), the
-    shipped weights' recipe (``make pretrained-dqn``); on another backend on 2 buildings of that backend, with its own
-    seed, validated on 3 July days: on EnergyPlus that holds August at θ 0.56 % / 0.03 % where
-    the RC weights fine-tuned there left 11.6 % / 6.1 % (``docs/controllers.md``).
+    shipped weights' recipe (``make pretrained-dqn``); on another backend on 2 buildings of
+    that backend, with its own seed, validated on 3 July days: on EnergyPlus that holds August
+    at θ 0.56 % / 0.03 % where the RC weights fine-tuned there left 11.6 % / 6.1 %
+    (``docs/controllers.md``).
     ``dqn_frames`` replaces the recipe's frames unless it is ``0``; epsilon anneals over the
     recipe's ``eps_frames`` (at most the frames), else over half the frames; the seed is the
     recipe's.

@@ -4,14 +4,14 @@ The weights ship with the package (float16, a few MB). ``make pretrained-dqn`` t
 weights (``<preset>_qnet.pt``): the tuned recipe (:data:`torchrl_hvac.configs.TUNED_DQN`, five
 airflow levels, the tariff observation, with :data:`~torchrl_hvac.configs.RC_DQN` on top: its
 frames and seed, the walls' temperature in the observation and the bound's shadow prices as a
-reward potential); the checkpoint's metadata holds the training settings and the validation result of the
-kept policy. The paper's DQN is ``torchrl-hvac train-dqn --preset P`` (the defaults); its
+reward potential); the checkpoint's metadata holds the training settings and the validation result
+of the kept policy. The paper's DQN is ``torchrl-hvac train-dqn --preset P`` (the defaults); its
 former shipped weights are kept in ``results/rc/paper_dqn/``. ``make pretrained`` then runs
 ``torchrl-hvac pretrain --preset P --selector-epochs 15 --policies onoff:4,random:2,dqn:2 --out
 torchrl_hvac/pretrained`` for each preset: 8 days from 07-01 (seed 0) driven by ON-OFF, random
-airflow and the shipped DQN, the predictor and the selector trained on them, and both measured
-on the August week from 08-01 (seed 1), which training never sees, run by ON-OFF and by the DQN.
-The report (``<preset>.json``, read by :func:`report`) holds those numbers, the command and the
+airflow and the shipped DQN, the predictor and the selector trained on them, and both measured on
+the August week from 08-01 (seed 1), which training never sees, run by ON-OFF and by the DQN. The
+report (``<preset>.json``, read by :func:`report`) holds those numbers, the command and the
 versions.
 
 Examples:
