@@ -34,7 +34,7 @@ bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/env_throughput.py
 	$(VENV)/bin/python benchmarks/stack_overhead.py
 
-# The shipped predictor/selector weights and their reports (about 16 min on 2 cores; 15 selector
+# The shipped predictor/selector weights and their reports (about 10 min on 2 cores; 15 selector
 # epochs, not the paper's 50): each preset's pair trains on 8 days from a mix of policies, the
 # shipped DQN's among them, so run pretrained-dqn first (docs/predictor.md).
 pretrained: $(STAMP)
@@ -43,7 +43,7 @@ pretrained: $(STAMP)
 	done
 
 # The shipped DQN weights, the tuned recipe (torchrl_hvac.configs.TUNED_DQN with RC_DQN's frames
-# and seeds; about 12 min one zone, 23 min four zones on 2 cores), one training after the other.
+# and seeds; about 8 min one zone, 15 min four zones on 2 cores), one training after the other.
 pretrained-dqn: $(STAMP)
 	for preset in single_zone four_zone; do \
 		$(VENV)/bin/torchrl-hvac train-dqn --preset $$preset --recipe tuned --out runs/dqn-$$preset || exit 1; \
