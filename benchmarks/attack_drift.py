@@ -11,6 +11,9 @@ side. The rollout keeps every step, which makes it slow: 11–26 min for one zon
 with other work on the 2 cores.
 
     python benchmarks/attack_drift.py --backend energyplus --preset single_zone --attack hold
+
+``--models DIR`` measures other weights, e.g. an earlier commit's (``git show
+REV:torchrl_hvac/pretrained/four_zone_qnet.pt > DIR/four_zone_qnet.pt``, and the pair).
 """
 
 from __future__ import annotations
@@ -37,8 +40,14 @@ def main() -> None:
     parser.add_argument("--backend", default="energyplus", choices=tuple(MODELS))
     parser.add_argument("--preset", default="single_zone")
     parser.add_argument("--attack", default="hold", choices=tuple(ATTACKS))
+    parser.add_argument(
+        "--models",
+        type=Path,
+        default=None,
+        help="folder of P_qnet.pt, P_predictor.pt and P_selector.pt (default: the backend's)",
+    )
     args = parser.parse_args()
-    folder = MODELS[args.backend]
+    folder = args.models or MODELS[args.backend]
     parts = LearnedParts(
         **{name: folder / f"{args.preset}_{name}.pt" for name in ("qnet", "predictor", "selector")}
     )
