@@ -652,7 +652,7 @@ TUNED_DQN = {
 #: otherwise anneals over half the frames); the walls' temperature in the observation
 #: (``"mass"``) with the bound's shadow prices as a reward potential (``value_shaping``),
 #: which only RC has an LP for; and the seed whose policy had the best July return among the
-#: seeds trained so (one zone 0, 1, 2: seed 2; four zones 0, 2: seed 2). August never picks
+#: seeds trained so (one zone 0, 1, 2: seed 2; four zones 0, 1, 2: seed 2). August never picks
 #: (docs/controllers.md, "The bound's shadow prices as a reward potential").
 RC_DQN = {
     "single_zone": {
