@@ -22,7 +22,7 @@ import dataclasses
 import time
 from pathlib import Path
 
-from torchrl_hvac.configs import DQNConfig, dqn_recipe
+from torchrl_hvac.configs import DQNConfig, dqn_recipe, exploration_frames
 from torchrl_hvac.evaluation import evaluate
 from torchrl_hvac.evaluation.run import LearnedParts
 from torchrl_hvac.trainers.dqn import train_dqn
@@ -67,7 +67,9 @@ def main() -> None:
         changes = overrides(text, recipe)
         out = Path(args.out) / str(i)
         fields = {**recipe, **changes}
-        fields.setdefault("eps_frames", max(1, fields["total_frames"] // 2))
+        fields["eps_frames"] = exploration_frames(
+            fields["total_frames"], fields.get("eps_frames", 0)
+        )
         config = DQNConfig(preset=args.preset, **fields, log_dir=out)
         print(f"setting {i + 1} of {len(args.settings)}: {text}", flush=True)
         started = time.perf_counter()

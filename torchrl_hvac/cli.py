@@ -31,6 +31,7 @@ from torchrl_hvac.configs import (
     SelectorTrainingConfig,
     SweepSettings,
     TrainingData,
+    exploration_frames,
 )
 
 
@@ -485,7 +486,7 @@ def train_dqn(settings: TrainDQNSettings) -> int:
         init_qnet=Path(settings.init_qnet) if settings.init_qnet else None,
         init_random_frames=0 if settings.init_qnet else DQNConfig.init_random_frames,
         ray_address=settings.ray_address or None,
-        eps_frames=settings.eps_frames or max(1, settings.frames // 2),
+        eps_frames=exploration_frames(settings.frames, settings.eps_frames),
         cost_weight=settings.cost_weight or None,
         violation_weight=settings.violation_weight or None,
         setpoints=_temperatures(settings.setpoints, "--setpoints"),

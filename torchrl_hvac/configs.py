@@ -655,21 +655,27 @@ TUNED_DQN = {
 #: seeds trained so (one zone 0, 1, 2: seed 2; four zones 0, 1, 2: seed 2). August never picks
 #: (docs/controllers.md, "The bound's shadow prices as a reward potential").
 RC_DQN = {
-    "single_zone": {
+    preset: {
         "total_frames": 400_128,
         "eps_frames": 100_000,
         "features": "mass",
         "value_shaping": True,
         "seed": 2,
-    },
-    "four_zone": {
-        "total_frames": 400_128,
-        "eps_frames": 100_000,
-        "features": "mass",
-        "value_shaping": True,
-        "seed": 2,
-    },
+    }
+    for preset in ("single_zone", "four_zone")
 }
+
+
+def exploration_frames(total_frames: int, eps_frames: int = 0) -> int:
+    """The frames epsilon anneals over: ``eps_frames`` where set (a recipe's, or
+    ``train-dqn --eps-frames``), else half of ``total_frames``, as ``train-dqn`` does.
+
+    Examples:
+        >>> from torchrl_hvac.configs import exploration_frames
+        >>> exploration_frames(400_128), exploration_frames(400_128, 100_000)
+        (200064, 100000)
+    """
+    return eps_frames or max(1, total_frames // 2)
 
 
 def dqn_recipe(preset: str, backend: str = "rc") -> dict:

@@ -631,7 +631,7 @@ def train_controller(
     recipe's ``eps_frames`` (at most the frames), else over half the frames; the seed is the
     recipe's.
     """
-    from torchrl_hvac.configs import dqn_recipe
+    from torchrl_hvac.configs import dqn_recipe, exploration_frames
     from torchrl_hvac.trainers.dqn import DQNConfig, train_dqn
 
     target = Path(model_paths(models, preset)["qnet"])
@@ -640,7 +640,9 @@ def train_controller(
     budget = {
         "total_frames": frames,
         "init_random_frames": 0 if quick else DQNConfig.init_random_frames,
-        "eps_frames": 384 if quick else min(recipe.get("eps_frames", frames // 2), frames),
+        "eps_frames": 384
+        if quick
+        else min(exploration_frames(frames, recipe.get("eps_frames", 0)), frames),
         "eval_interval": 384 if quick else DQNConfig.eval_interval,
     }
     if backend == "rc":
