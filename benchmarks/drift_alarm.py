@@ -26,7 +26,7 @@ from reanchor_offline import dqn_week
 
 from torchrl_hvac import keys
 from torchrl_hvac.evaluation.sweep import ATTACK_MINUTES, ATTACK_P, ATTACK_ZONES, ATTACKS
-from torchrl_hvac.trainers.closed_loop import _rows, pieces
+from torchrl_hvac.trainers.closed_loop import pieces, trajectory_rows
 from torchrl_hvac.trainers.data import with_faults
 from torchrl_hvac.transforms.closed_loop import PLAUSIBLE_C, clean_minutes, start_window
 from torchrl_hvac.transforms.history import FALLBACK_TEMPERATURE_C
@@ -35,7 +35,7 @@ from torchrl_hvac.transforms.history import FALLBACK_TEMPERATURE_C
 def residuals(predictor, selector, trajectory):
     """``(residual, fault)`` ``[pieces, T, n]``: reading minus prediction, and the fault mask."""
     parts = pieces(trajectory, 8)
-    rows = _rows(parts)
+    rows = trajectory_rows(parts)
     window, _ = start_window(rows[:, 0], 20, FALLBACK_TEMPERATURE_C, PLAUSIBLE_C)
     _, _, series = clean_minutes(predictor, selector, window, rows[:, 1:], None)
     labels = parts[:, 1:]

@@ -24,6 +24,7 @@ from torchrl_hvac._io import versions, write_json
 from torchrl_hvac.configs import (
     REFERENCES,
     DQNConfig,
+    FreeRunConfig,
     ModelAssistedConfig,
     PredictorConfig,
     PredictorTrainingConfig,
@@ -1002,6 +1003,12 @@ class PretrainSettings:
             "choices": REFERENCES,
         },
     )
+    free_run_steps: int = _flag(
+        FreeRunConfig,
+        "steps",
+        "steps fine-tuning the closed-loop predictor on its own free runs, 0 for none "
+        "(docs/predictor.md)",
+    )
 
 
 def pretrain(settings: PretrainSettings) -> int:
@@ -1027,10 +1034,17 @@ def pretrain(settings: PretrainSettings) -> int:
         qnet=settings.qnet or None,
         attacks=settings.attacks,
         reference=settings.reference,
+        free_run_steps=settings.free_run_steps,
     )
     print(
         f"{report['preset']}: predictor RMSE clean (K) "
         + ", ".join(f"{v:.3f}" for v in report["predictor"]["rmse_clean"])
+    )
+    drift = report["predictor"]["free_run"]["one_zone"]["rmse"]
+    longest = max(drift, key=int)
+    print(
+        f"a zone's free run after {longest} min (one zone at a time), RMSE (K) "
+        + ", ".join(f"{v:.3f}" for v in drift[longest])
     )
     for faults, quality in report["selector"].items():
         if not isinstance(quality, dict) or "let_through" not in quality:

@@ -296,6 +296,55 @@ class PredictorTrainingConfig:
             )
 
 
+@dataclass(frozen=True)
+class FreeRunConfig:
+    """How :func:`~torchrl_hvac.trainers.free_run.tune_free_run` fine-tunes a predictor on its
+    own free runs.
+
+    In the closed loop (:mod:`torchrl_hvac.transforms.closed_loop`) a zone whose readings are
+    rejected runs on the predictor's own outputs, for two hours under a held-value attack. A
+    predictor trained one minute ahead carries each minute's small error into the next
+    window, and the run drifts (docs/predictor.md). Here the predictor is rolled out over
+    ``minutes`` minutes of the training days with a random subset of zones reading its own
+    outputs (the others their true temperatures, as a healthy sensor gives them) and trained
+    on the error over the whole roll-out, back-propagated through it.
+
+    Keyword Args:
+        minutes: the roll-out, minutes. Defaults to ``60``.
+        steps: Adam steps; ``0`` skips the fine-tuning. Defaults to ``300``.
+        batch_size: roll-outs per step. Defaults to ``128``.
+        lr: Adam learning rate. Defaults to ``1e-4``.
+        free_p: each zone runs free with this probability (one at least). Defaults to ``0.5``.
+        check_every: steps between two checks on the held-out days; the best check's weights
+            are kept, the untuned ones if no check beats them. Defaults to ``50``.
+        horizon_minutes: the free run measured at each check, minutes. Defaults to ``120``.
+        seed: seeds the roll-outs' draws. Defaults to ``0``.
+        progress: show a progress bar. Defaults to ``True``.
+    """
+
+    minutes: int = 60
+    steps: int = 300
+    batch_size: int = 128
+    lr: float = 1e-4
+    free_p: float = 0.5
+    check_every: int = 50
+    horizon_minutes: int = 120
+    seed: int = 0
+    progress: bool = True
+
+    def __post_init__(self):
+        if self.minutes < 1 or self.steps < 0 or self.batch_size < 1 or not self.lr > 0:
+            raise ValueError(
+                f"FreeRunConfig needs minutes >= 1, steps >= 0, batch_size >= 1 and lr > 0, got "
+                f"{self.minutes}, {self.steps}, {self.batch_size}, {self.lr}"
+            )
+        if not 0.0 <= self.free_p <= 1.0 or self.check_every < 1 or self.horizon_minutes < 1:
+            raise ValueError(
+                f"FreeRunConfig needs free_p in [0, 1], check_every >= 1 and horizon_minutes "
+                f">= 1, got {self.free_p}, {self.check_every}, {self.horizon_minutes}"
+            )
+
+
 @dataclass
 class SelectorTrainingConfig:
     """How :func:`~torchrl_hvac.trainers.selector.train_selector` trains; the defaults are the

@@ -57,9 +57,11 @@ print(spec_file.read_text())
 # ``small_office_predictor.pt`` and ``small_office_selector.pt`` and measures them on an
 # August day the training never saw. The pair is trained for the closed-loop history (the
 # default, :mod:`torchrl_hvac.transforms.closed_loop`): the predictor on clean windows, the
-# selector on the windows the closed loop visits when most readings are faulty.
+# selector on the windows the closed loop visits when most readings are faulty; in between,
+# the predictor is fine-tuned on its own free runs (here 50 steps instead of 300), the runs a
+# zone's estimate makes while its readings are rejected.
 report = pretrain(office, work / "models", days=2, eval_days=1, selector_epochs=3,
-                  predictor_epochs=20, progress=False)
+                  predictor_epochs=20, free_run_steps=50, progress=False)
 def rounded(values, digits=3):
     return [round(v, digits) for v in values]
 

@@ -116,7 +116,7 @@ def closed_loop_windows(
             for i, models in enumerate(faults)
         ]
     )
-    rows = _rows(runs)
+    rows = trajectory_rows(runs)
     n = (rows.shape[-1] - 2) // 2
     minutes = rows.shape[1] - 1
     labels = runs[:, 1:]
@@ -167,7 +167,7 @@ def pieces(trajectory: TensorDictBase, segments: int) -> TensorDictBase:
     return trajectory[index]
 
 
-def _rows(runs: TensorDictBase) -> torch.Tensor:
+def trajectory_rows(runs: TensorDictBase) -> torch.Tensor:
     """History rows ``[N, L + 1, F]`` of trajectories ``[N, L + 1]``."""
     top = runs.get(keys.MAX_AIRFLOW)[:, 0]
     return torch.stack(
@@ -203,7 +203,7 @@ def closed_loop_quality(
     not taken), ``fault_share`` and ``use_predicted``.
     """
     parts = pieces(trajectory, segments)
-    rows = _rows(parts)
+    rows = trajectory_rows(parts)
     labels = parts[:, 1:]
     truth = labels.get(keys.TRUE_TEMPERATURE)
     fault = labels.get(keys.SENSOR_FAULT)

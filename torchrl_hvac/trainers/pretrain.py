@@ -15,7 +15,7 @@ from pathlib import Path
 from torchrl_hvac import _io, keys
 from torchrl_hvac import pretrained as shipped
 from torchrl_hvac._io import versions, write_json
-from torchrl_hvac.configs import TrainingData, _check_reference
+from torchrl_hvac.configs import FreeRunConfig, TrainingData, _check_reference
 from torchrl_hvac.envs import BuildingSpec, Period, make_building
 from torchrl_hvac.envs.spec import building_name, resolve_building
 from torchrl_hvac.modules import (
@@ -31,6 +31,7 @@ from torchrl_hvac.trainers.closed_loop import (
     training_faults,
 )
 from torchrl_hvac.trainers.data import collect, collect_mix, windows
+from torchrl_hvac.trainers.free_run import free_run_error, tune_free_run
 from torchrl_hvac.trainers.predictor import (
     PredictorTrainingConfig,
     predictor_rmse,
@@ -49,10 +50,13 @@ EVAL_START = TrainingData.eval_start
 #: :meta hide-value:
 SHIPPED = Path(__file__).resolve().parent.parent / "pretrained"
 #: How :func:`pretrain` departs from the paper's training when ``closed_loop``: the predictor
-#: sees clean windows (its history is cleaned at run time, so it may lean on the last minute);
-#: the selector trains on closed-loop windows every fourth minute (17,280 for the paper's 8
-#: days: six fault settings from clean to p = 0.9), its extra readings faulty with p = 0.5.
-#: docs/predictor.md has the measurements.
+#: sees clean windows (its history is cleaned at run time, so it may lean on the last minute),
+#: then it is fine-tuned on its own free runs
+#: (:func:`~torchrl_hvac.trainers.free_run.tune_free_run`, ``free_run_steps``), the runs a
+#: zone's estimate makes while its readings are rejected; the selector trains on closed-loop
+#: windows every fourth minute (17,280 for the paper's 8 days: six fault settings from clean
+#: to p = 0.9), its extra readings faulty with p = 0.5. docs/predictor.md has the
+#: measurements.
 CLOSED_LOOP_TRAINING = {
     "predictor": {"fault_p": 0.0},
     "windows": {"stride": 4},
@@ -80,6 +84,7 @@ def pretrain(
     qnet=None,
     attacks: bool = False,
     reference: str = PredictorConfig.reference,
+    free_run_steps: int = FreeRunConfig.steps,
 ) -> dict:
     """Trains and measures ``preset``'s predictor and selector; writes them under ``out``.
 
@@ -125,6 +130,10 @@ def pretrain(
         reference: what the predictor predicts the deviation from
             (:class:`~torchrl_hvac.configs.PredictorConfig` ``reference``); ``"last"`` only
             for the closed-loop pair. Defaults to ``"median"``.
+        free_run_steps: steps of the closed-loop predictor's fine-tuning on its own free runs
+            (:class:`~torchrl_hvac.configs.FreeRunConfig`), ``0`` for none; the paper's pair
+            (``closed_loop=False``) reads raw windows, never its own outputs, and is not
+            tuned. Defaults to ``300``.
 
     Raises:
         ValueError: if ``out`` is the shipped weights' folder and ``overwrite_shipped`` is not
@@ -210,6 +219,13 @@ def pretrain(
             **(CLOSED_LOOP_TRAINING["predictor"] if closed_loop else {}),
         ),
     )
+    free_run = None
+    if closed_loop and free_run_steps:
+        stage = "the predictor fine-tuned on its own free runs over the training days"
+        _io.stage(progress, stage, "pretrain")
+        tuning = FreeRunConfig(steps=free_run_steps, seed=seed, progress=progress)
+        free_run = tune_free_run(predictor.net, runs["train"], tuning)
+        predictor.net = free_run.net
     if closed_loop:
         stage = "selector data: the closed loop played over the training days"
         _io.stage(progress, stage, "pretrain")
@@ -262,6 +278,7 @@ def pretrain(
         "predictor": {
             **_predictor_numbers(loaded["predictor"], runs["eval"], seed + 1),
             "training": {k: v for k, v in predictor.metrics.items() if k != "train/loss"},
+            "free_run_tuning": None if free_run is None else free_run.metrics,
         },
         "selector": {
             **quality(loaded["selector"], loaded["predictor"], runs["eval"], k, seed + 1),
@@ -285,7 +302,8 @@ def pretrain(
 
 def _predictor_numbers(predictor, trajectory, seed: int) -> dict[str, list[float]]:
     """Predictor RMSE per zone on a clean trajectory's windows (one or a day's batch): clean,
-    with IID faults p = 0.1 in the window, and the last reading's (persistence)."""
+    with IID faults p = 0.1 in the window, and the last reading's (persistence); and how far
+    its free run drifts (:func:`~torchrl_hvac.trainers.free_run.free_run_error`)."""
     evaluation = windows(trajectory).reshape(-1)
     n = evaluation.get(keys.TRUE_TEMPERATURE).shape[-1]
     last_reading = evaluation.get(keys.HISTORY_STATES)[:, -1, 1 : 1 + n]
@@ -297,4 +315,5 @@ def _predictor_numbers(predictor, trajectory, seed: int) -> dict[str, list[float
         .mean(0)
         .sqrt()
         .tolist(),
+        "free_run": free_run_error(predictor, trajectory, k=predictor.config.k),
     }
