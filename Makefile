@@ -34,9 +34,10 @@ bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/env_throughput.py
 	$(VENV)/bin/python benchmarks/stack_overhead.py
 
-# The shipped predictor/selector weights and their reports (about 10 min on 2 cores; 15 selector
-# epochs, not the paper's 50): each preset's pair trains on 8 days from a mix of policies, the
-# shipped DQN's among them, so run pretrained-dqn first (docs/predictor.md).
+# The shipped predictor/selector weights and their reports (about 11 min on 2 cores; 15 selector
+# epochs, not the paper's 50; the predictor then fine-tuned on its own free runs, 1.3 min):
+# each preset's pair trains on 8 days from a mix of policies, the shipped DQN's among them, so
+# run pretrained-dqn first (docs/predictor.md).
 pretrained: $(STAMP)
 	for preset in single_zone four_zone; do \
 		$(VENV)/bin/torchrl-hvac pretrain --preset $$preset --selector-epochs 15 --policies onoff:4,random:2,dqn:2 --out torchrl_hvac/pretrained --overwrite-shipped || exit 1; \

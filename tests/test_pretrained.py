@@ -36,6 +36,17 @@ def test_report_says_how_it_was_made():
 
 
 @pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
+def test_the_shipped_predictor_was_fine_tuned_on_its_free_runs(preset):
+    """``make pretrained`` tunes the predictor on its own free runs and keeps the tuned
+    weights only where they drift less on the held-out parts; the shipped ones did."""
+    report = pretrained.report(preset)
+    tuning = report["predictor"]["free_run_tuning"]
+    assert tuning["best_step"] > 0 and tuning["tuned"] < 0.5 * tuning["untuned"]
+    drift = report["dqn_week"]["predictor"]["free_run"]["one_zone"]["rmse"]
+    assert set(drift) == {"15", "30", "60", "120"} and max(drift["120"]) < 0.6
+
+
+@pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
 def test_the_shipped_dqn_is_the_tuned_recipe_trained_on_rc(preset):
     """What ``make pretrained-dqn`` trains and ``reproduce`` retrains when weights are missing:
     the checkpoint records its training config, which must be TUNED_DQN with RC_DQN on top."""

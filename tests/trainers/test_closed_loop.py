@@ -130,3 +130,6 @@ def test_pretrain_trains_the_closed_loop_pair_on_a_policy_mix(tmp_path):
         assert set(where) >= {"clean", "iid_p0.3", "iid_p0.8", "continuous_p0.1_d5"}
         assert where["iid_p0.3"]["estimate_rmse"][0] < where["iid_p0.3"]["raw_rmse"][0]
     assert len(report["dqn_week"]["predictor"]["rmse_last_reading"]) == 1
+    # The predictor was fine-tuned on its free runs (300 steps), and its drift is measured.
+    assert report["predictor"]["free_run_tuning"]["steps"] == 300
+    assert report["dqn_week"]["predictor"]["free_run"]["one_zone"]["rmse"]["120"][0] > 0

@@ -81,5 +81,7 @@ def test_free_run_config_refuses_nonsense():
 
 def test_tuning_refuses_pieces_too_short_to_hold_a_part_out(day):
     net = PredictorNet(PredictorConfig(1, 20, (32,)))
-    with pytest.raises(ValueError, match="needs pieces of 281 minutes at least, got 181"):
-        tune_free_run(net, day, FreeRunConfig(progress=False))
+    with pytest.raises(ValueError, match="needs pieces of 281 minutes at least, got 241"):
+        tune_free_run(net, day[:241], FreeRunConfig(progress=False))
+    # One day is enough: it is cut into pieces that each hold a part out.
+    assert tune_free_run(net, day, FreeRunConfig(steps=0, progress=False)).metrics["steps"] == 0

@@ -216,7 +216,7 @@ def tune_free_run(
         net: the predictor, trained one minute ahead
             (:func:`~torchrl_hvac.trainers.predictor.train_predictor`); not modified.
         trajectory: the clean training days ``[P, L + 1]`` or one trajectory ``[T + 1]``
-            (cut into 8 pieces).
+            (cut into up to 8 pieces).
         config: how. Defaults to :class:`~torchrl_hvac.configs.FreeRunConfig` ``()``.
 
     Returns:
@@ -226,9 +226,11 @@ def tune_free_run(
     """
     config = config if config is not None else FreeRunConfig()
     k = net.config.k
-    if trajectory.batch_dims == 2 and trajectory.shape[0] == 1:  # one day: cut it up
-        trajectory = trajectory[0]
-    train, val = _held_out(trajectory_rows(pieces(trajectory, 8)), k, config)
+    segments = 8
+    if trajectory.batch_dims == 1:  # one trajectory: pieces long enough to hold a part out
+        need = 2 * (k + max(config.minutes, config.horizon_minutes))
+        segments = max(1, min(8, (trajectory.shape[0] - 1) // need))
+    train, val = _held_out(trajectory_rows(pieces(trajectory, segments)), k, config)
     n = (train.shape[-1] - 2) // 2
     length = k + config.minutes
     checks = _measured_runs(val, k, config.horizon_minutes, START_EVERY_MINUTES)[:2]
