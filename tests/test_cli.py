@@ -337,6 +337,12 @@ def test_pretrain_refuses_the_newest_row_as_the_open_loop_predictors_reference(t
     assert not any(tmp_path.iterdir())
 
 
+def test_pretrain_refuses_negative_free_run_steps_before_collecting(tmp_path, capsys):
+    assert main(["pretrain", "--out", str(tmp_path), "--free-run-steps", "-1"]) == 2
+    assert "steps >= 0" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
 def test_a_recorded_command_quotes_its_empty_values_so_it_reruns():
     import shlex
 

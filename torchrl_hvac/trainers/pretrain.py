@@ -137,9 +137,10 @@ def pretrain(
 
     Raises:
         ValueError: if ``out`` is the shipped weights' folder and ``overwrite_shipped`` is not
-            set, if ``attacks`` is asked of the paper's (open-loop) pair, or ``reference`` is
-            not one of :data:`~torchrl_hvac.configs.REFERENCES` (``"last"`` for the open-loop
-            pair: its window holds raw readings, whose newest may be a fault).
+            set, if ``attacks`` is asked of the paper's (open-loop) pair, ``free_run_steps`` is
+            negative, or ``reference`` is not one of :data:`~torchrl_hvac.configs.REFERENCES`
+            (``"last"`` for the open-loop pair: its window holds raw readings, whose newest may
+            be a fault).
     """
     _check_reference(reference)
     if reference == "last" and not closed_loop:
@@ -147,6 +148,7 @@ def pretrain(
             "reference='last' is for the closed-loop pair: the paper's predictor reads the raw "
             "sensor window, whose newest reading may be the fault; use 'median' or 'fixed'"
         )
+    tuning = FreeRunConfig(steps=free_run_steps, seed=seed, progress=progress)  # checked now
     if attacks and not closed_loop:
         raise ValueError(
             "attacks=True trains the closed-loop selector on attacks; the paper's open-loop "
@@ -223,7 +225,6 @@ def pretrain(
     if closed_loop and free_run_steps:
         stage = "the predictor fine-tuned on its own free runs over the training days"
         _io.stage(progress, stage, "pretrain")
-        tuning = FreeRunConfig(steps=free_run_steps, seed=seed, progress=progress)
         free_run = tune_free_run(predictor.net, runs["train"], tuning)
         predictor.net = free_run.net
     if closed_loop:
