@@ -35,7 +35,7 @@ bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/stack_overhead.py
 
 # The shipped predictor/selector weights and their reports (about 11 min on 2 cores; 15 selector
-# epochs, not the paper's 50; the predictor then fine-tuned on its own free runs, 1.3 min):
+# epochs, not the paper's 50; the predictor then fine-tuned on its own free runs, ~1.4 min):
 # each preset's pair trains on 8 days from a mix of policies, the shipped DQN's among them, so
 # run pretrained-dqn first (docs/predictor.md).
 pretrained: $(STAMP)

@@ -107,7 +107,7 @@ def _errors(net: nn.Module, segments, free, k: int) -> torch.Tensor:
 
 
 def _score(error: torch.Tensor) -> float:
-    """The mean squared error over every free zone-minute, as one number."""
+    """The root mean square error over every free zone-minute, as one number."""
     return error[~error.isnan()].pow(2).mean().sqrt().item()
 
 
@@ -171,19 +171,24 @@ def free_run_error(
     return out
 
 
+def _part_minutes(k: int, config: FreeRunConfig) -> int:
+    """The shortest part of a piece the tuning uses: a window and the longer of the roll-out
+    and the measured run."""
+    return k + max(config.minutes, config.horizon_minutes)
+
+
 def _held_out(rows: torch.Tensor, k: int, config: FreeRunConfig):
     """``(train [P', m + 1, F], val [P, m + 1, F])``: each piece of ``rows`` ``[P, L, F]`` cut
     into up to 8 parts of m minutes, long enough for a window and the longer of the roll-out
     and the measured run; piece p holds out its part p mod (parts), so the held-out minutes
     come from every piece (every policy of a mix) and every time of day."""
-    need = k + max(config.minutes, config.horizon_minutes)
+    need = _part_minutes(k, config)
     parts = min(8, (rows.shape[1] - 1) // need)
     if parts < 2:
         raise ValueError(
             f"free-run tuning cuts each piece of the training data into parts of at least "
-            f"{need} minutes (a {k}-minute window and {max(config.minutes, config.horizon_minutes)}"
-            f" minutes of free run), one held out, and needs pieces of {2 * need + 1} minutes at "
-            f"least, got {rows.shape[1]}"
+            f"{need} minutes (a {k}-minute window and {need - k} minutes of free run), one held "
+            f"out, and needs pieces of {2 * need + 1} minutes at least, got {rows.shape[1]}"
         )
     m = (rows.shape[1] - 1) // parts
     index = torch.arange(parts)[:, None] * m + torch.arange(m + 1)[None, :]
@@ -228,8 +233,7 @@ def tune_free_run(
     k = net.config.k
     segments = 8
     if trajectory.batch_dims == 1:  # one trajectory: pieces long enough to hold a part out
-        need = 2 * (k + max(config.minutes, config.horizon_minutes))
-        segments = max(1, min(8, (trajectory.shape[0] - 1) // need))
+        segments = max(1, min(8, (trajectory.shape[0] - 1) // (2 * _part_minutes(k, config))))
     train, val = _held_out(trajectory_rows(pieces(trajectory, segments)), k, config)
     n = (train.shape[-1] - 2) // 2
     length = k + config.minutes
