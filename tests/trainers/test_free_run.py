@@ -11,7 +11,7 @@ from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.modules import OnOffController, PredictorNet
 from torchrl_hvac.trainers.closed_loop import pieces, trajectory_rows
 from torchrl_hvac.trainers.data import collect
-from torchrl_hvac.trainers.free_run import free_run_error, roll_out, tune_free_run
+from torchrl_hvac.trainers.free_run import free_run_error, free_runs, roll_out, tune_free_run
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +40,20 @@ def test_persistence_drifts_by_what_the_zone_moved(day):
     moved = (rows[:, 20 + 29 :, 1] - rows[:, 19:-30, 1]).abs().max().item()
     assert 0 < drift["one_zone"]["rmse"]["30"][0] <= moved + 1e-6
     assert drift["one_zone"]["rmse"]["15"][0] <= drift["one_zone"]["rmse"]["30"][0]
+
+
+def test_free_runs_are_the_runs_free_run_error_summarises(day):
+    rows, each, error = free_runs(Persistence(1), day, k=20, minutes=30)
+    assert rows.shape[1:] == (20 + 30, 4) and error.shape == (len(rows), 30, 1)
+    assert (each == 0).all()
+    # Persistence's run from a start is the window's newest reading held: its error after m
+    # minutes is that reading minus the truth m minutes on.
+    torch.testing.assert_close(error[:, -1, 0], rows[:, 19, 1] - rows[:, -1, 1])
+    summary = free_run_error(Persistence(1), day, k=20, minutes=30)
+    assert summary["runs"] == len(rows)
+    assert error[:, -1, 0].pow(2).mean().sqrt().item() == pytest.approx(
+        summary["one_zone"]["rmse"]["30"][0]
+    )
 
 
 def test_free_run_error_refuses_pieces_shorter_than_the_run(day):
