@@ -25,8 +25,8 @@ import torch
 from reanchor_offline import SHIPPED, dqn_week
 
 from torchrl_hvac.modules.checkpoint import load_checkpoint
-from torchrl_hvac.trainers.closed_loop import trajectory_rows
-from torchrl_hvac.trainers.free_run import REPORT_MINUTES, free_runs
+from torchrl_hvac.trainers.closed_loop import pieces, trajectory_rows
+from torchrl_hvac.trainers.free_run import REPORT_MINUTES, START_EVERY_MINUTES, free_runs
 
 MINUTES = REPORT_MINUTES[-1]
 
@@ -60,7 +60,9 @@ def main() -> None:
     for path, net in nets.items():
         net = net.eval()
         k = net.config.k
-        seg, each, error = free_runs(net, week, k=k, minutes=MINUTES)
+        seg, each, error = free_runs(
+            net, trajectory_rows(pieces(week, 8)), k=k, minutes=MINUTES, every=START_EVERY_MINUTES
+        )
         one = each >= 0
         seg, zone = seg[one], each[one]
         # the free zone's error of each run [S, T]
@@ -74,6 +76,13 @@ def main() -> None:
                 f"  after {m:3d} min: RMSE {e.pow(2).mean().sqrt():.3f} K, mean {e.mean():+.3f} K"
             )
         last = error[:, -1]
+        if n > 1:
+            by_zone = ", ".join(
+                f"zone {z + 1} {last[zone == z].pow(2).mean().sqrt():.3f} K "
+                f"(mean {last[zone == z].mean():+.2f})"
+                for z in range(n)
+            )
+            print(f"  after 120 min, by the zone run free: {by_zone}")
         hour = rows[:, 0, 0]
         airflow = rows[..., 2 + n :].mean((1, 2))
         outdoor = rows[..., 1 + n].mean(1)

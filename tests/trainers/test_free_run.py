@@ -43,7 +43,9 @@ def test_persistence_drifts_by_what_the_zone_moved(day):
 
 
 def test_free_runs_are_the_runs_free_run_error_summarises(day):
-    rows, each, error = free_runs(Persistence(1), day, k=20, minutes=30)
+    rows, each, error = free_runs(
+        Persistence(1), trajectory_rows(pieces(day, 8)), k=20, minutes=30, every=97
+    )
     assert rows.shape[1:] == (20 + 30, 4) and error.shape == (len(rows), 30, 1)
     assert (each == 0).all()
     # Persistence's run from a start is the window's newest reading held: its error after m

@@ -111,25 +111,18 @@ def _score(error: torch.Tensor) -> float:
     return error[~error.isnan()].pow(2).mean().sqrt().item()
 
 
-def free_runs(
-    net: nn.Module,
-    trajectory: TensorDictBase,
-    *,
-    k: int,
-    minutes: int = REPORT_MINUTES[-1],
-    every: int = START_EVERY_MINUTES,
-    segments: int = 8,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def free_runs(net: nn.Module, rows: torch.Tensor, *, k: int, minutes: int, every: int) -> tuple:
     """The free runs :func:`free_run_error` summarises, run by run, to look into one.
 
-    Takes the arguments of :func:`free_run_error`. Returns ``(rows, each, error)``: each run's
-    rows ``[S, k + minutes, 2+2n]`` (hour, temperatures, outdoor, airflows; the first k the
-    window it starts from), the zone free alone in it ``[S]`` (−1: all of them), and its
-    error against the truth ``[S, minutes, n]`` (NaN in the zones that read their true
-    value). The runs are ordered by setting (zone 0 free, zone 1 free, ..., all), then by
-    piece, then by start.
+    ``rows`` ``[P, L, 2+2n]`` are a clean trajectory's pieces as
+    :func:`~torchrl_hvac.trainers.closed_loop.trajectory_rows` gives them (hour, temperatures,
+    outdoor, airflows); a run starts every ``every`` minutes of each and runs ``minutes`` on
+    a ``k``-minute window. Returns ``(segments, each, error)``: each run's rows ``[S, k +
+    minutes, 2+2n]`` (the first k its window), the zone free alone in it ``[S]`` (−1: all of
+    them), and its error against the truth ``[S, minutes, n]`` (NaN in the zones that read
+    their true value). The runs are ordered by setting (zone 0 free, zone 1 free, ..., all),
+    then by piece, then by start.
     """
-    rows = trajectory_rows(pieces(trajectory, segments))
     seg, free, each = _measured_runs(rows, k, minutes, every)
     return seg, each, _errors(net, seg, free, k)
 
@@ -177,9 +170,8 @@ def free_run_error(
         >>> sorted(drift["one_zone"]["rmse"])
         ['15', '30']
     """
-    _, each, error = free_runs(
-        net, trajectory, k=k, minutes=minutes, every=every, segments=segments
-    )
+    rows = trajectory_rows(pieces(trajectory, segments))
+    _, each, error = free_runs(net, rows, k=k, minutes=minutes, every=every)
     out: dict = {"runs": int((each == each[0]).sum())}
     for name, where in (("one_zone", each >= 0), ("all_zones", each < 0)):
         if not where.any():
