@@ -2,9 +2,10 @@
 
 A zone whose readings the closed loop rejects runs on the predictor's own outputs
 (:mod:`torchrl_hvac.trainers.free_run`). This records the week the DQN of ``--models`` drove
-(08-01 + 7 days, seed 1, the week ``pretrain`` reports on), runs
-:func:`~torchrl_hvac.trainers.free_run.free_run_error`'s free runs (every 97 minutes, one zone
-free at a time, 120 minutes) for the folder's predictor and for each predictor checkpoint of
+(by default 08-01 + 7 days, seed 1, the week ``pretrain`` reports on), runs
+:func:`~torchrl_hvac.trainers.free_run.free_run_error`'s free runs
+(:func:`~torchrl_hvac.trainers.free_run.free_runs`: every 97 minutes, one zone free at a time,
+120 minutes) for the folder's predictor and for each predictor checkpoint of
 ``--compare``, and prints the RMSE and mean error after 15 / 30 / 60 / 120 minutes, then the
 120-minute error by the hour the run starts (3-hour bins) and by day, with the mean airflow,
 outdoor temperature and the longest fan-off stretch of each, so that a drift can be traced to
@@ -13,7 +14,10 @@ the weather or the controller's habits::
     python benchmarks/free_run_drift.py --backend energyplus --preset single_zone \\
         --models results/energyplus/models --compare OLD/single_zone_predictor.pt
 
-About 30 s on 2 cores on EnergyPlus (the week's recording), a few seconds on RC.
+``--start``, ``--days`` and ``--seed`` take other days the DQN drives (e.g. ``--start 07-09
+--days 6 --seed 50``, six July days after the training ones).
+
+15-30 s on 2 cores on EnergyPlus (mostly the week's recording), a few seconds on RC.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import torch
 from reanchor_offline import SHIPPED, dqn_week
 
 from torchrl_hvac.modules.checkpoint import load_checkpoint
-from torchrl_hvac.trainers.closed_loop import pieces, trajectory_rows
+from torchrl_hvac.trainers.closed_loop import trajectory_rows
 from torchrl_hvac.trainers.free_run import REPORT_MINUTES, START_EVERY_MINUTES, free_runs
 
 MINUTES = REPORT_MINUTES[-1]
@@ -48,21 +52,25 @@ def main() -> None:
     parser.add_argument(
         "--compare", default="", help="';'-separated predictor checkpoints to run beside it"
     )
+    parser.add_argument("--start", default="08-01", help="the first day the DQN drives, MM-DD")
+    parser.add_argument("--days", type=int, default=7)
+    parser.add_argument("--seed", type=int, default=1, help="day i runs with seed + i")
     args = parser.parse_args()
     torch.set_num_threads(2)
     models = Path(args.models) if args.models else SHIPPED
-    week, predictor, _ = dqn_week(args.preset, models, args.backend)
+    week, predictor, _ = dqn_week(
+        args.preset, models, args.backend, args.start, args.days, args.seed
+    )
     nets = {str(models / f"{args.preset}_predictor.pt"): predictor}
     for path in filter(None, args.compare.split(";")):
         nets[path] = load_checkpoint(path, kind="predictor")[0]
-    day_rows = trajectory_rows(week)  # [days, 1441, 2 + 2n]: the week as recorded, by day
+    # [days, 1441, 2 + 2n]: the week by day, the pieces the runs start in (as free_run_error's)
+    day_rows = trajectory_rows(week)
     days = day_rows.shape[0]
     for path, net in nets.items():
         net = net.eval()
         k = net.config.k
-        seg, each, error = free_runs(
-            net, trajectory_rows(pieces(week, 8)), k=k, minutes=MINUTES, every=START_EVERY_MINUTES
-        )
+        seg, each, error = free_runs(net, day_rows, k=k, minutes=MINUTES, every=START_EVERY_MINUTES)
         one = each >= 0
         seg, zone = seg[one], each[one]
         # the free zone's error of each run [S, T]

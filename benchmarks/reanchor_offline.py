@@ -56,17 +56,27 @@ def band_of(text: str) -> tuple[float, float] | None:
 SHIPPED = Path(__file__).parents[1] / "torchrl_hvac" / "pretrained"
 
 
-def dqn_week(preset: str, models: Path = SHIPPED, backend: str = "rc"):
-    """``(week, predictor, selector)``: the week the DQN of ``models`` drove (08-01 + 7 days,
-    seed 1, the week ``pretrain`` reports on; printed with the seconds it took to record)
-    and the folder's predictor and selector."""
+def dqn_week(
+    preset: str,
+    models: Path = SHIPPED,
+    backend: str = "rc",
+    start: str = "08-01",
+    days: int = 7,
+    seed: int = 1,
+):
+    """``(week, predictor, selector)``: the days the DQN of ``models`` drove (by default
+    08-01 + 7 days, seed 1, the week ``pretrain`` reports on; printed with the seconds it took
+    to record) and the folder's predictor and selector."""
     qnet = models / f"{preset}_qnet.pt"
     started = time.perf_counter()
     week = collect_mix(
-        preset, "dqn", "08-01", 7, seed=1, backend=backend, qnet=qnet, progress=False
+        preset, "dqn", start, days, seed=seed, backend=backend, qnet=qnet, progress=False
     )
     seconds = time.perf_counter() - started
-    print(f"{preset} ({backend}), the week {qnet} drove ({seconds:.0f} s to record)")
+    print(
+        f"{preset} ({backend}), {start} + {days} days (seed {seed}) as {qnet} drove them "
+        f"({seconds:.0f} s to record)"
+    )
     predictor = load_checkpoint(models / f"{preset}_predictor.pt", kind="predictor")[0]
     selector = load_checkpoint(models / f"{preset}_selector.pt", kind="selector")[0]
     return week, predictor, selector
