@@ -337,6 +337,17 @@ def test_pretrain_refuses_the_newest_row_as_the_open_loop_predictors_reference(t
     assert not any(tmp_path.iterdir())
 
 
+def test_pretrain_refuses_training_days_in_the_measurement_week_or_spread_onoff(tmp_path, capsys):
+    assert main(["pretrain", "--out", str(tmp_path), "--start", "07-28"]) == 2
+    assert "run into the measurement week 08-01 + 7 days (day 1 of it)" in capsys.readouterr().err
+    argv = ["pretrain", "--out", str(tmp_path), "--start", "06-01", "--every", "7"]
+    assert main(argv) == 2
+    assert "needs a policy mix" in capsys.readouterr().err
+    assert main([*argv, "--every", "0", "--policies", "onoff:8"]) == 2
+    assert "every must be a positive number of days, got 0" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
 def test_pretrain_refuses_negative_free_run_steps_before_collecting(tmp_path, capsys):
     assert main(["pretrain", "--out", str(tmp_path), "--free-run-steps", "-1"]) == 2
     assert "steps >= 0" in capsys.readouterr().err

@@ -968,6 +968,9 @@ class PretrainSettings:
     )
     start: str = _flag(TrainingData, "start", "first training day, MM-DD")
     days: int = _flag(TrainingData, "days", "training days")
+    every: int = _flag(
+        TrainingData, "every", "days from one training day to the next (1: consecutive)"
+    )
     eval_days: int = _flag(TrainingData, "eval_days", "evaluation days from 08-01")
     selector_epochs: int = _flag(SelectorTrainingConfig, "epochs", "selector epochs")
     weather: str = field(default="", metadata={"help": WEATHER_HELP})
@@ -1022,6 +1025,7 @@ def pretrain(settings: PretrainSettings) -> int:
         settings.out,
         start=settings.start,
         days=settings.days,
+        every=settings.every,
         eval_days=settings.eval_days,
         selector_epochs=settings.selector_epochs,
         seed=settings.seed,

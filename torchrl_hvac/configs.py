@@ -235,6 +235,9 @@ class TrainingData:
         start: first training day, MM-DD (before August, the test month). Defaults to
             ``"07-01"``.
         days: training days (the paper's 8). Defaults to ``8``.
+        every: days from one training day to the next, ``1`` for consecutive days; more
+            spreads them over the season (a policy mix only: one day per trajectory).
+            Defaults to ``1``.
         k: history window, minutes. Defaults to ``PredictorConfig.k`` (``20``).
         stride: minutes between windows. Defaults to ``2``.
         eval_start: first day of the measurement week. Defaults to ``"08-01"``.
@@ -246,6 +249,7 @@ class TrainingData:
 
     start: str = "07-01"
     days: int = 8
+    every: int = 1
     k: int = PredictorConfig.k
     stride: int = 2
     eval_start: str = "08-01"

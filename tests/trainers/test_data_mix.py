@@ -67,6 +67,17 @@ def test_collect_mix_days_and_the_dqns_minutes():
         collect_mix("single_zone", "dqn", "07-01", 1)
 
 
+def test_collect_mix_spreads_its_days_every_n_days():
+    spread = collect_mix("single_zone", "onoff", "07-01", 2, every=3, progress=False)
+    later = collect_mix("single_zone", "onoff", "07-04", 1, seed=1, progress=False)
+    # Day 1 is 07-04 with seed 1: the same day as a one-day mix from there.
+    assert (spread[1] == later[0]).all()
+    outdoor = spread.get(keys.OUTDOOR_TEMPERATURE)
+    assert not torch.equal(outdoor[0], outdoor[1])
+    with pytest.raises(ValueError, match="every must be a positive number of days, got 0"):
+        collect_mix("single_zone", "onoff", "07-01", 2, every=0)
+
+
 def test_rollout_minutes_needs_the_minutes():
     env = make_env("single_zone", period=Period("07-01", 1), seed=0)
     with pytest.raises(ValueError, match="keep_minutes=True"):

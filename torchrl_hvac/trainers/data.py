@@ -353,6 +353,7 @@ def collect_mix(
     weather=None,
     qnet=None,
     progress: bool = True,
+    every: int = 1,
 ) -> TensorDictBase:
     """Training data from a mix of policies: one day per trajectory, each from a reset.
 
@@ -369,6 +370,8 @@ def collect_mix(
         weather: weather name, EPW path or Weather. Defaults to Fresno, CA TMY3.
         qnet: the DQN's Q-network (or its checkpoint), needed when the mix has ``"dqn"``.
         progress: show progress bars. Defaults to ``True``.
+        every: day ``i`` is ``start + i × every``; ``1`` for consecutive days.
+            Defaults to ``1``.
 
     Returns:
         ``[days, 1441]``: per day, its per-minute trajectory with :data:`MIX_KEYS` and
@@ -379,10 +382,12 @@ def collect_mix(
         raise ValueError("a data mix with 'dqn' needs the Q-network (qnet=...)")
     if "dqn" in mix and not isinstance(qnet, torch.nn.Module):
         qnet, _ = load_checkpoint(qnet, kind="qnet")
+    if not isinstance(every, int) or every < 1:
+        raise ValueError(f"every must be a positive number of days, got {every!r}")
     first = day_of_year(start)
     trajectories = []
     for i, policy in enumerate(day_policies(mix, int(days))):
-        day = _REFERENCE_DAY + datetime.timedelta(days=first + i)
+        day = _REFERENCE_DAY + datetime.timedelta(days=first + i * every)
         where = {"period": Period(day.strftime("%m-%d"), 1), "seed": seed + i, "weather": weather}
         if policy == "dqn":
             env = make_env(

@@ -17,6 +17,7 @@ from torchrl_hvac import pretrained as shipped
 from torchrl_hvac._io import versions, write_json
 from torchrl_hvac.configs import FreeRunConfig, TrainingData, _check_reference
 from torchrl_hvac.envs import BuildingSpec, Period, make_building
+from torchrl_hvac.envs.period import day_of_year
 from torchrl_hvac.envs.spec import building_name, resolve_building
 from torchrl_hvac.modules import (
     OnOffController,
@@ -64,12 +65,34 @@ CLOSED_LOOP_TRAINING = {
 }
 
 
+def _check_training_days(start: str, days: int, every: int, eval_days: int, policies: str):
+    """Refuses training days spread over the season for the paper's ON-OFF run (one run over
+    consecutive days), and training days that fall in the measurement week."""
+    if not isinstance(every, int) or every < 1:
+        raise ValueError(f"every must be a positive number of days, got {every!r}")
+    if every != 1 and policies == "onoff":
+        raise ValueError(
+            f"every={every} spreads the training days, one trajectory each, which needs a policy "
+            "mix (e.g. policies='onoff:8'); the paper's 'onoff' is one run over consecutive days"
+        )
+    first, measured = day_of_year(start), day_of_year(EVAL_START)
+    train = {first + i * every for i in range(days)}
+    overlap = sorted(train & set(range(measured, measured + eval_days)))
+    if overlap:
+        raise ValueError(
+            f"training days from {start} ({days} days, every {every}) run into the measurement "
+            f"week {EVAL_START} + {eval_days} days (day {overlap[0] - measured + 1} of it); "
+            "train before it or after it"
+        )
+
+
 def pretrain(
     preset: str | BuildingSpec,
     out: str | Path,
     *,
     start: str = TrainingData.start,
     days: int = TrainingData.days,
+    every: int = TrainingData.every,
     eval_days: int = TrainingData.eval_days,
     selector_epochs: int = SelectorTrainingConfig.epochs,
     predictor_epochs: int = PredictorTrainingConfig.epochs,
@@ -99,6 +122,8 @@ def pretrain(
     Keyword Args:
         start: first training day, MM-DD. Defaults to ``"07-01"``.
         days: training days. Defaults to ``8``.
+        every: days from one training day to the next (``1``: consecutive), with a policy
+            mix. Defaults to ``1``.
         eval_days: evaluation days from 08-01. Defaults to ``7``.
         selector_epochs: selector epochs. Defaults to ``50``.
         predictor_epochs: most predictor epochs. Defaults to ``100``.
@@ -140,7 +165,9 @@ def pretrain(
             set, if ``attacks`` is asked of the paper's (open-loop) pair, ``free_run_steps`` is
             negative, or ``reference`` is not one of :data:`~torchrl_hvac.configs.REFERENCES`
             (``"last"`` for the open-loop pair: its window holds raw readings, whose newest may
-            be a fault).
+            be a fault), if ``every`` is not a positive integer or is asked of the paper's
+            ON-OFF run (``policies="onoff"``), or if a training day falls in the measurement
+            week.
     """
     _check_reference(reference)
     if reference == "last" and not closed_loop:
@@ -154,6 +181,7 @@ def pretrain(
             "attacks=True trains the closed-loop selector on attacks; the paper's open-loop "
             "pair (closed_loop=False, --open-loop) trains on its own pairs"
         )
+    _check_training_days(start, days, every, eval_days, policies)
     out = Path(out)
     if out.resolve() == SHIPPED and not overwrite_shipped:
         raise ValueError(
@@ -184,6 +212,7 @@ def pretrain(
                 weather=weather,
                 qnet=qnet,
                 progress=progress,
+                every=every,
             )
             continue
         env = make_building(
@@ -270,6 +299,7 @@ def pretrain(
         "train": {
             "start": start,
             "days": days,
+            **({"every": every} if every != 1 else {}),
             "seed": seed,
             "windows": len(train),
             "policies": policies,
