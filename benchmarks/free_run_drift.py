@@ -14,7 +14,9 @@ the weather or the controller's habits::
     python benchmarks/free_run_drift.py --backend energyplus --preset single_zone \\
         --models results/energyplus/models --compare OLD/single_zone_predictor.pt
 
-``--start``, ``--days`` and ``--seed`` take other days the DQN drives (e.g. ``--start 07-09
+``--compare persistence`` runs the trivial free run beside them: each zone's last
+temperature held (after two hours it is off by what the zone moved, which the DQN's cycling
+bounds). ``--start``, ``--days`` and ``--seed`` take other days the DQN drives (e.g. ``--start 07-09
 --days 6 --seed 50``, six July days after the training ones).
 
 15-30 s on 2 cores on EnergyPlus (mostly the week's recording), a few seconds on RC.
@@ -35,6 +37,17 @@ from torchrl_hvac.trainers.free_run import REPORT_MINUTES, START_EVERY_MINUTES, 
 MINUTES = REPORT_MINUTES[-1]
 
 
+class Persistence(torch.nn.Module):
+    """``--compare persistence``: each zone's newest temperature in the window, held."""
+
+    def __init__(self, n_zones: int):
+        super().__init__()
+        self.n_zones = n_zones
+
+    def forward(self, window: torch.Tensor) -> torch.Tensor:
+        return window[..., -1, 1 : 1 + self.n_zones]
+
+
 def longest_off(airflow: torch.Tensor) -> int:
     """The longest run of minutes with every zone's airflow under 1 %."""
     best = run = 0
@@ -50,7 +63,10 @@ def main() -> None:
     parser.add_argument("--backend", default="rc")
     parser.add_argument("--models", default="", help="folder of the DQN and pair ('' = shipped)")
     parser.add_argument(
-        "--compare", default="", help="';'-separated predictor checkpoints to run beside it"
+        "--compare",
+        default="",
+        help="';'-separated predictor checkpoints to run beside it ('persistence': the "
+        "newest temperature held)",
     )
     parser.add_argument("--start", default="08-01", help="the first day the DQN drives, MM-DD")
     parser.add_argument("--days", type=int, default=7)
@@ -63,13 +79,16 @@ def main() -> None:
     )
     nets = {str(models / f"{args.preset}_predictor.pt"): predictor}
     for path in filter(None, args.compare.split(";")):
-        nets[path] = load_checkpoint(path, kind="predictor")[0]
+        if path == "persistence":
+            nets[path] = Persistence(predictor.config.n_zones)
+        else:
+            nets[path] = load_checkpoint(path, kind="predictor")[0]
     # [days, 1441, 2 + 2n]: the week by day, the pieces the runs start in (as free_run_error's)
     day_rows = trajectory_rows(week)
     days = day_rows.shape[0]
     for path, net in nets.items():
         net = net.eval()
-        k = net.config.k
+        k = predictor.config.k
         seg, each, error = free_runs(net, day_rows, k=k, minutes=MINUTES, every=START_EVERY_MINUTES)
         one = each >= 0
         seg, zone = seg[one], each[one]
