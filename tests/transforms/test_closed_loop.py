@@ -147,6 +147,20 @@ def test_a_free_run_that_drifts_is_held_at_the_band_edge_and_reanchors_there():
     assert torch.allclose(held["estimate"][0, -10:, 0], rows[0, -10:, 1])
 
 
+def test_a_zone_free_for_hold_after_minutes_holds_its_estimate_and_keys_results_only_then():
+    # No reading is ever taken (NaN); the predictor alone would rise 0.5 K a minute.
+    rows = _rows([float("nan")] * 8)
+    rule = Reanchor(hold_after_minutes=3)
+    _, _, series = clean_minutes(Rising(1), Gate(), _window(24.0), rows, None, rule)
+    assert series["estimate"][0, :, 0].tolist() == [24.5, 25.0, 25.5] + [25.5] * 5
+    _, _, free = clean_minutes(Rising(1), Gate(), _window(24.0), rows, None, Reanchor())
+    assert free["estimate"][0, -1, 0] == 28.0
+    assert rule.key() == {**Reanchor().key(), "hold_after_minutes": 3}
+    assert "hold_after_minutes" not in Reanchor().key()
+    with pytest.raises(ValueError, match="hold_after_minutes must be >= 1 or None, got 0"):
+        Reanchor(hold_after_minutes=0)
+
+
 ALARM = Reanchor(flat_k=0.0, cusum_k=0.01, cusum_h=0.3, cusum_tau_minutes=0)
 
 

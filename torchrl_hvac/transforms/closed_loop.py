@@ -114,6 +114,9 @@ class Reanchor:
         rejoin_jump_k: see ``rejoin_slope_k``. Defaults to ``1.0``.
         suspect_minutes: an alarm lasts at most this long; then the zone re-anchors as
             usual. Defaults to ``240``.
+        hold_after_minutes: a zone that has taken no reading for this many minutes holds
+            its estimate instead of running the predictor on its own outputs any longer,
+            ``None`` for no limit. Defaults to ``None``.
 
     The drift alarm (``cusum_k``) is for readings that move smoothly away from the truth
     (a slow ramp, an attacker walking the reading): each minute's readings agree with the
@@ -148,6 +151,7 @@ class Reanchor:
     rejoin_minutes: int = 30
     rejoin_jump_k: float = 1.0
     suspect_minutes: int = 240
+    hold_after_minutes: int | None = None
 
     def __post_init__(self):
         if self.minutes < 1 or not 1 <= self.agree <= self.minutes or not self.tolerance_k > 0:
@@ -170,6 +174,10 @@ class Reanchor:
             )
         if self.raw_k is not None and not self.raw_k > 0:
             raise ValueError(f"Reanchor's raw_k must be > 0 K or None, got {self.raw_k}")
+        if self.hold_after_minutes is not None and self.hold_after_minutes < 1:
+            raise ValueError(
+                f"Reanchor's hold_after_minutes must be >= 1 or None, got {self.hold_after_minutes}"
+            )
         if self.cusum_k is not None and not (
             self.cusum_k >= 0
             and self.cusum_h > 0
@@ -204,7 +212,7 @@ class Reanchor:
 
 
 #: Reanchor fields added after results were keyed on the rule (left out of the key when off).
-_LATER_FIELDS = ("raw_k", "cusum_k")
+_LATER_FIELDS = ("raw_k", "cusum_k", "hold_after_minutes")
 #: The drift alarm's settings besides ``cusum_k``.
 _ALARM_FIELDS = (
     "cusum_h",
@@ -414,6 +422,9 @@ def clean_minutes(
     for t in range(rows.shape[1]):
         window = history[:, t : t + k]
         guess = predictor(window).clone()  # its own tensor: the window moves on
+        if reanchor is not None and reanchor.hold_after_minutes is not None:
+            held = memory.rejected >= reanchor.hold_after_minutes
+            guess = torch.where(held, window[:, -1, 1 : 1 + n], guess)
         reading = rows[:, t, 1 : 1 + n]
         use, estimate = select(selector, window, reading, guess)
         implausible = torch.zeros_like(use)
