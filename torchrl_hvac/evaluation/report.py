@@ -780,6 +780,12 @@ def run_record(command: str, settings: SweepSettings, models: Path) -> dict:
 #: the EnergyPlus predictor was 0.65-0.82 K off in the states the DQN visits (persistence
 #: 0.25 K), and a five-level DQN drives airflows ON-OFF never runs (docs/predictor.md).
 PAIR_POLICIES = "onoff:4,random:2,dqn:2"
+#: The pair's training days by backend (:func:`train_missing`; the others: 8 days from 07-01).
+#: On EnergyPlus one day every 6 days from 06-01 (06-01 to 07-13): eight consecutive days from
+#: 07-01 have no night under 17.8 °C, and the one-zone predictor's free run, which a rejected
+#: sensor leaves the zone to, ended 2.0 K off after two hours on the DQN's August week and
+#: 3.0 K on a September week; trained on the spread days, 0.62 and 0.67 K (docs/predictor.md).
+PAIR_DAYS = {"energyplus": {"start": "06-01", "every": 6}}
 
 
 def train_missing(
@@ -821,6 +827,7 @@ def train_missing(
                 progress=progress,
                 policies=PAIR_POLICIES,
                 qnet=paths["qnet"],
+                **PAIR_DAYS.get(backend, {}),
                 **budget,
             )
 
