@@ -784,7 +784,9 @@ PAIR_POLICIES = "onoff:4,random:2,dqn:2"
 #: On EnergyPlus one day every 6 days from 06-01 (06-01 to 07-13): eight consecutive days from
 #: 07-01 have no night under 17.8 °C, and the one-zone predictor's free run, which a rejected
 #: sensor leaves the zone to, ended 2.0 K off after two hours on the DQN's August week and
-#: 3.0 K on a September week; trained on the spread days, 0.62 and 0.67 K (docs/predictor.md).
+#: 3.0 K on a September week; trained on the spread days, 0.62 and 0.67 K. On RC the spread
+#: days made the one-zone free run worse (0.37 -> 0.48 K in August), so RC keeps 07-01
+#: (docs/predictor.md, "The training days").
 PAIR_DAYS = {"energyplus": {"start": "06-01", "every": 6}}
 
 
