@@ -788,6 +788,9 @@ PAIR_POLICIES = "onoff:4,random:2,dqn:2"
 #: days made the one-zone free run worse (0.37 -> 0.48 K in August), so RC keeps 07-01
 #: (docs/predictor.md, "The training days").
 PAIR_DAYS = {"energyplus": {"start": "06-01", "every": 6}}
+#: The selector's epochs when :func:`train_missing` trains the pair, as ``make pretrained`` and
+#: the EnergyPlus pair's command do (its held-out accuracy levels off by then, docs/predictor.md).
+PAIR_SELECTOR_EPOCHS = 15
 
 
 def train_missing(
@@ -802,7 +805,8 @@ def train_missing(
 ) -> None:
     """Stage 1 of :func:`reproduce`: trains each preset's DQN (:func:`train_controller`) and
     then its predictor and selector (:func:`~torchrl_hvac.trainers.pretrain.pretrain`, on the
-    :data:`PAIR_POLICIES` with that DQN) into ``models``, where they are missing."""
+    :data:`PAIR_POLICIES` with that DQN, the backend's :data:`PAIR_DAYS` and
+    :data:`PAIR_SELECTOR_EPOCHS`) into ``models``, where they are missing."""
     from torchrl_hvac.trainers.pretrain import pretrain
 
     for preset in PRESETS:
@@ -817,9 +821,9 @@ def train_missing(
                 progress=progress,
             )
         if not (Path(paths["predictor"]).is_file() and Path(paths["selector"]).is_file()):
-            budget = (
-                dict(days=1, eval_days=1, selector_epochs=1, predictor_epochs=2) if quick else {}
-            )
+            budget = {"selector_epochs": PAIR_SELECTOR_EPOCHS, **PAIR_DAYS.get(backend, {})}
+            if quick:
+                budget.update(days=1, eval_days=1, selector_epochs=1, predictor_epochs=2)
             pretrain(
                 preset,
                 models,
@@ -829,7 +833,6 @@ def train_missing(
                 progress=progress,
                 policies=PAIR_POLICIES,
                 qnet=paths["qnet"],
-                **PAIR_DAYS.get(backend, {}),
                 **budget,
             )
 
