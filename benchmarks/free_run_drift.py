@@ -32,20 +32,14 @@ from reanchor_offline import SHIPPED, dqn_week
 
 from torchrl_hvac.modules.checkpoint import load_checkpoint
 from torchrl_hvac.trainers.closed_loop import trajectory_rows
-from torchrl_hvac.trainers.free_run import REPORT_MINUTES, START_EVERY_MINUTES, free_runs
+from torchrl_hvac.trainers.free_run import (
+    REPORT_MINUTES,
+    START_EVERY_MINUTES,
+    Persistence,
+    free_runs,
+)
 
 MINUTES = REPORT_MINUTES[-1]
-
-
-class Persistence(torch.nn.Module):
-    """``--compare persistence``: each zone's newest temperature in the window, held."""
-
-    def __init__(self, n_zones: int):
-        super().__init__()
-        self.n_zones = n_zones
-
-    def forward(self, window: torch.Tensor) -> torch.Tensor:
-        return window[..., -1, 1 : 1 + self.n_zones]
 
 
 def longest_off(airflow: torch.Tensor) -> int:

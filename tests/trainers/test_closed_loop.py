@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from tests.transforms.test_closed_loop import Gate, Persistence
+from tests.transforms.test_closed_loop import Gate
 from torchrl_hvac import keys
 from torchrl_hvac.configs import SelectorConfig, SelectorTrainingConfig
 from torchrl_hvac.envs import Period, make_building
@@ -15,6 +15,7 @@ from torchrl_hvac.trainers.closed_loop import (
     training_faults,
 )
 from torchrl_hvac.trainers.data import collect, windows, with_faults
+from torchrl_hvac.trainers.free_run import Persistence
 from torchrl_hvac.trainers.selector import closed_loop_pairs, train_selector
 from torchrl_hvac.transforms import IIDFault
 

@@ -5,13 +5,18 @@ import dataclasses
 import pytest
 import torch
 
-from tests.transforms.test_closed_loop import Persistence
 from torchrl_hvac.configs import FreeRunConfig, PredictorConfig
 from torchrl_hvac.envs import Period, make_building
 from torchrl_hvac.modules import OnOffController, PredictorNet
 from torchrl_hvac.trainers.closed_loop import pieces, trajectory_rows
 from torchrl_hvac.trainers.data import collect
-from torchrl_hvac.trainers.free_run import free_run_error, free_runs, roll_out, tune_free_run
+from torchrl_hvac.trainers.free_run import (
+    Persistence,
+    free_run_error,
+    free_runs,
+    roll_out,
+    tune_free_run,
+)
 
 
 @pytest.fixture(scope="module")

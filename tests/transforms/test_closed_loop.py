@@ -9,6 +9,7 @@ from tests.transforms.common import TransformContract
 from torchrl_hvac import keys
 from torchrl_hvac.envs import Period
 from torchrl_hvac.modules import PredictorConfig, PredictorNet, SelectorConfig, SelectorNet
+from torchrl_hvac.trainers.free_run import Persistence
 from torchrl_hvac.transforms import (
     ClosedLoopEstimate,
     IIDFault,
@@ -18,17 +19,6 @@ from torchrl_hvac.transforms import (
 )
 from torchrl_hvac.transforms.closed_loop import Reanchor, clean_minutes, start_window
 from torchrl_hvac.transforms.history import backfill
-
-
-class Persistence(nn.Module):
-    """Predicts each zone's last temperature in the window."""
-
-    def __init__(self, n_zones: int):
-        super().__init__()
-        self.n_zones = n_zones
-
-    def forward(self, window):
-        return window[..., -1, 1 : 1 + self.n_zones]
 
 
 class Gate(nn.Module):

@@ -382,8 +382,7 @@ def collect_mix(
         raise ValueError("a data mix with 'dqn' needs the Q-network (qnet=...)")
     if "dqn" in mix and not isinstance(qnet, torch.nn.Module):
         qnet, _ = load_checkpoint(qnet, kind="qnet")
-    if not isinstance(every, int) or every < 1:
-        raise ValueError(f"every must be a positive number of days, got {every!r}")
+    check_every(every)
     first = day_of_year(start)
     trajectories = []
     for i, policy in enumerate(day_policies(mix, int(days))):
@@ -410,6 +409,13 @@ def collect_mix(
             run = run.select(*MIX_KEYS, keys.MAX_AIRFLOW)
         trajectories.append(run)
     return torch.stack(trajectories)
+
+
+def check_every(every) -> None:
+    """Refuses a spacing of training days (:func:`collect_mix`'s ``every``) that is not a
+    positive whole number of days."""
+    if not isinstance(every, int) or every < 1:
+        raise ValueError(f"every must be a positive number of days, got {every!r}")
 
 
 #: Day 0 of the calendar :func:`collect_mix` counts its days from (a non-leap year).

@@ -38,6 +38,27 @@ REPORT_MINUTES = (15, 30, 60, 120)
 START_EVERY_MINUTES = 97
 
 
+class Persistence(nn.Module):
+    """The trivial predictor a free run has to beat: each zone's newest temperature in the
+    window ``[..., k, 2+2n]``, held.
+
+    Examples:
+        >>> import torch
+        >>> from torchrl_hvac.trainers.free_run import Persistence
+        >>> window = torch.zeros(1, 3, 4)
+        >>> window[0, :, 1] = torch.tensor([21.0, 21.5, 22.0])
+        >>> Persistence(1)(window)
+        tensor([[22.]])
+    """
+
+    def __init__(self, n_zones: int):
+        super().__init__()
+        self.n_zones = n_zones
+
+    def forward(self, window: torch.Tensor) -> torch.Tensor:
+        return window[..., -1, 1 : 1 + self.n_zones]
+
+
 def roll_out(net: nn.Module, rows: torch.Tensor, free: torch.Tensor, k: int) -> torch.Tensor:
     """The predictions ``[B, H, n]`` of ``net`` rolled over ``rows`` ``[B, k + H, 2+2n]``.
 

@@ -31,7 +31,7 @@ from torchrl_hvac.trainers.closed_loop import (
     closed_loop_windows,
     training_faults,
 )
-from torchrl_hvac.trainers.data import collect, collect_mix, windows
+from torchrl_hvac.trainers.data import check_every, collect, collect_mix, windows
 from torchrl_hvac.trainers.free_run import free_run_error, tune_free_run
 from torchrl_hvac.trainers.predictor import (
     PredictorTrainingConfig,
@@ -68,8 +68,7 @@ CLOSED_LOOP_TRAINING = {
 def _check_training_days(start: str, days: int, every: int, eval_days: int, policies: str):
     """Refuses training days spread over the season for the paper's ON-OFF run (one run over
     consecutive days), and training days that fall in the measurement week."""
-    if not isinstance(every, int) or every < 1:
-        raise ValueError(f"every must be a positive number of days, got {every!r}")
+    check_every(every)
     if every != 1 and policies == "onoff":
         raise ValueError(
             f"every={every} spreads the training days, one trajectory each, which needs a policy "
