@@ -10,7 +10,8 @@ detection metrics, for each rule given::
         --scenarios clean,hold,adversarial
 
 A rule is ``before`` (no flat-line rule), ``shipped`` (``Reanchor()``) or ``Reanchor`` keyword
-arguments (``"flat_k=0.01,flat_minutes=0"``). About 25 s per scenario and rule on 2 cores.
+arguments (``"flat_k=0.01,flat_minutes=0"``, ``Reanchor.parse``; ``"margin_k=0.1"`` adds the
+controller's margin). About 25 s per scenario and rule on 2 cores (75 s on EnergyPlus).
 ``--models DIR`` puts another predictor and selector (``pretrain --out DIR``) behind the
 shipped DQN, or behind the folder's own DQN where it holds one (``--models
 results/energyplus/models --backend energyplus``). ``--flatness`` first prints how often a
@@ -23,7 +24,6 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
-from unittest import mock
 
 import torch
 
@@ -31,7 +31,7 @@ from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation import LearnedParts, evaluate
 from torchrl_hvac.evaluation.report import model_paths
 from torchrl_hvac.evaluation.sweep import ATTACK_MINUTES, ATTACK_P, ATTACK_ZONES, ATTACKS
-from torchrl_hvac.transforms import ClosedLoopEstimate, ContinuousFault, IIDFault
+from torchrl_hvac.transforms import ContinuousFault, IIDFault
 from torchrl_hvac.transforms.closed_loop import Reanchor
 
 RULES = {"before": "flat_k=0.0,flat_minutes=0", "shipped": ""}
@@ -51,12 +51,7 @@ def scenarios() -> dict:
 
 def rule_of(text: str) -> Reanchor:
     """A :class:`Reanchor` from a rule name or ``key=value`` pairs."""
-    text = RULES.get(text, text)
-    settings = {}
-    for pair in filter(None, (p.strip() for p in text.split(","))):
-        key, _, value = pair.partition("=")
-        settings[key] = float(value) if "." in value or "e" in value else int(value)
-    return Reanchor(**settings)
+    return Reanchor.parse(RULES.get(text, text))
 
 
 @torch.no_grad()
@@ -119,30 +114,29 @@ def main() -> None:
     )
     for text in args.rules.split(";"):
         rule = rule_of(text)
-        defaults = {**ClosedLoopEstimate.__init__.__kwdefaults__, "reanchor": rule}
-        with mock.patch.object(ClosedLoopEstimate.__init__, "__kwdefaults__", defaults):
-            for name in chosen:
-                started = time.perf_counter()
-                out = evaluate(
-                    "ftf",
-                    args.preset,
-                    known[name](),
-                    parts=LearnedParts(**parts),
-                    period=Period(args.start, args.days),
-                    backend=args.backend,
-                    progress=False,
-                )
-                found = out.get("detection") or {}
-                recall = found.get("recall")
-                theta = ", ".join(f"{t:.2f}" for t in out["theta"])
-                print(
-                    f"{text:>12} {name:>12}: θ {theta} %, ${out['cost']:.2f}, estimate RMSE "
-                    + ", ".join(f"{e:.3f}" for e in out["estimator"]["estimate_rmse"])
-                    + " K, recall "
-                    + ("–" if recall is None else f"{100 * recall:.1f} %")
-                    + f" ({time.perf_counter() - started:.0f} s)",
-                    flush=True,
-                )
+        for name in chosen:
+            started = time.perf_counter()
+            out = evaluate(
+                "ftf",
+                args.preset,
+                known[name](),
+                parts=LearnedParts(**parts),
+                period=Period(args.start, args.days),
+                backend=args.backend,
+                progress=False,
+                reanchor=rule,
+            )
+            found = out.get("detection") or {}
+            recall = found.get("recall")
+            theta = ", ".join(f"{t:.2f}" for t in out["theta"])
+            print(
+                f"{text:>12} {name:>12}: θ {theta} %, ${out['cost']:.2f}, estimate RMSE "
+                + ", ".join(f"{e:.3f}" for e in out["estimator"]["estimate_rmse"])
+                + " K, recall "
+                + ("–" if recall is None else f"{100 * recall:.1f} %")
+                + f" ({time.perf_counter() - started:.0f} s)",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

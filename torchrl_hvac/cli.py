@@ -64,6 +64,11 @@ def _ray_address():
 #: ``--preset`` of the commands that take your own building too.
 BUILDING_HELP = "building: a preset (single_zone, four_zone) or a building spec .json"
 WEATHER_HELP = "weather name or EPW path ('' = Fresno, CA TMY3)"
+REANCHOR_HELP = (
+    "the closed loop's rule for the readings it distrusts, 'field=value,...' of "
+    "torchrl_hvac.transforms.closed_loop.Reanchor, e.g. 'margin_k=0.1,margin_k_per_hour=0.4,"
+    "margin_max_k=0.8' for the controller's margin ('' = the default rule)"
+)
 POLICIES_HELP = (
     "what drives the building: onoff (the paper), or a mix of onoff, thermostat, precool, "
     "random, dqn with day weights, e.g. onoff:4,random:2,dqn:2 (one day per trajectory)"
@@ -545,6 +550,7 @@ class EvaluateSettings:
         SweepSettings, "mpc_forecast", "the MPC's weather: perfect or persistence (yesterday's)"
     )
     mpc_horizon_hours: float = _flag(SweepSettings, "mpc_horizon_hours", "the MPC's horizon")
+    reanchor: str = _flag(SweepSettings, "reanchor", REANCHOR_HELP)
     mpc_act_minutes: int = _flag(
         SweepSettings,
         "mpc_act_minutes",
@@ -631,6 +637,9 @@ def _evaluation_cells(settings: EvaluateSettings) -> list:
     for controller in controllers:
         if controller not in CONTROLLERS:
             raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
+    from torchrl_hvac.transforms.closed_loop import Reanchor
+
+    Reanchor.parse(settings.reanchor)  # a bad rule fails here, before any cell runs
     xs = _parse_list(settings.x, "x", float)
     return [Cell(settings.preset, settings.faults, x, c) for x in xs for c in controllers]
 
@@ -735,6 +744,7 @@ class ReproduceSettings:
         default="local", metadata={"help": "where sweep cells run: local (process pool) or ray"}
     )
     ray_address: str = _ray_address()
+    reanchor: str = _flag(SweepSettings, "reanchor", REANCHOR_HELP)
     dqn_frames: int = _flag(
         ReproduceBudgets,
         "dqn_frames",
@@ -796,6 +806,7 @@ def reproduce(settings: ReproduceSettings) -> int:
         "workers": settings.workers or None,
         "engine": settings.engine,
         "address": settings.ray_address or None,
+        "reanchor": settings.reanchor,
         "command": command,
     }
     if settings.table in ("faults", "all"):

@@ -1078,11 +1078,16 @@ class SweepSettings:
     airflow_levels: int = 0  # 0: the preset's, or what the Q-network was trained with
     weather: str = ""  # a weather name or EPW path; "" = Fresno, CA TMY3
     mpc_act_minutes: int = 0  # 0: the MPC acts once per control step (MPCConfig.act_minutes)
+    # The closed loop's rule, "field=value,..." as Reanchor.parse reads it; "" = Reanchor().
+    reanchor: str = ""
 
     def key(self) -> dict:
         """The settings as cells made under them are keyed: the fields, with those added
-        later (``mpc_act_minutes``) only where set, so that older cells stay current."""
+        later (``mpc_act_minutes``) only where set, so that older cells stay current, and
+        without ``reanchor``: only the cells behind the closed loop read it, and they are
+        keyed on the rule itself (:func:`~torchrl_hvac.evaluation.sweep.cell_jobs`)."""
         fields = asdict(self)
+        fields.pop("reanchor")
         return {k: v for k, v in fields.items() if k not in ("mpc_act_minutes",) or v}
 
 

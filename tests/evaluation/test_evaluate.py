@@ -23,7 +23,7 @@ from torchrl_hvac.evaluation.sweep import (
 )
 from torchrl_hvac.modules import QNet, QNetConfig, save_checkpoint
 from torchrl_hvac.transforms import IIDFault
-from torchrl_hvac.transforms.closed_loop import DEFAULT_REANCHOR
+from torchrl_hvac.transforms.closed_loop import DEFAULT_REANCHOR, Reanchor
 
 DAY = Period(start="08-01", days=1)
 
@@ -139,6 +139,13 @@ def test_cells_behind_the_closed_loop_are_keyed_on_its_reanchoring_rule():
     ftf_key, dqn_key = (jobs[cell.name][2] for cell in cells)
     assert ftf_key["reanchor"]["flat_minutes"] == DEFAULT_REANCHOR.flat_minutes
     assert "reanchor" not in dqn_key
+    # Another rule (evaluate / reproduce --reanchor) rekeys the FTF cells, and only them.
+    margin = SweepSettings(reanchor="margin_k=0.1")
+    assert margin.key() == SweepSettings().key()
+    jobs = cell_jobs(cells, lambda preset: model_paths(shipped, preset), margin)
+    ftf_margin, dqn_margin = (jobs[cell.name][2] for cell in cells)
+    assert ftf_margin["reanchor"] == {**ftf_key["reanchor"], **Reanchor(margin_k=0.1).key()}
+    assert ftf_margin != ftf_key and dqn_margin == dqn_key
 
 
 def test_rule_cells_on_energyplus_are_keyed_on_its_retuned_band_and_rc_cells_are_not():

@@ -151,6 +151,29 @@ def test_a_zone_free_for_hold_after_minutes_holds_its_estimate_and_keys_results_
         Reanchor(hold_after_minutes=0)
 
 
+def test_a_free_zone_is_shown_its_margin_toward_the_nearer_edge_and_the_window_is_not():
+    # Readings taken for 2 minutes, then none (NaN) for 6: the zone runs on persistence.
+    rows = _rows([23.0, 23.0] + [float("nan")] * 6)
+    rule = Reanchor(margin_k=0.2, margin_k_per_hour=6.0, margin_max_k=0.6)
+    history, _, series = clean_minutes(Persistence(1), Gate(), _window(23.0), rows, None, rule)
+    shown = series["shown"][0, :, 0].tolist()
+    # Free minute m (1-6) is shown 0.2 + 0.1 m K above 23 (the band's top is nearer), at most 0.6.
+    assert shown == pytest.approx([23.0, 23.0, 23.3, 23.4, 23.5, 23.6, 23.6, 23.6])
+    # The predictor never reads the margin, nor does the estimate the loop is judged by.
+    assert (history[0, -8:, 1] == 23.0).all() and (series["estimate"] == 23.0).all()
+    cold = _rows([20.0] + [float("nan")] * 2)  # nearer the band's bottom: moved down
+    _, _, low = clean_minutes(Persistence(1), Gate(), _window(20.0), cold, None, rule)
+    assert low["shown"][0, :, 0].tolist() == pytest.approx([20.0, 19.7, 19.6])
+    assert rule.key() == {
+        **Reanchor().key(),
+        **{"margin_k": 0.2, "margin_k_per_hour": 6.0, "margin_max_k": 0.6},
+        "margin_band_c": (19.0, 24.0),
+    }
+    assert "margin_k_per_hour" not in Reanchor(margin_k_per_hour=1.0).key()
+    with pytest.raises(ValueError, match="0 <= margin_k <= margin_max_k"):
+        Reanchor(margin_k=2.0)
+
+
 ALARM = Reanchor(flat_k=0.0, cusum_k=0.01, cusum_h=0.3, cusum_tau_minutes=0)
 
 
@@ -251,6 +274,26 @@ def test_the_step_cleans_every_minute_of_the_block():
     assert torch.equal(estimate[~used], reading[~used])
 
 
+def test_make_env_passes_the_rule_and_a_free_zone_is_shown_its_margin():
+    rule = Reanchor(margin_k=0.1, margin_k_per_hour=0.4, margin_max_k=0.8)
+    env = make_env(
+        "four_zone",
+        faults=[IIDFault(0.5)],
+        predictor=Persistence(4),
+        selector=Gate(),
+        closed_loop=True,
+        reanchor=rule,
+        period=Period("08-01", 1),
+        seed=0,
+    )
+    assert next(t for t in env.transform if isinstance(t, ClosedLoopEstimate)).reanchor == rule
+    td = env.rollout(6)
+    used = td["next", keys.PROPOSAL_USE_PREDICTED]
+    lead = (td["next", keys.ESTIMATE_TEMPERATURE] - td["next", keys.PROPOSAL_PREDICTED]).abs()
+    assert used.any()
+    assert ((lead[used] >= 0.1 - 1e-5) & (lead[used] <= 0.8 + 1e-5)).all()
+
+
 def test_make_env_follows_the_selector_it_is_given():
     predictor, selector = _nets()
     closed = make_env("four_zone", predictor=predictor, selector=selector, seed=0)
@@ -292,6 +335,18 @@ def test_bad_closed_loop_stacks_say_what_is_wrong(kwargs, message):
     arguments = {"predictor": predictor, "selector": selector, "closed_loop": True, **kwargs}
     with pytest.raises(ValueError, match=message):
         make_env("four_zone", **arguments)
+
+
+def test_a_rule_is_parsed_from_its_fields_and_a_bad_one_is_named():
+    rule = Reanchor.parse("margin_k=0.1, margin_k_per_hour=0.4,flat_minutes=5,raw_k=None")
+    assert rule == Reanchor(margin_k=0.1, margin_k_per_hour=0.4, flat_minutes=5)
+    assert Reanchor.parse("") == Reanchor()
+    with pytest.raises(ValueError, match="fields of .*'margin_k'.*; got 'margin=1'"):
+        Reanchor.parse("margin=1")
+    with pytest.raises(ValueError, match="margin_k of a re-anchoring rule is a number, got 'x'"):
+        Reanchor.parse("margin_k=x")
+    with pytest.raises(ValueError, match="0 <= margin_k <= margin_max_k"):
+        Reanchor.parse("margin_k=3")
 
 
 def test_bad_reanchor_and_plausible_band_are_refused():

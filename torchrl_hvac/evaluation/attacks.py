@@ -32,6 +32,7 @@ from torchrl_hvac.evaluation.sweep import (
     grid,
     sweep,
 )
+from torchrl_hvac.transforms.closed_loop import Reanchor
 
 #: The controllers of the attack table (the DQN on the raw sensor, behind the Hampel filter and
 #: behind FTF).
@@ -183,6 +184,7 @@ def reproduce_attacks(
     workers: int | None = None,
     engine: str = "local",
     address: str | None = None,
+    reanchor: str = "",
     command: str = "",
     progress: bool = True,
 ) -> dict:
@@ -203,6 +205,9 @@ def reproduce_attacks(
         workers: sweep processes; ``None`` uses every core. Defaults to ``None``.
         engine: ``"local"`` or ``"ray"``. Defaults to ``"local"``.
         address: the Ray cluster. Defaults to ``None``.
+        reanchor: the closed loop's rule for the cells behind it, ``"field=value,..."``
+            (:meth:`~torchrl_hvac.transforms.closed_loop.Reanchor.parse`; ``""`` the default
+            rule). Defaults to ``""``.
         command: the command line to record. Defaults to ``""``.
         progress: show progress. Defaults to ``True``.
     """
@@ -218,8 +223,13 @@ def reproduce_attacks(
                 )
     started = time.perf_counter()
     replicas = 1 if quick else replicas
+    Reanchor.parse(reanchor)  # a bad rule fails here, before any cell runs
     settings = SweepSettings(
-        replicas=replicas, seed=seed, period_days=1 if quick else 31, backend=backend
+        replicas=replicas,
+        seed=seed,
+        period_days=1 if quick else 31,
+        backend=backend,
+        reanchor=reanchor,
     )
     cells = grid(_PRESETS, tuple(ATTACK_TABLES), ATTACK_CONTROLLERS)
     _io.stage(progress, f"the attack sweep: {len(cells)} cells into {out / 'cells'}")

@@ -27,6 +27,7 @@ from torchrl_hvac.evaluation.plots import plot_zone_temperatures, pyplot, save_f
 from torchrl_hvac.evaluation.run import PAPER_CONTROLLERS, LearnedParts, evaluate
 from torchrl_hvac.evaluation.sweep import TABLES, Cell, SweepSettings, grid, sweep
 from torchrl_hvac.transforms import IIDFault
+from torchrl_hvac.transforms.closed_loop import Reanchor
 
 PRESETS = ("single_zone", "four_zone")
 TABLE_NAMES = {(table, preset): f"{table}_{preset}" for table in TABLES for preset in PRESETS}
@@ -670,6 +671,7 @@ def reproduce(
     engine: str = "local",
     address: str | None = None,
     dqn_frames: int = ReproduceBudgets.dqn_frames,
+    reanchor: str = "",
     command: str = "",
     progress: bool = True,
 ) -> dict:
@@ -698,6 +700,9 @@ def reproduce(
         address: the Ray cluster; ``None`` starts a local instance. Defaults to ``None``.
         dqn_frames: DQN training budget per preset, control steps (:func:`train_controller`,
             the tuned DQN from scratch); ``0`` is the recipe's. Defaults to ``0``.
+        reanchor: the closed loop's rule for the cells behind it, ``"field=value,..."``
+            (:meth:`~torchrl_hvac.transforms.closed_loop.Reanchor.parse`; ``""`` the default
+            rule). Defaults to ``""``.
         command: the command line to record. Defaults to ``""``.
         progress: show progress bars. Defaults to ``True``.
     """
@@ -715,8 +720,13 @@ def reproduce(
         command=command,
         progress=progress,
     )
+    Reanchor.parse(reanchor)  # a bad rule fails here, before any cell runs
     settings = SweepSettings(
-        replicas=replicas, seed=seed, period_days=1 if quick else 31, backend=backend
+        replicas=replicas,
+        seed=seed,
+        period_days=1 if quick else 31,
+        backend=backend,
+        reanchor=reanchor,
     )
     cells = report_cells(backend)
     _io.stage(progress, f"2/3 the fault sweep: {len(cells)} cells into {out / 'cells'}")

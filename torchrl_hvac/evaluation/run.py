@@ -57,6 +57,7 @@ from torchrl_hvac.transforms import (
     SensorFault,
     make_env,
 )
+from torchrl_hvac.transforms.closed_loop import DEFAULT_REANCHOR, Reanchor
 from torchrl_hvac.transforms.pipeline import fault_seed
 
 #: Every controller :func:`~torchrl_hvac.evaluation.evaluate` runs (this module's table).
@@ -132,6 +133,7 @@ def _policy_env(
     mpc: MPCConfig,
     building: dict,
     weather,
+    reanchor: Reanchor | None,
 ):
     """``(env, policy, steps)`` for one evaluation run; ``building`` overrides the preset's
     settings (``airflow_levels``)."""
@@ -150,6 +152,7 @@ def _policy_env(
     extra = {}
     if controller.endswith("ftf"):
         extra = {"predictor": parts.get("predictor"), "selector": parts.get("selector")}
+        extra["reanchor"] = reanchor
     elif controller.endswith("filter"):
         extra = {"selector": HampelEstimate()}
     if controller.startswith("mpc") and isinstance(preset, BuildingSpec):
@@ -210,6 +213,7 @@ def evaluate(
     mpc: MPCConfig | None = None,
     airflow_levels: int | None = None,
     weather=None,
+    reanchor: Reanchor | None = DEFAULT_REANCHOR,
 ) -> dict:
     """Runs ``controller`` on ``preset`` over ``period`` with sensor ``faults``.
 
@@ -239,6 +243,9 @@ def evaluate(
             Defaults to ``None``.
         weather: a weather name, EPW path or :class:`~torchrl_hvac.envs.Weather`.
             Defaults to ``None``: Fresno, CA TMY3.
+        reanchor: the closed loop's rules for the readings it distrusts, for ``ftf`` and
+            ``mpc_ftf`` (:class:`~torchrl_hvac.transforms.closed_loop.Reanchor`, the margin
+            included). Defaults to ``Reanchor()``.
 
     Returns:
         ``theta`` (θ per zone, %), ``theta_std``, ``theta_mean`` (over zones), ``cost`` ($),
@@ -293,6 +300,7 @@ def evaluate(
         mpc=mpc if mpc is not None else MPCConfig(),
         building={} if airflow_levels is None else {"airflow_levels": int(airflow_levels)},
         weather=weather,
+        reanchor=reanchor,
     )
     name = controller if isinstance(controller, str) else type(controller).__name__
     bar = progress_bar(
@@ -332,6 +340,7 @@ def evaluate_bound(
     progress: bool = True,
     airflow_levels: int | None = None,
     weather=None,
+    reanchor: Reanchor | None = DEFAULT_REANCHOR,
 ) -> dict:
     """The perfect-foresight bound of each replica, and its plan played in the env.
 
@@ -356,6 +365,9 @@ def evaluate_bound(
             ``None``.
         weather: a weather name, EPW path or :class:`~torchrl_hvac.envs.Weather`.
             Defaults to ``None``: Fresno, CA TMY3.
+        reanchor: the closed loop's rules for the readings it distrusts, for ``ftf`` and
+            ``mpc_ftf`` (:class:`~torchrl_hvac.transforms.closed_loop.Reanchor`, the margin
+            included). Defaults to ``Reanchor()``.
 
     Returns:
         the per-minute tracker's KPIs as :func:`evaluate` returns them, plus ``bound`` (the

@@ -46,7 +46,7 @@ from torchrl_hvac.transforms import (
     RampAttack,
     ReplayAttack,
 )
-from torchrl_hvac.transforms.closed_loop import DEFAULT_REANCHOR, PLAUSIBLE_C
+from torchrl_hvac.transforms.closed_loop import PLAUSIBLE_C, Reanchor
 
 #: The paper's continuous-fault start probability p₂.
 CONTINUOUS_P = 0.1
@@ -184,6 +184,7 @@ def run_cell(
         ),
         airflow_levels=cell.airflow_levels or settings.airflow_levels or None,
         weather=settings.weather or None,
+        reanchor=Reanchor.parse(settings.reanchor),
     )
     seconds = time.perf_counter() - started
     return {
@@ -378,8 +379,8 @@ def cell_jobs(
     """:func:`run_cached` jobs for ``cells``: each gets the checkpoints its controller needs,
     as :class:`~torchrl_hvac.distributed.FileArg`, and is keyed on their content hashes (and,
     behind the predictor and selector, on the closed loop's re-anchoring rule,
-    the default :class:`~torchrl_hvac.transforms.closed_loop.Reanchor`: a new default reruns
-    those cells)."""
+    ``settings.reanchor`` or the default :class:`~torchrl_hvac.transforms.closed_loop.Reanchor`:
+    a new default reruns those cells)."""
     digests: dict[str, str] = {}
 
     def digest(path: str) -> str:
@@ -398,7 +399,7 @@ def cell_jobs(
         paths = parts(cell.preset)
         key = {"checkpoints": {name: digest(str(paths[name])) for name in NEEDS[cell.controller]}}
         if "selector" in NEEDS[cell.controller]:  # the closed loop's rule is code, not weights
-            key["reanchor"] = DEFAULT_REANCHOR.key()
+            key["reanchor"] = Reanchor.parse(settings.reanchor).key()
             key["plausible_c"] = list(PLAUSIBLE_C)
         rules = rule_recipe(settings.backend)
         if cell.controller in ("thermostat", "precool") and rules != RuleConfig():

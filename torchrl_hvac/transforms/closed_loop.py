@@ -20,7 +20,7 @@ three-transform stack, so everything downstream (observation, DQN) is unchanged:
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import torch
 from tensordict import TensorDictBase
@@ -117,6 +117,14 @@ class Reanchor:
         hold_after_minutes: a zone that has taken no reading for this many minutes holds
             its estimate instead of running the predictor on its own outputs any longer,
             ``None`` for no limit. Defaults to ``None``.
+        margin_k: while a zone takes no reading, the estimate the controller is shown is
+            moved this far toward the nearer edge of ``margin_band_c``, K, plus
+            ``margin_k_per_hour`` for each hour the zone has gone without one, at most
+            ``margin_max_k``; ``None`` for no margin (see below). Defaults to ``None``.
+        margin_k_per_hour: see ``margin_k``. Defaults to ``0.0``.
+        margin_max_k: see ``margin_k``. Defaults to ``1.0``.
+        margin_band_c: the comfort band the margin pushes toward the edges of, ``(low,
+            high)`` °C. Defaults to ``(19.0, 24.0)``, the buildings' band.
 
     The drift alarm (``cusum_k``) is for readings that move smoothly away from the truth
     (a slow ramp, an attacker walking the reading): each minute's readings agree with the
@@ -133,6 +141,14 @@ class Reanchor:
     wherever the predictor's own residuals lean over an hour as much as a ramp does (on four
     zones, 11 times a zone-day), and each false alarm hands the zone to the predictor's free
     run (docs/predictor.md, "Plausible attacks and the re-anchoring rule").
+
+    The margin (``margin_k``) is for the controller, not the loop: a zone whose readings are
+    rejected runs on the predictor's free run, whose error grows with every minute without a
+    reading, and a controller that rides close to a band edge on a free run leaves the band
+    whenever the run errs toward the inside. Shown an estimate moved toward the nearer edge
+    by about the free run's error, it keeps that much margin while its sensor is distrusted,
+    and only then. The window and the memory keep the unmoved estimate, so the predictor
+    never reads its own margin.
     """
 
     minutes: int = 30
@@ -152,6 +168,10 @@ class Reanchor:
     rejoin_jump_k: float = 1.0
     suspect_minutes: int = 240
     hold_after_minutes: int | None = None
+    margin_k: float | None = None
+    margin_k_per_hour: float = 0.0
+    margin_max_k: float = 1.0
+    margin_band_c: tuple[float, float] = (19.0, 24.0)
 
     def __post_init__(self):
         if self.minutes < 1 or not 1 <= self.agree <= self.minutes or not self.tolerance_k > 0:
@@ -178,6 +198,16 @@ class Reanchor:
             raise ValueError(
                 f"Reanchor's hold_after_minutes must be >= 1 or None, got {self.hold_after_minutes}"
             )
+        if self.margin_k is not None and not (
+            0 <= self.margin_k <= self.margin_max_k
+            and self.margin_k_per_hour >= 0
+            and self.margin_band_c[0] < self.margin_band_c[1]
+        ):
+            raise ValueError(
+                f"Reanchor's margin needs 0 <= margin_k <= margin_max_k, margin_k_per_hour >= 0 "
+                f"and margin_band_c (low, high) with low < high, got {self.margin_k}, "
+                f"{self.margin_max_k}, {self.margin_k_per_hour}, {self.margin_band_c}"
+            )
         if self.cusum_k is not None and not (
             self.cusum_k >= 0
             and self.cusum_h > 0
@@ -201,6 +231,35 @@ class Reanchor:
                 f"{self.rejoin_jump_k}, {self.rejoin_minutes}, {self.suspect_minutes}"
             )
 
+    @classmethod
+    def parse(cls, text: str) -> Reanchor:
+        """The rule of ``"field=value,..."`` on top of the defaults (``""``: the defaults;
+        ``None`` turns an option off; a ``(low, high)`` field is not settable this way).
+
+        >>> Reanchor.parse("margin_k=0.1,margin_k_per_hour=0.4").margin_k_per_hour
+        0.4
+        """
+        names = {f.name: f.type for f in fields(cls) if f.name != "margin_band_c"}
+        settings = {}
+        for pair in filter(None, (p.strip() for p in text.split(","))):
+            name, _, value = pair.partition("=")
+            name, value = name.strip(), value.strip()
+            if name not in names or not value:
+                raise ValueError(
+                    f"a re-anchoring rule is 'field=value,...' with fields of {sorted(names)}; "
+                    f"got {pair!r}"
+                )
+            if value == "None":
+                settings[name] = None
+                continue
+            try:
+                settings[name] = int(value) if names[name].startswith("int") else float(value)
+            except ValueError:
+                raise ValueError(
+                    f"{name} of a re-anchoring rule is a number, got {value!r}"
+                ) from None
+        return cls(**settings)
+
     def key(self) -> dict:
         """The rule as results made under it are keyed (the sweep's cells): its fields, with
         those added later (``raw_k``) only where set, so that cells made before they existed
@@ -208,11 +267,15 @@ class Reanchor:
         fields = asdict(self)
         if self.cusum_k is None:  # the alarm's settings mean nothing without it
             fields = {k: v for k, v in fields.items() if k not in _ALARM_FIELDS}
+        if self.margin_k is None:  # nor the margin's
+            fields = {k: v for k, v in fields.items() if k not in _MARGIN_FIELDS}
         return {k: v for k, v in fields.items() if k not in _LATER_FIELDS or v is not None}
 
 
 #: Reanchor fields added after results were keyed on the rule (left out of the key when off).
-_LATER_FIELDS = ("raw_k", "cusum_k", "hold_after_minutes")
+_LATER_FIELDS = ("raw_k", "cusum_k", "hold_after_minutes", "margin_k")
+#: The margin's settings besides ``margin_k``.
+_MARGIN_FIELDS = ("margin_k_per_hour", "margin_max_k", "margin_band_c")
 #: The drift alarm's settings besides ``cusum_k``.
 _ALARM_FIELDS = (
     "cusum_h",
@@ -353,6 +416,16 @@ def _drift_alarm(
     return distrust, rejoin, rollback
 
 
+def _with_margin(rule: Reanchor, estimate: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
+    """``estimate`` ``[N, n]`` as the controller is shown it: where the zone has gone ``free``
+    minutes (``[N, n]``) without a reading, moved toward the nearer edge of the rule's band by
+    its margin (:class:`Reanchor`'s ``margin_k``)."""
+    low, high = rule.margin_band_c
+    margin = (rule.margin_k + rule.margin_k_per_hour * free / 60.0).clamp(max=rule.margin_max_k)
+    toward = torch.where(estimate >= (low + high) / 2, 1.0, -1.0)
+    return torch.where(free > 0, estimate + toward * margin, estimate)
+
+
 def _reanchored(rule: Reanchor, memory: LoopMemory, reading, offset) -> torch.Tensor:
     """``[N, n]``: where the rejected ``reading`` (``offset`` from the prediction) is taken."""
     agreeing = (memory.residuals - offset.unsqueeze(1)).abs() <= rule.tolerance_k  # [N, M, n]
@@ -409,8 +482,10 @@ def clean_minutes(
     Returns:
         ``(history, memory, series)``: the window followed by the cleaned rows,
         ``[N, k + T, 2+2n]``; the memory after the last minute (``None`` without
-        ``reanchor``); and ``series`` with ``"predicted"``, ``"use_predicted"`` and
-        ``"estimate"``, each ``[N, T, n]``.
+        ``reanchor``); and ``series`` with ``"predicted"``, ``"use_predicted"``,
+        ``"estimate"`` (what enters the window) and ``"shown"`` (the estimate as the
+        controller is shown it: with the rule's ``margin_k``, moved by the margin where the
+        zone runs free; else the estimate), each ``[N, T, n]``.
     """
     if plausible_c is not None and not plausible_c[0] < plausible_c[1]:
         raise ValueError(f"plausible_c must be (low, high) with low < high, got {plausible_c}")
@@ -418,7 +493,7 @@ def clean_minutes(
     history = torch.cat([window, rows], 1)
     if reanchor is not None and memory is None:
         memory = LoopMemory.empty(rows.shape[0], reanchor.minutes, n, rows)
-    predicted, used, estimates = [], [], []
+    predicted, used, estimates, shown = [], [], [], []
     for t in range(rows.shape[1]):
         window = history[:, t : t + k]
         guess = predictor(window).clone()  # its own tensor: the window moves on
@@ -458,6 +533,8 @@ def clean_minutes(
                 use, estimate = use & ~shift, torch.where(shift, reading, estimate)
             memory.remember(reading - estimate, reading, use)
         history[:, t + k, 1 : 1 + n] = estimate
+        if reanchor is not None and reanchor.margin_k is not None:
+            shown.append(_with_margin(reanchor, estimate, memory.rejected))
         predicted.append(guess)
         used.append(use)
         estimates.append(estimate)
@@ -467,6 +544,7 @@ def clean_minutes(
         "use_predicted": torch.stack(used, 1),
         "estimate": torch.stack(estimates, 1),
     }
+    series["shown"] = torch.stack(shown, 1) if shown else series["estimate"]
     return history, memory, series
 
 
@@ -609,11 +687,9 @@ class ClosedLoopEstimate(_ScalesAirflow, Transform):
         )
         self._states = history[:, -(self.k + 1) :]
         if series:
-            self._write_minutes(next_tensordict, cleaned["use_predicted"], cleaned["estimate"])
+            self._write_minutes(next_tensordict, cleaned["use_predicted"], cleaned["shown"])
         last = {name: value[:, -1] for name, value in cleaned.items()}
-        return self._write(
-            next_tensordict, last["predicted"], last["use_predicted"], last["estimate"]
-        )
+        return self._write(next_tensordict, last["predicted"], last["use_predicted"], last["shown"])
 
     def _write(self, td, predicted, use_predicted, estimate) -> TensorDictBase:
         self._last_used = use_predicted

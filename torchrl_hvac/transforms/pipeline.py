@@ -42,7 +42,7 @@ from torchrl_hvac import keys
 from torchrl_hvac.envs import BuildingEnv, BuildingSpec, Period, make_building
 from torchrl_hvac.envs.rc import RCBuildingEnv
 from torchrl_hvac.transforms.actions import JointAction
-from torchrl_hvac.transforms.closed_loop import ClosedLoopEstimate
+from torchrl_hvac.transforms.closed_loop import DEFAULT_REANCHOR, ClosedLoopEstimate, Reanchor
 from torchrl_hvac.transforms.faults import FaultModel, SensorFault
 from torchrl_hvac.transforms.history import (
     DEFAULT_WINDOW_MINUTES,
@@ -131,6 +131,7 @@ def make_env(
     history: int = DEFAULT_WINDOW_MINUTES,
     features: str = "paper",
     closed_loop: bool | None = None,
+    reanchor: Reanchor | None = DEFAULT_REANCHOR,
     keep_minutes: bool = False,
     **overrides,
 ) -> HVACEnv:
@@ -173,6 +174,10 @@ def make_env(
             once per step on the raw readings (the paper's stack); needs both networks.
             Defaults to ``None``: as the selector was trained (``closed_loop`` of its
             :class:`~torchrl_hvac.configs.SelectorConfig`).
+        reanchor: the closed loop's rules for the readings it distrusts
+            (:class:`~torchrl_hvac.transforms.closed_loop.Reanchor`: when it takes them again,
+            and the controller's margin meanwhile); ``None`` never re-anchors. Defaults to
+            ``Reanchor()``.
         keep_minutes: keep the step's per-minute series (``"minutes"``) in the outputs, for
             a rollout read minute by minute (:func:`~torchrl_hvac.trainers.data.rollout_minutes`);
             a replay buffer should not get them. Defaults to ``False``.
@@ -228,7 +233,7 @@ def make_env(
         closed_loop = bool(getattr(getattr(net, "config", None), "closed_loop", False))
     drop = [] if keep_minutes else [DropMinuteSeries()]
     if closed_loop:
-        transforms += [_closed_loop(predictor, selector, history), *drop]
+        transforms += [_closed_loop(predictor, selector, history, reanchor), *drop]
     else:
         transforms += [SensorHistory(history), *drop]
         transforms += _estimate_transforms(predictor, selector)
@@ -282,7 +287,7 @@ def _estimate_transforms(predictor, selector) -> list[Transform]:
     return [*transforms, selector]
 
 
-def _closed_loop(predictor, selector, k: int) -> ClosedLoopEstimate:
+def _closed_loop(predictor, selector, k: int, reanchor: Reanchor | None) -> ClosedLoopEstimate:
     """The closed-loop transform from the networks (or the transforms that wrap them)."""
     nets = []
     for name, part, wrapper in (
@@ -297,7 +302,7 @@ def _closed_loop(predictor, selector, k: int) -> ClosedLoopEstimate:
                 f"both as networks, got {name}={type(part).__name__}"
             )
         nets.append(part)
-    return ClosedLoopEstimate(*nets, k=k)
+    return ClosedLoopEstimate(*nets, k=k, reanchor=reanchor)
 
 
 #: The observation parts with one column per zone (per zone and frame for the trend's),
