@@ -252,8 +252,9 @@ class TestClosedLoopContract(TransformContract):
         return [SensorFault(IIDFault(0.3), seed=0), ClosedLoopEstimate(*_nets())]
 
 
-def test_the_step_cleans_every_minute_of_the_block():
-    env = make_env(
+def _persistence_loop(**options):
+    """The four-zone building under IID p = 0.5 behind a persistence-and-gate closed loop."""
+    return make_env(
         "four_zone",
         faults=[IIDFault(0.5)],
         predictor=Persistence(4),
@@ -261,8 +262,12 @@ def test_the_step_cleans_every_minute_of_the_block():
         closed_loop=True,
         period=Period("08-01", 1),
         seed=0,
+        **options,
     )
-    td = env.rollout(6)
+
+
+def test_the_step_cleans_every_minute_of_the_block():
+    td = _persistence_loop().rollout(6)
     # The history the controller's step saw holds no fault: readings were replaced.
     history = td["next", keys.HISTORY_STATES][..., 1:5]
     truth = td["next", keys.TRUE_TEMPERATURE]
@@ -276,16 +281,7 @@ def test_the_step_cleans_every_minute_of_the_block():
 
 def test_make_env_passes_the_rule_and_a_free_zone_is_shown_its_margin():
     rule = Reanchor(margin_k=0.1, margin_k_per_hour=0.4, margin_max_k=0.8)
-    env = make_env(
-        "four_zone",
-        faults=[IIDFault(0.5)],
-        predictor=Persistence(4),
-        selector=Gate(),
-        closed_loop=True,
-        reanchor=rule,
-        period=Period("08-01", 1),
-        seed=0,
-    )
+    env = _persistence_loop(reanchor=rule)
     assert next(t for t in env.transform if isinstance(t, ClosedLoopEstimate)).reanchor == rule
     td = env.rollout(6)
     used = td["next", keys.PROPOSAL_USE_PREDICTED]
