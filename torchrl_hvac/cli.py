@@ -744,7 +744,7 @@ class ReproduceSettings:
         default="local", metadata={"help": "where sweep cells run: local (process pool) or ray"}
     )
     ray_address: str = _ray_address()
-    reanchor: str = _flag(SweepSettings, "reanchor", REANCHOR_HELP)
+    reanchor: str = field(default="", metadata={"help": REANCHOR_HELP})
     dqn_frames: int = _flag(
         ReproduceBudgets,
         "dqn_frames",
