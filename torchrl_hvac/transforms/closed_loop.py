@@ -236,6 +236,7 @@ class Reanchor:
         """The rule of ``"field=value,..."`` on top of the defaults (``""``: the defaults;
         ``None`` turns an option off; a ``(low, high)`` field is not settable this way).
 
+        >>> from torchrl_hvac.transforms.closed_loop import Reanchor
         >>> Reanchor.parse("margin_k=0.1,margin_k_per_hour=0.4").margin_k_per_hour
         0.4
         """
