@@ -17,18 +17,33 @@ shipped DQN, or behind the folder's own DQN where it holds one (``--models
 results/energyplus/models --backend energyplus``). ``--flatness`` first prints how often a
 healthy reading is a flat line: the share of 10-minute windows of the shipped DQN's
 fault-free week whose readings move less than 0.001 K and 0.01 K.
+
+``--adopt`` then chooses among the rules by the rule fixed in advance
+(:func:`torchrl_hvac.evaluation.pair_rule.adopt`: the first rule is the baseline; of the others
+whose θ without faults rises by at most 0.05 pp and under every fault by at most 0.1 pp, the
+lowest held-value θ) and keeps the choice, with this table, in the pair's report, where
+``torchrl-hvac evaluate`` and the reports read it (it needs the scenarios ``clean`` and
+``hold``)::
+
+    python benchmarks/reanchor_attacks.py --preset single_zone --rules \
+        "shipped;margin_k=0.1,margin_k_per_hour=0.4,margin_max_k=0.8" \
+        --scenarios clean,iid0.8,continuous5,hold --adopt
 """
 
 from __future__ import annotations
 
 import argparse
+import shlex
+import sys
 import time
 from pathlib import Path
 
 import torch
 
+from torchrl_hvac._io import versions
 from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation import LearnedParts, evaluate
+from torchrl_hvac.evaluation.pair_rule import adopt, write_pair_rule
 from torchrl_hvac.evaluation.report import model_paths
 from torchrl_hvac.evaluation.sweep import ATTACK_MINUTES, ATTACK_P, ATTACK_ZONES, ATTACKS
 from torchrl_hvac.transforms import ContinuousFault, IIDFault
@@ -93,6 +108,11 @@ def main() -> None:
         "('' = the shipped)",
     )
     parser.add_argument("--backend", default="rc", help="simulator (rc, energyplus)")
+    parser.add_argument(
+        "--adopt",
+        action="store_true",
+        help="choose a rule (the first is the baseline) and keep it in the pair's report",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     if args.flatness:
@@ -107,12 +127,18 @@ def main() -> None:
     unknown = [s for s in chosen if s not in known]
     if unknown:
         parser.error(f"unknown scenarios {unknown}; expected some of {list(known)}")
+    rules = [text.strip() for text in args.rules.split(";")]
+    if args.adopt and (not {"clean", "hold"} <= set(chosen) or len(rules) < 2):
+        parser.error("--adopt needs the scenarios clean and hold, and two rules or more")
+    for text in rules:
+        rule_of(text)  # a bad rule fails before the first run
     print(
         f"FTF on {args.preset} ({args.backend}), {args.start} + {args.days} days, 3 replicas, "
         f"seed 0, DQN {parts['qnet']}, predictor and selector from "
         f"{Path(parts['selector']).parent}"
     )
-    for text in args.rules.split(";"):
+    table: dict[str, dict[str, float]] = {}  # rule -> scenario -> θ (the attacked zone's)
+    for text in rules:
         rule = rule_of(text)
         for name in chosen:
             started = time.perf_counter()
@@ -137,6 +163,34 @@ def main() -> None:
                 + f" ({time.perf_counter() - started:.0f} s)",
                 flush=True,
             )
+            attacked = [out["theta"][z] for z in ATTACK_ZONES] if name in ATTACKS else out["theta"]
+            table.setdefault(text, {})[name] = sum(attacked) / len(attacked)
+    if args.adopt:
+        keep(table, rules[0], parts["selector"], args)
+
+
+def keep(table: dict[str, dict[str, float]], baseline: str, selector: str, args) -> None:
+    """Chooses a rule from ``table`` and keeps it, with the table, in the pair's report."""
+    chosen = adopt(table, baseline)
+    path = write_pair_rule(
+        selector,
+        RULES.get(chosen, chosen),
+        {
+            "adopted": chosen,
+            "baseline": baseline,
+            "how": "of the rules whose θ without faults is within 0.05 pp of the baseline's "
+            "and under every fault within 0.1 pp, the lowest held-value θ (the attacked "
+            "zone's); else the baseline",
+            "period": f"{args.start} + {args.days} days",
+            "replicas": 3,
+            "seed": 0,
+            "backend": args.backend,
+            "theta": table,
+            "command": shlex.join(["python", "benchmarks/reanchor_attacks.py", *sys.argv[1:]]),
+            "versions": versions(),
+        },
+    )
+    print(f"adopted {chosen!r} (baseline {baseline!r}), kept in {path}")
 
 
 if __name__ == "__main__":

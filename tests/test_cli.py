@@ -155,13 +155,17 @@ def test_evaluate_cli_with_the_shipped_weights(tmp_path, capsys):
     assert len(result["per_replica"]["cost"]) == 2
     assert main(["evaluate", "--controller", "pid", "--days", "1"]) == 2
     assert "unknown controller 'pid'" in capsys.readouterr().err
-    # --reanchor reaches the closed loop: with the margin, what the DQN reads while a zone
-    # runs free is moved off the estimate, so it is further from the truth.
+    # --reanchor reaches the closed loop: with a margin, what the DQN reads while a zone runs
+    # free is moved off the estimate, so it is further from the truth. Without --reanchor the
+    # shipped pair's own rule runs, and it has a margin (tests/evaluation/test_pair_rule.py).
     base = ["evaluate", "--controller", "ftf", "--preset", "single_zone", "--x", "0.3"]
     margin = [*base, "--days", "1", "--replicas", "2", "--out", str(out), "--reanchor"]
-    assert main([*margin, "margin_k=0.3,margin_max_k=0.5"]) == 0
-    moved = json.loads(out.read_text())["result"]["estimator"]["estimate_rmse"]
-    assert moved[0] > result["estimator"]["estimate_rmse"][0] + 0.05
+    rmse = {}
+    for rule in ("margin_k=None", "margin_k=0.5,margin_max_k=0.5"):
+        assert main([*margin, rule]) == 0
+        rmse[rule] = json.loads(out.read_text())["result"]["estimator"]["estimate_rmse"][0]
+    assert rmse["margin_k=0.5,margin_max_k=0.5"] > rmse["margin_k=None"] + 0.05
+    assert result["estimator"]["estimate_rmse"][0] > rmse["margin_k=None"] + 0.005
     assert main([*margin, "margin=1"]) == 2
     assert "a re-anchoring rule is 'field=value,...'" in capsys.readouterr().err
 

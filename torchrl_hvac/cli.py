@@ -67,7 +67,8 @@ WEATHER_HELP = "weather name or EPW path ('' = Fresno, CA TMY3)"
 REANCHOR_HELP = (
     "the closed loop's rule for the readings it distrusts, 'field=value,...' of "
     "torchrl_hvac.transforms.closed_loop.Reanchor, e.g. 'margin_k=0.1,margin_k_per_hour=0.4,"
-    "margin_max_k=0.8' for the controller's margin ('' = the default rule)"
+    "margin_max_k=0.8' for the controller's margin ('' = the rule chosen for the pair and kept "
+    "in its report, else the default; 'margin_k=None' = the default rule)"
 )
 POLICIES_HELP = (
     "what drives the building: onoff (the paper), or a mix of onoff, thermostat, precool, "
@@ -637,9 +638,7 @@ def _evaluation_cells(settings: EvaluateSettings) -> list:
     for controller in controllers:
         if controller not in CONTROLLERS:
             raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
-    from torchrl_hvac.transforms.closed_loop import Reanchor
-
-    Reanchor.parse(settings.reanchor)  # a bad rule fails here, before any cell runs
+    SweepSettings(**_options(settings, SweepSettings))  # a bad --reanchor fails here
     xs = _parse_list(settings.x, "x", float)
     return [Cell(settings.preset, settings.faults, x, c) for x in xs for c in controllers]
 
@@ -655,6 +654,7 @@ def _run_evaluation(cells: list, settings: EvaluateSettings) -> dict[str, dict]:
         SweepError,
         SweepInterrupted,
         cell_jobs,
+        cell_rule,
         run_cached,
         run_cell,
     )
@@ -665,7 +665,9 @@ def _run_evaluation(cells: list, settings: EvaluateSettings) -> dict[str, dict]:
     if settings.qnet:
         models["qnet"] = settings.qnet
     if len(cells) == 1 and not settings.engine and not settings.cells:
-        return {cells[0].name: run_cell(cells[0], models, sweep_settings, progress=True)}
+        # (cell_jobs reads the pair's rule for a grid; one cell run here reads it here)
+        one = dataclasses.replace(sweep_settings, reanchor=cell_rule(sweep_settings, models))
+        return {cells[0].name: run_cell(cells[0], models, one, progress=True)}
     with tempfile.TemporaryDirectory() as scratch:
         try:
             return run_cached(

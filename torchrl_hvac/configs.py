@@ -1078,8 +1078,14 @@ class SweepSettings:
     airflow_levels: int = 0  # 0: the preset's, or what the Q-network was trained with
     weather: str = ""  # a weather name or EPW path; "" = Fresno, CA TMY3
     mpc_act_minutes: int = 0  # 0: the MPC acts once per control step (MPCConfig.act_minutes)
-    # The closed loop's rule, "field=value,..." as Reanchor.parse reads it; "" = Reanchor().
+    # The closed loop's rule, "field=value,..." as Reanchor.parse reads it; "" = the pair's
+    # own (kept in its report, torchrl_hvac.evaluation.pair_rule), else Reanchor().
     reanchor: str = ""
+
+    def __post_init__(self):
+        from torchrl_hvac.transforms.closed_loop import Reanchor
+
+        Reanchor.parse(self.reanchor)  # a bad rule fails here, before any cell runs
 
     def key(self) -> dict:
         """The settings as cells made under them are keyed: the fields, with those added

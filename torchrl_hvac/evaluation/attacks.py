@@ -20,7 +20,7 @@ from pathlib import Path
 from torchrl_hvac import _io
 from torchrl_hvac._io import atomic_write, write_json
 from torchrl_hvac.configs import ReproduceBudgets
-from torchrl_hvac.evaluation.report import BACKEND_NAMES, model_paths, run_record
+from torchrl_hvac.evaluation.report import BACKEND_NAMES, model_paths, rule_line, run_record
 from torchrl_hvac.evaluation.sweep import (
     ATTACK_MINUTES,
     ATTACK_P,
@@ -32,7 +32,6 @@ from torchrl_hvac.evaluation.sweep import (
     grid,
     sweep,
 )
-from torchrl_hvac.transforms.closed_loop import Reanchor
 
 #: The controllers of the attack table (the DQN on the raw sensor, behind the Hampel filter and
 #: behind FTF).
@@ -103,6 +102,7 @@ def write_attack_report(out: Path, results: dict) -> Path:
         f"# Plausible-value attacks on the {backend} buildings",
         "",
         f"Command: `{results['command']}`  ",
+        rule_line(results),
         f"Seeds: {results['seeds']} × {results['replicas']} replicas; period {results['period']}; "
         f"wall time {results['wall_time_s'] / 60:.1f} min ({results['cells']} cells, cells "
         "already in `cells/` reused); versions "
@@ -206,8 +206,9 @@ def reproduce_attacks(
         engine: ``"local"`` or ``"ray"``. Defaults to ``"local"``.
         address: the Ray cluster. Defaults to ``None``.
         reanchor: the closed loop's rule for the cells behind it, ``"field=value,..."``
-            (:meth:`~torchrl_hvac.transforms.closed_loop.Reanchor.parse`; ``""`` the default
-            rule). Defaults to ``""``.
+            (:meth:`~torchrl_hvac.transforms.closed_loop.Reanchor.parse`); ``""``, each pair's
+            own (:mod:`~torchrl_hvac.evaluation.pair_rule`), else the default rule.
+            Defaults to ``""``.
         command: the command line to record. Defaults to ``""``.
         progress: show progress. Defaults to ``True``.
     """
@@ -223,7 +224,6 @@ def reproduce_attacks(
                 )
     started = time.perf_counter()
     replicas = 1 if quick else replicas
-    Reanchor.parse(reanchor)  # a bad rule fails here, before any cell runs
     settings = SweepSettings(
         replicas=replicas,
         seed=seed,

@@ -25,9 +25,8 @@ from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation.paper import PAPER_TABLES
 from torchrl_hvac.evaluation.plots import plot_zone_temperatures, pyplot, save_figure
 from torchrl_hvac.evaluation.run import PAPER_CONTROLLERS, LearnedParts, evaluate
-from torchrl_hvac.evaluation.sweep import TABLES, Cell, SweepSettings, grid, sweep
+from torchrl_hvac.evaluation.sweep import TABLES, Cell, SweepSettings, cell_rule, grid, sweep
 from torchrl_hvac.transforms import IIDFault
-from torchrl_hvac.transforms.closed_loop import Reanchor
 
 PRESETS = ("single_zone", "four_zone")
 TABLE_NAMES = {(table, preset): f"{table}_{preset}" for table in TABLES for preset in PRESETS}
@@ -455,6 +454,7 @@ def write_report(out: Path, results: dict) -> Path:
         f"# The paper's fault tables on the {backend} buildings",
         "",
         f"Command: `{results['command']}`  ",
+        rule_line(results),
         f"Seeds: {results['seeds']} × {results['replicas']} replicas (buildings with their own "
         f"initial temperatures and fault draws); period {results['period']}; wall time "
         f"{results['wall_time_s'] / 60:.1f} min ({results['cells']} cells, "
@@ -701,8 +701,9 @@ def reproduce(
         dqn_frames: DQN training budget per preset, control steps (:func:`train_controller`,
             the tuned DQN from scratch); ``0`` is the recipe's. Defaults to ``0``.
         reanchor: the closed loop's rule for the cells behind it, ``"field=value,..."``
-            (:meth:`~torchrl_hvac.transforms.closed_loop.Reanchor.parse`; ``""`` the default
-            rule). Defaults to ``""``.
+            (:meth:`~torchrl_hvac.transforms.closed_loop.Reanchor.parse`); ``""``, each pair's
+            own (:mod:`~torchrl_hvac.evaluation.pair_rule`), else the default rule.
+            Defaults to ``""``.
         command: the command line to record. Defaults to ``""``.
         progress: show progress bars. Defaults to ``True``.
     """
@@ -710,6 +711,13 @@ def reproduce(
     models = Path(models) if models is not None else out / "models"
     started = time.perf_counter()
     replicas = 1 if quick else replicas
+    settings = SweepSettings(  # (a bad rule fails here, before anything is trained or run)
+        replicas=replicas,
+        seed=seed,
+        period_days=1 if quick else 31,
+        backend=backend,
+        reanchor=reanchor,
+    )
     _io.stage(progress, f"1/3 trained parts in {models} (the missing ones are trained now)")
     train_missing(
         models,
@@ -719,14 +727,6 @@ def reproduce(
         quick=quick,
         command=command,
         progress=progress,
-    )
-    Reanchor.parse(reanchor)  # a bad rule fails here, before any cell runs
-    settings = SweepSettings(
-        replicas=replicas,
-        seed=seed,
-        period_days=1 if quick else 31,
-        backend=backend,
-        reanchor=reanchor,
     )
     cells = report_cells(backend)
     _io.stage(progress, f"2/3 the fault sweep: {len(cells)} cells into {out / 'cells'}")
@@ -745,7 +745,7 @@ def reproduce(
     _io.stage(progress, f"3/3 tables, figures and the report in {out}")
     tables = build_tables(records)
     bounds = build_bounds(records)
-    plot_results(out, tables, models, backend=backend, seed=seed, quick=quick)
+    plot_results(out, tables, models, backend=backend, seed=seed, quick=quick, reanchor=reanchor)
     results = {
         **run_record(command, settings, models),
         "dqn_training": {
@@ -782,7 +782,24 @@ def run_record(command: str, settings: SweepSettings, models: Path) -> dict:
         "backend": settings.backend,
         "sweep": settings.key(),
         "models": {preset: model_paths(models, preset) for preset in PRESETS},
+        "reanchor": {
+            preset: cell_rule(settings, model_paths(models, preset)) for preset in PRESETS
+        },
     }
+
+
+def rule_line(results: dict) -> str:
+    """The reports' line on the closed loop's rule of each preset's cells behind it."""
+    rules = results.get("reanchor")
+    if rules is None:  # (a report from before the rule was recorded)
+        return "The closed loop's rule: not recorded.  "
+    told = "; ".join(
+        f"{preset} `{rule}`" if rule else f"{preset} the default" for preset, rule in rules.items()
+    )
+    return (
+        f"The closed loop's rule (`Reanchor`, for FTF; each pair's own unless `--reanchor` is "
+        f"given, `torchrl_hvac.evaluation.pair_rule`): {told}.  "
+    )
 
 
 #: What drives the building on the predictor and selector's training days (:func:`train_missing`,
@@ -848,11 +865,20 @@ def train_missing(
 
 
 def plot_results(
-    out: Path, tables: dict, models: Path, *, backend: str, seed: int, quick: bool
+    out: Path,
+    tables: dict,
+    models: Path,
+    *,
+    backend: str,
+    seed: int,
+    quick: bool,
+    reanchor: str = "",
 ) -> None:
     """Stage 3 of :func:`reproduce`: the violation curves, and the four-zone traces of DQN and
-    FTF under IID faults p₁ = 0.4 over the first days of August."""
-    parts = LearnedParts(**model_paths(models, "four_zone"))
+    FTF under IID faults p₁ = 0.4 over the first days of August (FTF under ``reanchor``, as
+    :func:`~torchrl_hvac.evaluation.sweep.cell_rule` resolves it)."""
+    paths = model_paths(models, "four_zone")
+    parts = LearnedParts(**paths)
     trace_period = Period("08-01", 1 if quick else 3)
     traces = {
         f"{LABELS[c]}, IID faults p₁ = 0.4": evaluate(
@@ -865,6 +891,7 @@ def plot_results(
             period=trace_period,
             backend=backend,
             trajectory=True,
+            reanchor=cell_rule(SweepSettings(reanchor=reanchor), paths),
         )["trajectory"][0]
         for c in ("dqn", "ftf")
     }

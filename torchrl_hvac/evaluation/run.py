@@ -34,7 +34,7 @@ energy (kWh).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +49,7 @@ from torchrl_hvac.configs import MPCConfig, RuleConfig, rule_recipe
 from torchrl_hvac.envs import BuildingSpec, Period, make_building
 from torchrl_hvac.envs.spec import building_name, resolve_building
 from torchrl_hvac.evaluation.detection import DetectionCounter
+from torchrl_hvac.evaluation.pair_rule import pair_rule
 from torchrl_hvac.trainers.dqn import actor_from_qnet, qnet_env_options
 from torchrl_hvac.transforms import (
     DropMinuteSeries,
@@ -57,9 +58,11 @@ from torchrl_hvac.transforms import (
     SensorFault,
     make_env,
 )
-from torchrl_hvac.transforms.closed_loop import DEFAULT_REANCHOR, Reanchor
+from torchrl_hvac.transforms.closed_loop import Reanchor
 from torchrl_hvac.transforms.pipeline import fault_seed
 
+#: :func:`evaluate`'s default closed-loop rule: the one chosen for the pair of its selector.
+PAIR_RULE = "pair"
 #: Every controller :func:`~torchrl_hvac.evaluation.evaluate` runs (this module's table).
 CONTROLLERS = (
     "bound",
@@ -105,6 +108,8 @@ class LearnedParts:
     qnet: nn.Module | str | Path | None = None
     predictor: nn.Module | str | Path | None = None
     selector: nn.Module | str | Path | None = None
+    # the pair's rule, read from beside the selector's checkpoint before it is loaded
+    _rule: str = field(default="", init=False, repr=False, compare=False)
 
     def get(self, name: str) -> nn.Module:
         """The network ``name``, loaded from its checkpoint on first use."""
@@ -113,10 +118,21 @@ class LearnedParts:
         value = getattr(self, name)
         if value is None:
             raise ValueError(f"this controller needs a trained {name}; none was given")
+        if name == "selector" and not isinstance(value, nn.Module):
+            self._rule = pair_rule(value)
         if not isinstance(value, nn.Module):
             value, _ = load_checkpoint(value, kind=name)
             setattr(self, name, value)
         return value
+
+    def rule(self) -> str:
+        """The closed loop's rule chosen for this pair, ``"field=value,..."``: the one kept in
+        the report beside the selector's checkpoint
+        (:func:`~torchrl_hvac.evaluation.pair_rule.pair_rule`); ``""``, the default rule,
+        where there is none or the selector was given as a network."""
+        if self.selector is None or isinstance(self.selector, nn.Module):
+            return self._rule
+        return pair_rule(self.selector)
 
 
 def _policy_env(
@@ -213,7 +229,7 @@ def evaluate(
     mpc: MPCConfig | None = None,
     airflow_levels: int | None = None,
     weather=None,
-    reanchor: Reanchor | None = DEFAULT_REANCHOR,
+    reanchor: Reanchor | str | None = PAIR_RULE,
 ) -> dict:
     """Runs ``controller`` on ``preset`` over ``period`` with sensor ``faults``.
 
@@ -245,7 +261,10 @@ def evaluate(
             Defaults to ``None``: Fresno, CA TMY3.
         reanchor: the closed loop's rules for the readings it distrusts, for ``ftf`` and
             ``mpc_ftf`` (:class:`~torchrl_hvac.transforms.closed_loop.Reanchor`, the margin
-            included). Defaults to ``Reanchor()``.
+            included), or its ``"field=value,..."`` text; ``None`` never re-anchors.
+            Defaults to :data:`PAIR_RULE`: the rule chosen for the pair of ``parts.selector``
+            when that is a checkpoint whose report keeps one
+            (:mod:`~torchrl_hvac.evaluation.pair_rule`), else ``Reanchor()``.
 
     Returns:
         ``theta`` (θ per zone, %), ``theta_std``, ``theta_mean`` (over zones), ``cost`` ($),
@@ -287,11 +306,14 @@ def evaluate(
             progress=progress,
             airflow_levels=airflow_levels,
         )
+    parts = parts if parts is not None else LearnedParts()
+    if isinstance(reanchor, str):
+        reanchor = Reanchor.parse(parts.rule() if reanchor == PAIR_RULE else reanchor)
     env, policy, steps = _policy_env(
         controller,
         preset,
         faults,
-        parts if parts is not None else LearnedParts(),
+        parts,
         replicas=int(replicas),
         seed=seed,
         period=period,
@@ -340,7 +362,6 @@ def evaluate_bound(
     progress: bool = True,
     airflow_levels: int | None = None,
     weather=None,
-    reanchor: Reanchor | None = DEFAULT_REANCHOR,
 ) -> dict:
     """The perfect-foresight bound of each replica, and its plan played in the env.
 
@@ -365,9 +386,6 @@ def evaluate_bound(
             ``None``.
         weather: a weather name, EPW path or :class:`~torchrl_hvac.envs.Weather`.
             Defaults to ``None``: Fresno, CA TMY3.
-        reanchor: the closed loop's rules for the readings it distrusts, for ``ftf`` and
-            ``mpc_ftf`` (:class:`~torchrl_hvac.transforms.closed_loop.Reanchor`, the margin
-            included). Defaults to ``Reanchor()``.
 
     Returns:
         the per-minute tracker's KPIs as :func:`evaluate` returns them, plus ``bound`` (the

@@ -19,7 +19,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from tqdm.auto import tqdm
@@ -30,6 +30,7 @@ from torchrl_hvac.configs import MPCConfig, RuleConfig, SweepSettings, rule_reci
 from torchrl_hvac.distributed import FileArg, make_engine, short_error
 from torchrl_hvac.envs import Period
 from torchrl_hvac.envs.spec import building_name
+from torchrl_hvac.evaluation.pair_rule import pair_rule
 from torchrl_hvac.evaluation.run import (
     CONTROLLERS,
     NEEDS,
@@ -373,14 +374,21 @@ def _progress_line(done: int, total: int, todo: int, started: float) -> str:
     )
 
 
+def cell_rule(settings: SweepSettings, paths: dict[str, str]) -> str:
+    """The closed loop's rule a cell behind the selector ``paths["selector"]`` runs under:
+    ``settings.reanchor``, or where that is ``""`` the rule chosen for the pair and kept in
+    its report (:func:`~torchrl_hvac.evaluation.pair_rule.pair_rule`; ``""``, the default
+    :class:`~torchrl_hvac.transforms.closed_loop.Reanchor`, where it has none)."""
+    return settings.reanchor or pair_rule(paths["selector"])
+
+
 def cell_jobs(
     cells: Sequence[Cell], parts: Callable[[str], dict[str, str]], settings: SweepSettings
 ) -> dict[str, tuple]:
     """:func:`run_cached` jobs for ``cells``: each gets the checkpoints its controller needs,
     as :class:`~torchrl_hvac.distributed.FileArg`, and is keyed on their content hashes (and,
     behind the predictor and selector, on the closed loop's re-anchoring rule,
-    ``settings.reanchor`` or the default :class:`~torchrl_hvac.transforms.closed_loop.Reanchor`:
-    a new default reruns those cells)."""
+    :func:`cell_rule`: a new rule reruns those cells)."""
     digests: dict[str, str] = {}
 
     def digest(path: str) -> str:
@@ -393,13 +401,15 @@ def cell_jobs(
     def args(cell: Cell) -> tuple:
         paths = parts(cell.preset)
         files = {name: FileArg(str(paths[name])) for name in NEEDS[cell.controller]}
+        if "selector" in NEEDS[cell.controller]:  # the rule is read here, beside the files
+            return cell, files, replace(settings, reanchor=cell_rule(settings, paths))
         return cell, files, settings
 
     def key(cell: Cell) -> dict:
         paths = parts(cell.preset)
         key = {"checkpoints": {name: digest(str(paths[name])) for name in NEEDS[cell.controller]}}
         if "selector" in NEEDS[cell.controller]:  # the closed loop's rule is code, not weights
-            key["reanchor"] = Reanchor.parse(settings.reanchor).key()
+            key["reanchor"] = Reanchor.parse(cell_rule(settings, paths)).key()
             key["plausible_c"] = list(PLAUSIBLE_C)
         rules = rule_recipe(settings.backend)
         if cell.controller in ("thermostat", "precool") and rules != RuleConfig():

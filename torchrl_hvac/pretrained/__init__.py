@@ -12,7 +12,9 @@ torchrl_hvac/pretrained`` for each preset: 8 days from 07-01 (seed 0) driven by 
 airflow and the shipped DQN, the predictor and the selector trained on them, and both measured on
 the August week from 08-01 (seed 1), which training never sees, run by ON-OFF and by the DQN. The
 report (``<preset>.json``, read by :func:`report`) holds those numbers, the command and the
-versions.
+versions, and, where one was chosen for the pair on the July validation week, the closed
+loop's rule with the controller's margin (:func:`reanchor`,
+:mod:`torchrl_hvac.evaluation.pair_rule`).
 
 Examples:
     >>> from torchrl_hvac import pretrained
@@ -69,3 +71,20 @@ def report(preset: str) -> dict:
     """The measurements written when ``preset``'s weights were produced."""
     _check(preset)
     return json.loads((_HERE / f"{preset}.json").read_text())
+
+
+def reanchor(preset: str):
+    """The closed loop's rule chosen for ``preset``'s pair
+    (:class:`~torchrl_hvac.transforms.closed_loop.Reanchor`, the default where none was): what
+    ``torchrl-hvac evaluate`` and the reports run FTF under, and what to give
+    :func:`~torchrl_hvac.transforms.make_env` for the same stack.
+
+    >>> from torchrl_hvac import pretrained
+    >>> pretrained.reanchor("single_zone").margin_k
+    0.1
+    """
+    from torchrl_hvac.evaluation.pair_rule import pair_rule
+    from torchrl_hvac.transforms.closed_loop import Reanchor
+
+    _check(preset)
+    return Reanchor.parse(pair_rule(_HERE / f"{preset}_selector.pt"))

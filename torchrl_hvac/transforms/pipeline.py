@@ -177,7 +177,8 @@ def make_env(
         reanchor: the closed loop's rules for the readings it distrusts
             (:class:`~torchrl_hvac.transforms.closed_loop.Reanchor`: when it takes them again,
             and the controller's margin meanwhile); ``None`` never re-anchors. Defaults to
-            ``Reanchor()``.
+            ``Reanchor()``; the rule chosen for a shipped pair, which ``evaluate`` and the
+            reports run, is :func:`torchrl_hvac.pretrained.reanchor` ``(preset)``.
         keep_minutes: keep the step's per-minute series (``"minutes"``) in the outputs, for
             a rollout read minute by minute (:func:`~torchrl_hvac.trainers.data.rollout_minutes`);
             a replay buffer should not get them. Defaults to ``False``.
