@@ -307,8 +307,11 @@ def evaluate(
             airflow_levels=airflow_levels,
         )
     parts = parts if parts is not None else LearnedParts()
+    if isinstance(reanchor, str) and reanchor == PAIR_RULE:  # read only behind the loop
+        behind = isinstance(controller, str) and controller.endswith("ftf")
+        reanchor = parts.rule() if behind else ""
     if isinstance(reanchor, str):
-        reanchor = Reanchor.parse(parts.rule() if reanchor == PAIR_RULE else reanchor)
+        reanchor = Reanchor.parse(reanchor)
     env, policy, steps = _policy_env(
         controller,
         preset,
