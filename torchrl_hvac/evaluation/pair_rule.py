@@ -33,8 +33,8 @@ REPORT_KEY = "reanchor"
 CLEAN_PP = 0.05
 #: How far it may raise θ in any faulty scenario, pp.
 FAULTY_PP = 0.1
-#: The scenario whose θ picks among the candidates that pass: the held value, the attack the
-#: margin is for.
+#: The scenario whose θ picks among the candidates that pass (the held value, the attack the
+#: margin is for).
 AIM = "hold"
 
 

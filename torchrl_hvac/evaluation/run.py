@@ -61,7 +61,8 @@ from torchrl_hvac.transforms import (
 from torchrl_hvac.transforms.closed_loop import Reanchor
 from torchrl_hvac.transforms.pipeline import fault_seed
 
-#: :func:`evaluate`'s default closed-loop rule: the one chosen for the pair of its selector.
+#: The default closed-loop rule of :func:`~torchrl_hvac.evaluation.evaluate`, the one chosen
+#: for the pair of its selector.
 PAIR_RULE = "pair"
 #: Every controller :func:`~torchrl_hvac.evaluation.evaluate` runs (this module's table).
 CONTROLLERS = (

@@ -31,6 +31,9 @@ from pathlib import Path
 
 from torch import nn
 
+__all__ = ["PARTS", "available", "load", "reanchor", "report"]
+
+#: The parts a preset ships: ``load(preset, part)`` takes one of them.
 PARTS = ("predictor", "selector", "qnet")
 _HERE = Path(__file__).parent
 
