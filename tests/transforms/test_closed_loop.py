@@ -221,6 +221,58 @@ def test_the_drift_alarm_is_off_by_default_and_keys_results_only_when_on():
         Reanchor(cusum_k=0.01, rejoin_minutes=40)
 
 
+CHECK = Reanchor(check_minutes=30, check_k=0.4)
+
+
+def test_the_model_check_distrusts_a_ramp_rolls_it_back_and_trusts_the_zone_after_it():
+    wobble = [22.0 + 0.02 * ((-1) ** m) for m in range(70)]  # moves: no flat line
+    rows = _rows(_ramp(after=0) + wobble)
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, CHECK)
+    use, estimate = series["use_predicted"][0, :, 0], series["estimate"][0, :, 0]
+    fired = use.tolist().index(True)
+    # The shadow (persistence from 22 °C) and a reading 0.45 K under it: the ramp's 9th minute.
+    assert fired == 5 + 8
+    assert estimate[fired].item() == pytest.approx(22.0)  # the segment's drift undone
+    assert use[fired:45].all() and estimate[fired:45].eq(22.0).all()
+    # Trusted again once six readings after the ramp stand steadily off the estimate (the
+    # ramp's own, 0.05 K a minute apart, never did: the slope test).
+    back = 45 + 5
+    assert use[:back].sum() == back - fired and not use[back:].any()
+    assert torch.equal(estimate[back:], rows[0, back:, 1])
+
+
+def test_the_model_check_does_not_undo_reanchoring_nor_fire_on_a_steady_zone():
+    # A drifted window (25 °C) re-anchored onto healthy readings: no alarm after the shift.
+    rows = _rows([22.0 + 0.01 * m for m in range(120)])
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(25.0), rows, None, CHECK)
+    use = series["use_predicted"][0, :, 0]
+    assert use[:5].all() and not use[6:].any()
+    wobble = _rows([22.0 + 0.02 * ((-1) ** m) for m in range(200)])
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), wobble, None, CHECK)
+    assert not series["use_predicted"].any()
+
+
+def test_the_model_check_is_off_by_default_and_keys_results_only_when_on():
+    assert Reanchor().check_minutes is None and "check_k" not in Reanchor().key()
+    assert CHECK.key()["check_minutes"] == 30 and CHECK.key()["check_rejoin_k"] == 1.0
+    assert CHECK.key()["check_rejoin_slope_k"] == 0.005
+    with pytest.raises(ValueError, match="check_minutes >= 2"):
+        Reanchor(check_minutes=1)
+    with pytest.raises(ValueError, match="0 < check_k <= check_rejoin_k"):
+        Reanchor(check_minutes=30, check_k=2.0)
+
+
+def test_make_env_carries_the_model_check_over_steps_and_partial_resets():
+    env = _persistence_loop(reanchor=CHECK, batch_size=(2,))
+    td = env.rollout(4, break_when_any_done=False)
+    loop = next(t for t in env.transform if isinstance(t, ClosedLoopEstimate))
+    assert loop._memory.check.age.shape == (2,)
+    step = td[:, -1]["next"].clone()
+    step.set("_reset", torch.tensor([[True], [False]]))
+    env.reset(step)
+    assert loop._memory.check.age[0] == 0 and loop._memory.check.age[1] > 0
+
+
 def test_random_faults_do_not_reanchor():
     generator = torch.Generator().manual_seed(0)
     readings = (10 + 30 * torch.rand(200, generator=generator)).tolist()

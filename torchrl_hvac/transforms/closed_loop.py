@@ -125,6 +125,18 @@ class Reanchor:
         margin_max_k: see ``margin_k``. Defaults to ``1.0``.
         margin_band_c: the comfort band the margin pushes toward the edges of, ``(low,
             high)`` °C. Defaults to ``(19.0, 24.0)``, the buildings' band.
+        check_minutes: the model check's segment, minutes, or ``None`` for no check (see
+            below). Defaults to ``None``.
+        check_k: a zone whose taken reading lies more than this many K from the
+            predictor's free run over the segment is distrusted. Defaults to ``0.4``.
+        check_rejoin_k: a distrusted zone is trusted again once its readings stand steadily
+            off its estimate (as ``rejoin_slope_k`` asks, with ``check_rejoin_slope_k``) by
+            at most this many K plus ``check_rejoin_k_per_hour`` for each hour distrusted.
+            Defaults to ``1.0``.
+        check_rejoin_k_per_hour: see ``check_rejoin_k``. Defaults to ``1.0``.
+        check_rejoin_slope_k: see ``check_rejoin_k``, K per minute. Defaults to ``0.005``.
+        check_max_minutes: the longest a zone stays distrusted by the check; then it
+            re-anchors as usual. Defaults to ``240``.
 
     The drift alarm (``cusum_k``) is for readings that move smoothly away from the truth
     (a slow ramp, an attacker walking the reading): each minute's readings agree with the
@@ -149,6 +161,20 @@ class Reanchor:
     by about the free run's error, it keeps that much margin while its sensor is distrusted,
     and only then. The window and the memory keep the unmoved estimate, so the predictor
     never reads its own margin.
+
+    The model check (``check_minutes``) is for the same slow lies as the drift alarm, judged
+    against a free run instead of summed minute by minute: a one-step residual leans with
+    the predictor's own error, which adds up over an hour as much as a 1 K-per-hour ramp
+    does, while a free run of the predictor, which feeds its outputs back through the
+    building's learned dynamics, drifts less than that. Every ``check_minutes`` a shadow
+    free run of every zone starts from the loop's window; a zone whose taken reading lies
+    more than ``check_k`` from the shadow, at any minute of the segment, is distrusted, its
+    window is replaced by the shadow's (the segment's drift undone) and it runs free. A
+    distrusted zone is re-anchored onto its reading once its readings stand steadily off its
+    estimate and not far from it (the lie is over, or the alarm was false; an adversary at
+    the mirrored value is steady but kelvins off), or after ``check_max_minutes`` in any
+    case. A zone that re-anchors takes the shadow with it, so the check never undoes a
+    re-anchoring. Off by default (docs/predictor.md, "A model check over a segment").
     """
 
     minutes: int = 30
@@ -172,6 +198,12 @@ class Reanchor:
     margin_k_per_hour: float = 0.0
     margin_max_k: float = 1.0
     margin_band_c: tuple[float, float] = (19.0, 24.0)
+    check_minutes: int | None = None
+    check_k: float = 0.4
+    check_rejoin_k: float = 1.0
+    check_rejoin_k_per_hour: float = 1.0
+    check_rejoin_slope_k: float = 0.005
+    check_max_minutes: int = 240
 
     def __post_init__(self):
         if self.minutes < 1 or not 1 <= self.agree <= self.minutes or not self.tolerance_k > 0:
@@ -231,6 +263,19 @@ class Reanchor:
                 f"{self.rejoin_jump_k}, {self.rejoin_minutes}, {self.suspect_minutes}"
             )
 
+        if self.check_minutes is not None and not (
+            self.check_minutes >= 2
+            and 0 < self.check_k <= self.check_rejoin_k
+            and self.check_rejoin_k_per_hour >= 0
+            and self.check_rejoin_slope_k > 0
+            and self.check_max_minutes >= 1
+        ):
+            raise ValueError(
+                f"Reanchor's model check needs check_minutes >= 2 (or None), 0 < check_k <= "
+                f"check_rejoin_k and check_max_minutes >= 1, got {self.check_minutes}, "
+                f"{self.check_k}, {self.check_rejoin_k}, {self.check_max_minutes}"
+            )
+
     @classmethod
     def parse(cls, text: str) -> Reanchor:
         """The rule of ``"field=value,..."`` on top of the defaults (``""``: the defaults;
@@ -270,13 +315,23 @@ class Reanchor:
             fields = {k: v for k, v in fields.items() if k not in _ALARM_FIELDS}
         if self.margin_k is None:  # nor the margin's
             fields = {k: v for k, v in fields.items() if k not in _MARGIN_FIELDS}
+        if self.check_minutes is None:  # nor the model check's
+            fields = {k: v for k, v in fields.items() if k not in _CHECK_FIELDS}
         return {k: v for k, v in fields.items() if k not in _LATER_FIELDS or v is not None}
 
 
 #: Reanchor fields added after results were keyed on the rule (left out of the key when off).
-_LATER_FIELDS = ("raw_k", "cusum_k", "hold_after_minutes", "margin_k")
+_LATER_FIELDS = ("raw_k", "cusum_k", "hold_after_minutes", "margin_k", "check_minutes")
 #: The margin's settings besides ``margin_k``.
 _MARGIN_FIELDS = ("margin_k_per_hour", "margin_max_k", "margin_band_c")
+#: The model check's settings besides ``check_minutes``.
+_CHECK_FIELDS = (
+    "check_k",
+    "check_rejoin_k",
+    "check_rejoin_k_per_hour",
+    "check_rejoin_slope_k",
+    "check_max_minutes",
+)
 #: The drift alarm's settings besides ``cusum_k``.
 _ALARM_FIELDS = (
     "cusum_h",
@@ -307,6 +362,8 @@ class LoopMemory:
             the minutes each sum has stood above zero.
         innovations: ``[N, M, n]``, the residuals the alarm summed (centred and clipped, 0
             where none), oldest first.
+        check: the model check's state (:class:`Reanchor` ``check_minutes``), ``None`` until
+            the check first runs (:class:`ModelCheck`).
     """
 
     residuals: torch.Tensor
@@ -314,6 +371,7 @@ class LoopMemory:
     rejected: torch.Tensor
     alarm: torch.Tensor
     innovations: torch.Tensor
+    check: ModelCheck | None = None
 
     @classmethod
     def empty(cls, count: int, minutes: int, n: int, like: torch.Tensor) -> LoopMemory:
@@ -331,6 +389,7 @@ class LoopMemory:
             self.rejected.masked_fill(mask[..., 0], 0.0),
             self.alarm.masked_fill(mask, 0.0),
             self.innovations.masked_fill(mask, 0.0),
+            None if self.check is None else self.check.forget(mask[:, 0, 0]),
         )
 
     def remember(self, residual: torch.Tensor, reading: torch.Tensor, used: torch.Tensor):
@@ -339,6 +398,84 @@ class LoopMemory:
         self.residuals = torch.cat([self.residuals[:, 1:], residual.unsqueeze(1)], 1)
         self.readings = torch.cat([self.readings[:, 1:], reading.unsqueeze(1)], 1)
         self.rejected = torch.where(used, self.rejected + 1, 0.0)
+
+
+@dataclass
+class ModelCheck:
+    """The model check's state (:class:`Reanchor` ``check_minutes``).
+
+    Args:
+        shadow: ``[N, k, 2+2n]``, the shadow free run's window, the newest minute last.
+        age: ``[N]``, minutes since the shadow started (0: it starts at the next minute).
+        suspect: ``[N, n]``, minutes since the check distrusted the zone (0: it does not).
+    """
+
+    shadow: torch.Tensor
+    age: torch.Tensor
+    suspect: torch.Tensor
+
+    @classmethod
+    def empty(cls, window: torch.Tensor) -> ModelCheck:
+        """A check that starts its first shadow from ``window`` ``[N, k, 2+2n]``."""
+        n = (window.shape[-1] - 2) // 2
+        count = window.shape[0]
+        return cls(window.clone(), window.new_zeros(count), window.new_zeros(count, n))
+
+    def forget(self, mask: torch.Tensor) -> ModelCheck:
+        """This state with the buildings where ``mask`` ``[N]`` is True started afresh."""
+        return ModelCheck(
+            self.shadow,
+            self.age.masked_fill(mask, 0.0),
+            self.suspect.masked_fill(mask.unsqueeze(-1), 0.0),
+        )
+
+
+def _shadow_step(check: ModelCheck, predictor, window, row, plausible_c) -> torch.Tensor:
+    """Moves the model check's shadow on by one minute (``row`` ``[N, 2+2n]``, restarted from
+    the loop's ``window`` where a segment starts) and returns its temperatures ``[N, n]``."""
+    n = (row.shape[-1] - 2) // 2
+    start = (check.age == 0).reshape(-1, 1, 1)
+    check.shadow = torch.where(start, window, check.shadow)
+    guess = predictor(check.shadow).clone()
+    if plausible_c is not None:
+        guess = guess.clamp(*plausible_c)
+    row = row.clone()
+    row[:, 1 : 1 + n] = guess
+    check.shadow = torch.cat([check.shadow[:, 1:], row.unsqueeze(1)], 1)
+    check.age = check.age + 1
+    return guess
+
+
+def _model_check(
+    rule: Reanchor, memory: LoopMemory, reading, shadow, offset, taken, eligible
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(alarm, rejoin)`` ``[N, n]`` at the end of this minute: the zones the check starts
+    to distrust (their ``taken`` reading lies more than ``check_k`` from the ``shadow``) and
+    the ``eligible`` ones it trusts again (their readings stand steadily off the estimate,
+    by ``offset`` now, and not far); updates the check's state in ``memory``."""
+    check = memory.check
+    due = check.age >= rule.check_minutes
+    suspect = check.suspect > 0
+    alarm = ~suspect & taken & ((reading - shadow).abs() > rule.check_k)  # NaN: never
+    near = rule.check_rejoin_k + rule.check_rejoin_k_per_hour * check.suspect / 60.0
+    steady = _steady(memory, offset, rule.minutes, rule, near, rule.check_rejoin_slope_k)
+    rejoin = suspect & eligible & steady
+    expired = check.suspect >= rule.check_max_minutes
+    kept = suspect & ~rejoin & ~expired
+    check.suspect = torch.where(alarm, 1.0, torch.where(kept, check.suspect + 1, 0.0))
+    check.age = torch.where(due | alarm.any(-1), 0.0, check.age)
+    return alarm, rejoin
+
+
+def _steady(memory: LoopMemory, offset, minutes: int, rule: Reanchor, jump_k, slope_k):
+    """``[N, n]``: where the reading (``offset`` from the estimate) and the zone's readings of
+    the last ``minutes − 1`` minutes stand steadily off the estimate: more than ``agree`` of
+    them within ``tolerance_k`` of its offset, their offsets' least-squares slope within
+    ``slope_k`` K per minute, and the offset within ``jump_k``."""
+    recent = torch.cat([memory.residuals[:, 1 - minutes :], offset.unsqueeze(1)], 1)
+    agreeing = (recent - offset.unsqueeze(1)).abs() <= rule.tolerance_k  # NaN: never
+    steady = (agreeing.sum(1) > rule.agree) & (offset.abs() <= jump_k)
+    return steady & (_slope(recent, agreeing).abs() <= slope_k)
 
 
 def _flat(rule: Reanchor, memory: LoopMemory, reading) -> torch.Tensor:
@@ -385,10 +522,9 @@ def _drift_alarm(
     suspect = since > 0
     # Rejoin: the readings stand steadily off the estimate (a healthy sensor after a false
     # alarm or an attack's end), not drifting from it (a ramp, an attacker's walk).
-    recent = torch.cat([memory.residuals[:, 1 - rule.rejoin_minutes :], offset.unsqueeze(1)], 1)
-    agreeing = (recent - offset.unsqueeze(1)).abs() <= rule.tolerance_k  # NaN: never
-    steady = (agreeing.sum(1) > rule.agree) & (offset.abs() <= rule.rejoin_jump_k)
-    steady &= _slope(recent, agreeing).abs() <= rule.rejoin_slope_k
+    steady = _steady(
+        memory, offset, rule.rejoin_minutes, rule, rule.rejoin_jump_k, rule.rejoin_slope_k
+    )
     rejoin = suspect & steady & ~reading.isnan()
     suspect = suspect & ~rejoin & (since < rule.suspect_minutes)
     counted = taken & ~suspect & ~rejoin
@@ -495,9 +631,14 @@ def clean_minutes(
     if reanchor is not None and memory is None:
         memory = LoopMemory.empty(rows.shape[0], reanchor.minutes, n, rows)
     predicted, used, estimates, shown = [], [], [], []
+    checking = reanchor is not None and reanchor.check_minutes is not None
+    if checking and memory.check is None:
+        memory.check = ModelCheck.empty(history[:, :k])
     for t in range(rows.shape[1]):
         window = history[:, t : t + k]
         guess = predictor(window).clone()  # its own tensor: the window moves on
+        if checking:
+            shadow = _shadow_step(memory.check, predictor, window, rows[:, t], plausible_c)
         if reanchor is not None and reanchor.hold_after_minutes is not None:
             held = memory.rejected >= reanchor.hold_after_minutes
             guess = torch.where(held, window[:, -1, 1 : 1 + n], guess)
@@ -523,6 +664,10 @@ def clean_minutes(
                 guess = guess + rollback[:, -1]
                 offset = reading - guess
                 use, estimate = use | distrust, torch.where(distrust, guess, estimate)
+            if checking:  # a zone the model check distrusts takes no reading
+                suspect = memory.check.suspect > 0
+                distrust = distrust | suspect
+                use, estimate = use | suspect, torch.where(suspect, guess, estimate)
             shift = use & ~flat & ~implausible & ~distrust
             shift = (shift & _reanchored(reanchor, memory, reading, offset)) | (
                 rejoin & ~flat & ~implausible
@@ -532,8 +677,31 @@ def clean_minutes(
                 history[:, t + 1 : t + k, 1 : 1 + n] += delta.unsqueeze(1)
                 memory.residuals = memory.residuals - delta.unsqueeze(1)
                 use, estimate = use & ~shift, torch.where(shift, reading, estimate)
+            if checking:
+                taken = ~use & ~shift  # a reading re-anchored onto starts the shadow afresh
+                eligible = ~flat & ~implausible & ~reading.isnan()
+                alarm, rejoin = _model_check(
+                    reanchor, memory, reading, shadow, reading - estimate, taken, eligible
+                )
+                # Distrusted: the segment's drift undone, the zone on the shadow's window.
+                mask = alarm.unsqueeze(1)
+                rolled = memory.check.shadow[:, :-1, 1 : 1 + n]
+                current = history[:, t + 1 : t + k, 1 : 1 + n]
+                history[:, t + 1 : t + k, 1 : 1 + n] = torch.where(mask, rolled, current)
+                memory.residuals = memory.residuals.masked_fill(mask, float("nan"))
+                use, estimate = use | alarm, torch.where(alarm, shadow, estimate)
+                # Trusted again: shifted onto the reading, as re-anchoring does.
+                delta = torch.where(rejoin, reading - estimate, 0.0)
+                history[:, t + 1 : t + k, 1 : 1 + n] += delta.unsqueeze(1)
+                memory.residuals = memory.residuals - delta.unsqueeze(1)
+                use, estimate = use & ~rejoin, torch.where(rejoin, reading, estimate)
+                synced = shift | rejoin
             memory.remember(reading - estimate, reading, use)
         history[:, t + k, 1 : 1 + n] = estimate
+        if checking and synced.any():  # the shadow follows the loop where it re-anchored
+            shadow = memory.check.shadow[..., 1 : 1 + n]
+            now = history[:, t + 1 : t + k + 1, 1 : 1 + n]
+            memory.check.shadow[..., 1 : 1 + n] = torch.where(synced.unsqueeze(1), now, shadow)
         if reanchor is not None and reanchor.margin_k is not None:
             shown.append(_with_margin(reanchor, estimate, memory.rejected))
         predicted.append(guess)
