@@ -446,25 +446,26 @@ def _shadow_step(check: ModelCheck, predictor, window, row, plausible_c) -> torc
     return guess
 
 
-def _model_check(
-    rule: Reanchor, memory: LoopMemory, reading, shadow, offset, taken, eligible
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """``(alarm, rejoin)`` ``[N, n]`` at the end of this minute: the zones the check starts
-    to distrust (their ``taken`` reading lies more than ``check_k`` from the ``shadow``) and
-    the ``eligible`` ones it trusts again (their readings stand steadily off the estimate,
-    by ``offset`` now, and not far); updates the check's state in ``memory``."""
-    check = memory.check
-    due = check.age >= rule.check_minutes
+def _trusted_again(rule: Reanchor, memory: LoopMemory, offset) -> torch.Tensor:
+    """``[N, n]``: the zones the model check distrusts whose readings (the newest ``offset``
+    from the estimate) now stand steadily off the estimate, and not far from it."""
+    suspect = memory.check.suspect
+    near = rule.check_rejoin_k + rule.check_rejoin_k_per_hour * suspect / 60.0
+    steady = _steady(memory, offset, rule.minutes, rule, near, rule.check_rejoin_slope_k)
+    return (suspect > 0) & steady
+
+
+def _model_check(rule: Reanchor, check: ModelCheck, reading, shadow, taken, back) -> torch.Tensor:
+    """``[N, n]``: the zones the check starts to distrust at the end of this minute (their
+    ``taken`` reading lies more than ``check_k`` from the ``shadow``); updates ``check``,
+    where the zones ``back`` were trusted again."""
     suspect = check.suspect > 0
     alarm = ~suspect & taken & ((reading - shadow).abs() > rule.check_k)  # NaN: never
-    near = rule.check_rejoin_k + rule.check_rejoin_k_per_hour * check.suspect / 60.0
-    steady = _steady(memory, offset, rule.minutes, rule, near, rule.check_rejoin_slope_k)
-    rejoin = suspect & eligible & steady
-    expired = check.suspect >= rule.check_max_minutes
-    kept = suspect & ~rejoin & ~expired
+    kept = suspect & ~back & (check.suspect < rule.check_max_minutes)
     check.suspect = torch.where(alarm, 1.0, torch.where(kept, check.suspect + 1, 0.0))
-    check.age = torch.where(due | alarm.any(-1), 0.0, check.age)
-    return alarm, rejoin
+    restart = (check.age >= rule.check_minutes) | alarm.any(-1)
+    check.age = torch.where(restart, 0.0, check.age)
+    return alarm
 
 
 def _steady(memory: LoopMemory, offset, minutes: int, rule: Reanchor, jump_k, slope_k):
@@ -664,10 +665,12 @@ def clean_minutes(
                 guess = guess + rollback[:, -1]
                 offset = reading - guess
                 use, estimate = use | distrust, torch.where(distrust, guess, estimate)
-            if checking:  # a zone the model check distrusts takes no reading
+            if checking:  # a zone the model check distrusts takes no reading until it is back
                 suspect = memory.check.suspect > 0
                 distrust = distrust | suspect
                 use, estimate = use | suspect, torch.where(suspect, guess, estimate)
+                back = _trusted_again(reanchor, memory, offset) & ~reading.isnan()
+                rejoin = rejoin | back
             shift = use & ~flat & ~implausible & ~distrust
             shift = (shift & _reanchored(reanchor, memory, reading, offset)) | (
                 rejoin & ~flat & ~implausible
@@ -679,10 +682,8 @@ def clean_minutes(
                 use, estimate = use & ~shift, torch.where(shift, reading, estimate)
             if checking:
                 taken = ~use & ~shift  # a reading re-anchored onto starts the shadow afresh
-                eligible = ~flat & ~implausible & ~reading.isnan()
-                alarm, rejoin = _model_check(
-                    reanchor, memory, reading, shadow, reading - estimate, taken, eligible
-                )
+                back = back & shift
+                alarm = _model_check(reanchor, memory.check, reading, shadow, taken, back)
                 # Distrusted: the segment's drift undone, the zone on the shadow's window.
                 mask = alarm.unsqueeze(1)
                 rolled = memory.check.shadow[:, :-1, 1 : 1 + n]
@@ -690,18 +691,12 @@ def clean_minutes(
                 history[:, t + 1 : t + k, 1 : 1 + n] = torch.where(mask, rolled, current)
                 memory.residuals = memory.residuals.masked_fill(mask, float("nan"))
                 use, estimate = use | alarm, torch.where(alarm, shadow, estimate)
-                # Trusted again: shifted onto the reading, as re-anchoring does.
-                delta = torch.where(rejoin, reading - estimate, 0.0)
-                history[:, t + 1 : t + k, 1 : 1 + n] += delta.unsqueeze(1)
-                memory.residuals = memory.residuals - delta.unsqueeze(1)
-                use, estimate = use & ~rejoin, torch.where(rejoin, reading, estimate)
-                synced = shift | rejoin
             memory.remember(reading - estimate, reading, use)
         history[:, t + k, 1 : 1 + n] = estimate
-        if checking and synced.any():  # the shadow follows the loop where it re-anchored
+        if checking and shift.any():  # the shadow follows the loop where it re-anchored
             shadow = memory.check.shadow[..., 1 : 1 + n]
             now = history[:, t + 1 : t + k + 1, 1 : 1 + n]
-            memory.check.shadow[..., 1 : 1 + n] = torch.where(synced.unsqueeze(1), now, shadow)
+            memory.check.shadow[..., 1 : 1 + n] = torch.where(shift.unsqueeze(1), now, shadow)
         if reanchor is not None and reanchor.margin_k is not None:
             shown.append(_with_margin(reanchor, estimate, memory.rejected))
         predicted.append(guess)
