@@ -5,14 +5,19 @@ import json
 import pytest
 
 from torchrl_hvac.cli import main
+from torchrl_hvac.configs import TrainingData
 from torchrl_hvac.evaluation.paper import PAPER_TABLES
 from torchrl_hvac.evaluation.report import (
     LABELS,
+    PAIR_DAYS,
+    PAIR_POLICIES,
+    PRESETS,
     check_claims,
     fault_share_removed,
     reduction_pct,
     table_title,
 )
+from torchrl_hvac.trainers.pretrain import _check_training_days
 
 
 def test_reduction_pct():
@@ -76,6 +81,23 @@ def test_a_missed_hampel_column_says_how_far_apart_and_the_fault_free_theta():
     assert not holds and text.startswith("8 of 10 columns; not at p₁=0.1 (FTF ")
     assert "0.100 pp apart" in text and f"FTF without faults {clean:.2f} %" in text
     assert "ϖ=1 (FTF" in text  # the continuous table's first column is its own
+
+
+def test_the_pair_days_are_training_days_pretrain_takes_for_each_building():
+    # reproduce trains each building's pair on its own days; they must name a preset and be
+    # days pretrain accepts with the pairs' policy mix (before the measured August week).
+    for backend, by_preset in PAIR_DAYS.items():
+        assert backend in ("rc", "energyplus", "fmu")
+        for preset, days in by_preset.items():
+            assert preset in PRESETS
+            assert set(days) <= {"start", "days", "every"}
+            _check_training_days(
+                days.get("start", TrainingData.start),
+                days.get("days", TrainingData.days),
+                days.get("every", TrainingData.every),
+                TrainingData.eval_days,
+                PAIR_POLICIES,
+            )
 
 
 @pytest.mark.slow

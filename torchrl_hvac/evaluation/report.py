@@ -807,14 +807,23 @@ def rule_line(results: dict) -> str:
 #: the EnergyPlus predictor was 0.65-0.82 K off in the states the DQN visits (persistence
 #: 0.25 K), and a five-level DQN drives airflows ON-OFF never runs (docs/predictor.md).
 PAIR_POLICIES = "onoff:4,random:2,dqn:2"
-#: The pair's training days by backend (:func:`train_missing`; the others: 8 days from 07-01).
-#: On EnergyPlus one day every 6 days from 06-01 (06-01 to 07-13): eight consecutive days from
-#: 07-01 have no night under 17.8 °C, and the one-zone predictor's free run, which a rejected
-#: sensor leaves the zone to, ended 2.0 K off after two hours on the DQN's August week and
-#: 3.0 K on a September week; trained on the spread days, 0.62 and 0.67 K. On RC the spread
-#: days made the one-zone free run worse (0.37 -> 0.48 K in August), so RC keeps 07-01
-#: (docs/predictor.md, "The training days").
-PAIR_DAYS = {"energyplus": {"start": "06-01", "every": 6}}
+#: The pair's training days by backend, then preset (:func:`train_missing`; the others: 8 days
+#: from 07-01). On EnergyPlus the days are spread over June and July, before the July
+#: validation week: eight consecutive days from 07-01 have no night under 17.8 °C, and the
+#: one-zone predictor's free run, which a rejected sensor leaves the zone to, ended 2.0 K off
+#: after two hours on the DQN's August week and 3.0 K on a September week; on one day every 6
+#: from 06-01, 0.62 and 0.67 K. The four-zone pair trains on three times as many days (one
+#: every 2 from 06-01 to 07-17): on eight its predictor was behind repeating the last reading
+#: on the DQN's clean week in two zones of four (0.067-0.078 K against 0.052-0.071 K) and its
+#: two-hour free run 0.82 K off; on 24, 0.038-0.051 K, ahead in every zone, and 0.42 K. On RC
+#: the spread days made the one-zone free run worse (0.37 -> 0.48 K in August), so RC keeps
+#: 07-01 (docs/predictor.md, "The training days" and "Three times the days").
+PAIR_DAYS = {
+    "energyplus": {
+        "single_zone": {"start": "06-01", "every": 6},
+        "four_zone": {"start": "06-01", "days": 24, "every": 2},
+    }
+}
 #: The selector's epochs when :func:`train_missing` trains the pair, as ``make pretrained`` and
 #: the EnergyPlus pair's command do (its held-out accuracy levels off by then, docs/predictor.md).
 PAIR_SELECTOR_EPOCHS = 15
@@ -832,7 +841,7 @@ def train_missing(
 ) -> None:
     """Stage 1 of :func:`reproduce`: trains each preset's DQN (:func:`train_controller`) and
     then its predictor and selector (:func:`~torchrl_hvac.trainers.pretrain.pretrain`, on the
-    :data:`PAIR_POLICIES` with that DQN, the backend's :data:`PAIR_DAYS` and
+    :data:`PAIR_POLICIES` with that DQN, the building's :data:`PAIR_DAYS` and
     :data:`PAIR_SELECTOR_EPOCHS`) into ``models``, where they are missing."""
     from torchrl_hvac.trainers.pretrain import pretrain
 
@@ -848,7 +857,8 @@ def train_missing(
                 progress=progress,
             )
         if not (Path(paths["predictor"]).is_file() and Path(paths["selector"]).is_file()):
-            budget = {"selector_epochs": PAIR_SELECTOR_EPOCHS, **PAIR_DAYS.get(backend, {})}
+            days = PAIR_DAYS.get(backend, {}).get(preset, {})
+            budget = {"selector_epochs": PAIR_SELECTOR_EPOCHS, **days}
             if quick:
                 budget.update(days=1, eval_days=1, selector_epochs=1, predictor_epochs=2)
             pretrain(
