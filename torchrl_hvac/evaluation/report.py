@@ -808,14 +808,15 @@ def rule_line(results: dict) -> str:
 #: 0.25 K), and a five-level DQN drives airflows ON-OFF never runs (docs/predictor.md).
 PAIR_POLICIES = "onoff:4,random:2,dqn:2"
 #: The pair's training days by backend, then preset (:func:`train_missing`; the others: 8 days
-#: from 07-01). On EnergyPlus the days are spread over June and July, before the July
-#: validation week: eight consecutive days from 07-01 have no night under 17.8 °C, and the
+#: from 07-01). On EnergyPlus the days are spread over June and July, before the test month:
+#: eight consecutive days from 07-01 have no night under 17.8 °C, and the
 #: one-zone predictor's free run, which a rejected sensor leaves the zone to, ended 2.0 K off
 #: after two hours on the DQN's August week and 3.0 K on a September week; on one day every 6
 #: from 06-01, 0.62 and 0.67 K. The four-zone pair trains on three times as many days (one
 #: every 2 from 06-01 to 07-17): on eight its predictor was behind repeating the last reading
 #: on the DQN's clean week in two zones of four (0.067-0.078 K against 0.052-0.071 K) and its
-#: two-hour free run 0.82 K off; on 24, 0.038-0.051 K, ahead in every zone, and 0.42 K. On RC
+#: two-hour free run 0.82 K off; on 24, 0.039-0.051 K, ahead in every zone, and 0.42 K (two
+#: of the 24 days fall in the pair rule's July week, 07-15 + 7). On RC
 #: the spread days made the one-zone free run worse (0.37 -> 0.48 K in August), so RC keeps
 #: 07-01 (docs/predictor.md, "The training days" and "Three times the days").
 PAIR_DAYS = {
