@@ -43,6 +43,22 @@ def test_bad_setpoints_are_a_clear_error(tmp_path, capsys):
     assert not list(tmp_path.iterdir())  # nothing written
 
 
+@pytest.mark.parametrize(
+    ("faults", "x", "expected"),
+    [
+        ("iid", "0,-1", "x=-1 of the 'iid' faults: fault probability must be in [0, 1]"),
+        ("iid", "1.5", "x=1.5 of the 'iid' faults: fault probability must be in [0, 1]"),
+        ("continuous", "2.5", "x=2.5 of the 'continuous' faults: fault duration must be a"),
+        ("ramp", "-120", "x=-120 of the 'ramp' faults: fault duration must be a"),
+    ],
+)
+def test_evaluate_refuses_an_x_its_faults_do_not_take(faults, x, expected, capsys):
+    # before, a negative x ran fault-free and 2.5 minutes ran as 2, without a word
+    args = ["evaluate", "--controller", "onoff", "--preset", "single_zone", "--days", "1"]
+    assert main([*args, "--faults", faults, "--x", x]) == 2
+    assert expected in capsys.readouterr().err
+
+
 def test_collect_train_predictor_train_selector_chain(tmp_path, capsys):
     import json
 

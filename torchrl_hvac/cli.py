@@ -617,7 +617,7 @@ def _evaluation_cells(settings: EvaluateSettings) -> list:
     """The grid ``evaluate`` runs: controllers × x, each checked."""
     from torchrl_hvac.distributed import ENGINES
     from torchrl_hvac.evaluation.run import CONTROLLERS
-    from torchrl_hvac.evaluation.sweep import FAULT_TABLES, Cell
+    from torchrl_hvac.evaluation.sweep import FAULT_TABLES, Cell, fault_models
 
     if settings.faults not in FAULT_TABLES:
         raise ValueError(f"--faults must be one of {list(FAULT_TABLES)}, got {settings.faults!r}")
@@ -640,6 +640,8 @@ def _evaluation_cells(settings: EvaluateSettings) -> list:
             raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
     SweepSettings(**_options(settings, SweepSettings))  # a bad --reanchor fails here
     xs = _parse_list(settings.x, "x", float)
+    for x in xs:
+        fault_models(settings.faults, x)  # a bad --x fails here, not in a worker
     return [Cell(settings.preset, settings.faults, x, c) for x in xs for c in controllers]
 
 

@@ -78,14 +78,26 @@ FAULT_TABLES = {**TABLES, **ATTACK_TABLES}
 
 
 def fault_models(table: str, x: float) -> list[FaultModel]:
-    """Fresh fault models for one grid point."""
-    if table == "iid":
-        return [IIDFault(float(x))] if x > 0 else []
-    if table == "continuous":
-        return [ContinuousFault(CONTINUOUS_P, int(x))] if x > 0 else []
-    if table in ATTACKS:
-        return [ATTACKS[table](ATTACK_P, int(x), zones=ATTACK_ZONES)] if x > 0 else []
-    raise ValueError(f"unknown fault table {table!r}; expected one of {list(FAULT_TABLES)}")
+    """Fresh fault models for one grid point: none for ``x == 0``, else the table's model,
+    which checks ``x`` (a probability in [0, 1] for ``"iid"``, a whole number of minutes for
+    the others).
+
+    Raises:
+        ValueError: for an unknown table, or an ``x`` its model does not take (a negative
+            probability is not read as "no faults", nor 2.5 minutes as 2).
+    """
+    if table not in FAULT_TABLES:
+        raise ValueError(f"unknown fault table {table!r}; expected one of {list(FAULT_TABLES)}")
+    if x == 0:
+        return []
+    try:
+        if table == "iid":
+            return [IIDFault(float(x))]
+        if table == "continuous":
+            return [ContinuousFault(CONTINUOUS_P, x)]
+        return [ATTACKS[table](ATTACK_P, x, zones=ATTACK_ZONES)]
+    except ValueError as err:
+        raise ValueError(f"x={x:g} of the {table!r} faults: {err}") from None
 
 
 @dataclass(frozen=True)
