@@ -816,7 +816,8 @@ PAIR_POLICIES = "onoff:4,random:2,dqn:2"
 #: every 2 from 06-01 to 07-17): on eight its predictor was behind repeating the last reading
 #: on the DQN's clean week in two zones of four (0.067-0.078 K against 0.052-0.071 K) and its
 #: two-hour free run 0.82 K off; on 24, 0.039-0.051 K, ahead in every zone, and 0.42 K (two
-#: of the 24 days fall in the pair rule's July week, 07-15 + 7). On RC
+#: of the 24 days fall in the pair rule's July week, 07-15 + 7). On one zone 24 days ran
+#: better offline and worse in the tables (IID p₁ 0.8: 1.40 -> 1.79 %), so it keeps 8. On RC
 #: the spread days made the one-zone free run worse (0.37 -> 0.48 K in August), so RC keeps
 #: 07-01 (docs/predictor.md, "The training days" and "Three times the days").
 PAIR_DAYS = {
