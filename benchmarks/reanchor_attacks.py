@@ -14,20 +14,13 @@ arguments (``"flat_k=0.01,flat_minutes=0"``, ``Reanchor.parse``; ``"margin_k=0.1
 controller's margin). About 25 s per scenario and rule on 2 cores (75 s on EnergyPlus).
 ``--models DIR`` puts another predictor and selector (``pretrain --out DIR``) behind the
 shipped DQN, or behind the folder's own DQN where it holds one (``--models
-results/energyplus/models --backend energyplus``). ``--flatness`` first prints how often a
-healthy reading is a flat line: the share of 10-minute windows of the shipped DQN's
-fault-free week whose readings move less than 0.001 K and 0.01 K.
-
-``--adopt`` then chooses among the rules by the rule fixed in advance
-(:func:`torchrl_hvac.evaluation.pair_rule.adopt`: the first rule is the baseline; of the others
-whose θ without faults rises by at most 0.05 pp and under every fault by at most 0.1 pp, the
-lowest held-value θ) and keeps the choice, with this table, in the pair's report, where
-``torchrl-hvac evaluate`` and the reports read it (it needs the scenarios ``clean`` and
-``hold``)::
-
-    python benchmarks/reanchor_attacks.py --preset single_zone --rules \
-        "shipped;margin_k=0.1,margin_k_per_hour=0.4,margin_max_k=0.8" \
-        --scenarios clean,iid0.8,continuous5,hold --adopt
+results/energyplus/models --backend energyplus``); ``--controller mpc_ftf`` puts the tables'
+MPC (perfect forecasts, 5 levels) behind the loop instead of the DQN. ``--flatness`` first
+prints how often a healthy reading is a flat line: the share of 10-minute windows of the
+DQN's fault-free week whose readings move less than 0.001 K and 0.01 K; ``--repeats`` how
+often one repeats an earlier stretch (the replay check's false alarms): the share of
+fault-free minutes whose reading and the 4 before it lie within 1e-3 K (and 1e-4 K) of the
+readings of one lag earlier.
 """
 
 from __future__ import annotations
@@ -43,8 +36,8 @@ import torch
 from torchrl_hvac._io import versions
 from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation import LearnedParts, evaluate
-from torchrl_hvac.evaluation.pair_rule import adopt, write_pair_rule
-from torchrl_hvac.evaluation.report import model_paths
+from torchrl_hvac.evaluation.pair_rule import AIM, adopt, write_pair_rule
+from torchrl_hvac.evaluation.report import MPC_AIRFLOW_LEVELS, model_paths
 from torchrl_hvac.evaluation.sweep import ATTACK_MINUTES, ATTACK_P, ATTACK_ZONES, ATTACKS
 from torchrl_hvac.transforms import ContinuousFault, IIDFault
 from torchrl_hvac.transforms.closed_loop import Reanchor
@@ -70,27 +63,62 @@ def rule_of(text: str) -> Reanchor:
 
 
 @torch.no_grad()
-def flatness(preset: str, period: Period, minutes: int = 10) -> None:
+def flatness(preset: str, period: Period, backend: str, qnet: str, minutes: int = 10) -> None:
     """Prints, per zone, the share of ``minutes``-long windows of fault-free readings (the
-    shipped DQN in control) that move less than 0.001 K and 0.01 K."""
-    from torchrl.envs.utils import ExplorationType, set_exploration_type
-
-    from torchrl_hvac import pretrained
-    from torchrl_hvac.trainers.dqn import actor_from_qnet
-    from torchrl_hvac.transforms import make_env
-
-    env = make_env(preset, period=period, seed=0, batch_size=(3,), keep_minutes=True)
-    actor = actor_from_qnet(pretrained.load(preset, "qnet"), env)
-    steps = period.minutes // env.base_env.step_minutes
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
-        rollout = env.rollout(steps, actor, break_when_any_done=False)
-    readings = rollout["next", "minutes", "sensor", "zone_temperature"]
-    readings = readings.reshape(readings.shape[0], -1, readings.shape[-1])
+    DQN in control) that move less than 0.001 K and 0.01 K."""
+    readings = _fault_free_readings(preset, period, backend, qnet)
     windows = readings.unfold(1, minutes, 1)  # [replicas, windows, zones, minutes]
     spread = windows.amax(-1) - windows.amin(-1)
     for threshold in (0.001, 0.01):
         shares = ", ".join(f"{100 * v:.1f}" for v in (spread < threshold).float().mean((0, 1)))
         print(f"{minutes}-minute windows moving < {threshold} K, per zone: {shares} %")
+
+
+@torch.no_grad()
+def repeats(preset: str, period: Period, backend: str, qnet: str, run: int = 5) -> None:
+    """Prints, per zone, the share of fault-free minutes (the DQN in control) whose reading and
+    the ``run − 1`` before it repeat, within 1e-3 K and 1e-4 K, the readings of one lag
+    earlier, for lags from 2, 60 or 1440 minutes to a day: what the replay check
+    (``Reanchor`` ``replay_minutes=1440``, ``replay_from_minutes``) would reject on a healthy
+    sensor."""
+    readings = _fault_free_readings(preset, period, backend, qnet)  # [replicas, minutes, zones]
+    longest = 1440
+    for tolerance_k in (1e-3, 1e-4):
+        flagged = {lag: torch.zeros_like(readings, dtype=torch.bool) for lag in (2, 60, 1440)}
+        for lag in range(2, longest + 1):
+            same = (readings[:, lag:] - readings[:, :-lag]).abs() <= tolerance_k
+            ends = same.unfold(1, run, 1).all(-1)  # a run ending at minute lag + run − 1 + i
+            for shortest, mask in flagged.items():
+                if lag >= shortest:
+                    mask[:, lag + run - 1 :] |= ends
+        for shortest, mask in flagged.items():
+            shares = ", ".join(f"{100 * v:.3f}" for v in mask.float().mean((0, 1)))
+            print(
+                f"minutes repeating, for {run} minutes within {tolerance_k:g} K, the readings "
+                f"of one lag in {shortest}-{longest} min, per zone: {shares} %"
+            )
+
+
+def _fault_free_readings(preset: str, period: Period, backend: str, qnet: str) -> torch.Tensor:
+    """``[3, minutes, zones]``: the readings of ``period`` without faults, the DQN of the
+    checkpoint ``qnet`` in control."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from torchrl_hvac.modules.checkpoint import load_checkpoint
+    from torchrl_hvac.trainers.dqn import actor_from_qnet, qnet_env_options
+    from torchrl_hvac.transforms import make_env
+
+    net, _ = load_checkpoint(qnet, kind="qnet")
+    options = qnet_env_options(net, preset)
+    env = make_env(
+        preset, backend, period=period, seed=0, batch_size=(3,), keep_minutes=True, **options
+    )
+    actor = actor_from_qnet(net, env)
+    steps = period.minutes // env.base_env.step_minutes
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        rollout = env.rollout(steps, actor, break_when_any_done=False)
+    readings = rollout["next", "minutes", "sensor", "zone_temperature"]
+    return readings.reshape(readings.shape[0], -1, readings.shape[-1])
 
 
 def main() -> None:
@@ -102,6 +130,9 @@ def main() -> None:
     parser.add_argument("--days", type=int, default=7)
     parser.add_argument("--flatness", action="store_true", help="print flat-line shares first")
     parser.add_argument(
+        "--repeats", action="store_true", help="print how often healthy readings repeat first"
+    )
+    parser.add_argument(
         "--models",
         default="",
         help="folder of the predictor and selector, and of the DQN if it holds one "
@@ -109,32 +140,45 @@ def main() -> None:
     )
     parser.add_argument("--backend", default="rc", help="simulator (rc, energyplus)")
     parser.add_argument(
+        "--controller",
+        default="ftf",
+        choices=("ftf", "mpc_ftf"),
+        help="the controller behind the closed loop: the DQN (ftf) or the tables' MPC (mpc_ftf)",
+    )
+    parser.add_argument(
         "--adopt",
         action="store_true",
         help="choose a rule (the first is the baseline) and keep it in the pair's report",
     )
+    parser.add_argument(
+        "--aim",
+        default=AIM,
+        help=f"with --adopt, the scenario whose θ picks among the passing rules ({AIM!r})",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
-    if args.flatness:
-        flatness(args.preset, Period(args.start, args.days))
     shipped = Path(__file__).parents[1] / "torchrl_hvac" / "pretrained"
     parts = model_paths(shipped, args.preset)
     if args.models:  # another predictor and selector, behind the folder's DQN or the shipped
         own = model_paths(Path(args.models), args.preset)
         parts.update({k: v for k, v in own.items() if k != "qnet" or Path(v).exists()})
+    if args.flatness:
+        flatness(args.preset, Period(args.start, args.days), args.backend, parts["qnet"])
+    if args.repeats:
+        repeats(args.preset, Period(args.start, args.days), args.backend, parts["qnet"])
     known = scenarios()
     chosen = [s.strip() for s in args.scenarios.split(",") if s.strip()]
     unknown = [s for s in chosen if s not in known]
     if unknown:
         parser.error(f"unknown scenarios {unknown}; expected some of {list(known)}")
     rules = [text.strip() for text in args.rules.split(";")]
-    if args.adopt and (not {"clean", "hold"} <= set(chosen) or len(rules) < 2):
-        parser.error("--adopt needs the scenarios clean and hold, and two rules or more")
+    if args.adopt and (not {"clean", args.aim} <= set(chosen) or len(rules) < 2):
+        parser.error(f"--adopt needs the scenarios clean and {args.aim}, and two rules or more")
     for text in rules:
         rule_of(text)  # a bad rule fails before the first run
     print(
-        f"FTF on {args.preset} ({args.backend}), {args.start} + {args.days} days, 3 replicas, "
-        f"seed 0, DQN {parts['qnet']}, predictor and selector from "
+        f"{args.controller} on {args.preset} ({args.backend}), {args.start} + {args.days} "
+        f"days, 3 replicas, seed 0, DQN {parts['qnet']}, predictor and selector from "
         f"{Path(parts['selector']).parent}"
     )
     table: dict[str, dict[str, float]] = {}  # rule -> scenario -> θ (the attacked zone's)
@@ -143,7 +187,7 @@ def main() -> None:
         for name in chosen:
             started = time.perf_counter()
             out = evaluate(
-                "ftf",
+                args.controller,
                 args.preset,
                 known[name](),
                 parts=LearnedParts(**parts),
@@ -151,6 +195,7 @@ def main() -> None:
                 backend=args.backend,
                 progress=False,
                 reanchor=rule,
+                airflow_levels=MPC_AIRFLOW_LEVELS if args.controller == "mpc_ftf" else None,
             )
             found = out.get("detection") or {}
             recall = found.get("recall")
@@ -171,7 +216,7 @@ def main() -> None:
 
 def keep(table: dict[str, dict[str, float]], baseline: str, selector: str, args) -> None:
     """Chooses a rule from ``table`` and keeps it, with the table, in the pair's report."""
-    chosen = adopt(table, baseline)
+    chosen = adopt(table, baseline, aim=args.aim)
     path = write_pair_rule(
         selector,
         RULES.get(chosen, chosen),
@@ -179,12 +224,13 @@ def keep(table: dict[str, dict[str, float]], baseline: str, selector: str, args)
             "adopted": chosen,
             "baseline": baseline,
             "how": "of the rules whose θ without faults is within 0.05 pp of the baseline's "
-            "and under every fault within 0.1 pp, the lowest held-value θ (the attacked "
-            "zone's); else the baseline",
+            f"and under every fault within 0.1 pp, the lowest θ under {args.aim!r} (the "
+            "attacked zone's, for an attack); else the baseline",
             "period": f"{args.start} + {args.days} days",
             "replicas": 3,
             "seed": 0,
             "backend": args.backend,
+            "controller": args.controller,
             "theta": table,
             "command": shlex.join(["python", "benchmarks/reanchor_attacks.py", *sys.argv[1:]]),
             "versions": versions(),

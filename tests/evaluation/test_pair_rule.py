@@ -72,6 +72,11 @@ def test_the_rule_is_kept_in_the_report_beside_the_selector_and_read_back(tmp_pa
     assert report["reanchor"] == {"rule": MARGIN, "period": "07-15 + 7 days"}
     assert report["preset"] == "single_zone"  # the rest of the report is kept
     assert pair_rule(selector) == MARGIN
+    write_pair_rule(selector, "margin_k=0.2", {"period": "07-22 + 7 days"})
+    entry = json.loads(pair_report(selector).read_text())["reanchor"]
+    assert entry["rule"] == "margin_k=0.2" and entry["period"] == "07-22 + 7 days"
+    assert entry["earlier"] == {"rule": MARGIN, "period": "07-15 + 7 days"}  # kept
+    assert pair_rule(selector) == "margin_k=0.2"
     with pytest.raises(ValueError, match="re-anchoring rule is 'field=value"):
         write_pair_rule(selector, "margin=1", {})
     with pytest.raises(ValueError, match="no report .* beside the selector"):

@@ -273,6 +273,72 @@ def test_make_env_carries_the_model_check_over_steps_and_partial_resets():
     assert loop._memory.check.age[0] == 0 and loop._memory.check.age[1] > 0
 
 
+REPLAY = Reanchor(minutes=10, agree=5, tolerance_k=0.25, replay_minutes=40, replay_from_minutes=20)
+
+
+def _day(minutes):
+    """A healthy zone's readings: a slow wave, never a flat line, never retracing itself."""
+    return [
+        22.0 + 0.3 * torch.sin(torch.tensor(m / 7.0)).item() + 0.002 * m for m in range(minutes)
+    ]
+
+
+def test_the_replay_check_rejects_a_recording_and_never_reanchors_onto_it():
+    healthy = _day(80)
+    # From minute 50 the sensor replays what it said 40 minutes earlier (the check's longest
+    # lag): rejected from the run's fifth minute on, and never re-anchored onto.
+    readings = healthy[:50] + healthy[10:40]
+    rows = _rows(readings)
+    _, memory, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, REPLAY)
+    use = series["use_predicted"][0, :, 0]
+    assert not use[:54].any() and use[54:].all()
+    assert memory.tape.readings.shape == (1, 40, 1) and memory.tape.runs.shape == (1, 21, 1)
+    # The same readings without the check: the recording is taken as the truth.
+    rule = Reanchor(minutes=10, agree=5, tolerance_k=0.25)
+    _, _, taken = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, rule)
+    assert not taken["use_predicted"].any()
+
+
+def test_the_replay_check_stays_quiet_on_a_healthy_zone_and_lags_outside_its_range():
+    rows = _rows(_day(120))
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, REPLAY)
+    assert not series["use_predicted"].any()
+    # A replay 10 minutes back is shorter than replay_from_minutes (20): not this check's.
+    healthy = _day(80)
+    rows = _rows(healthy[:50] + healthy[40:70])
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, REPLAY)
+    assert not series["use_predicted"].any()
+    # A value that does not move repeats itself at every lag: the flat-line rule's, not this.
+    no_flat_line = Reanchor(**{**vars(REPLAY), "flat_minutes": 0})
+    rows = _rows([22.0] * 80)
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, no_flat_line)
+    assert not series["use_predicted"].any()
+
+
+def test_the_replay_check_is_off_by_default_and_keys_results_only_when_on():
+    assert Reanchor().replay_minutes is None and "replay_k" not in Reanchor().key()
+    assert REPLAY.key()["replay_minutes"] == 40 and REPLAY.key()["replay_run"] == 5
+    assert Reanchor.parse("replay_minutes=1440").replay_from_minutes == 60
+    with pytest.raises(ValueError, match="2 <= replay_from_minutes <= replay_minutes"):
+        Reanchor(replay_minutes=30, replay_from_minutes=60)
+    with pytest.raises(ValueError, match=r"2 <= replay_run <= minutes \+ 1"):
+        Reanchor(replay_minutes=30, replay_run=1)
+
+
+def test_make_env_carries_the_replay_tape_over_steps_and_forgets_it_on_a_reset():
+    env = _persistence_loop(reanchor=Reanchor(replay_minutes=60), batch_size=(2,))
+    td = env.rollout(3, break_when_any_done=False)  # 45 minutes after the reset
+    loop = next(t for t in env.transform if isinstance(t, ClosedLoopEstimate))
+    tape = loop._memory.tape.readings
+    assert tape.shape == (2, 60, 4)
+    assert tape[:, :15].isnan().all() and not tape[:, 15:].isnan().any()
+    step = td[:, -1]["next"].clone()
+    step.set("_reset", torch.tensor([[True], [False]]))
+    env.reset(step)
+    assert loop._memory.tape.readings[0].isnan().all()
+    assert not loop._memory.tape.readings[1].isnan().all()
+
+
 def test_random_faults_do_not_reanchor():
     generator = torch.Generator().manual_seed(0)
     readings = (10 + 30 * torch.rand(200, generator=generator)).tolist()

@@ -122,8 +122,8 @@ def adopt(
 
 def write_pair_rule(selector: str | Path, rule: str, evidence: dict) -> Path:
     """Keeps ``rule`` in the pair's report of ``selector`` with ``evidence`` (how it was
-    chosen), replacing what was there; the report must exist (``torchrl-hvac pretrain``
-    writes it).
+    chosen), and the choice it replaces under ``"earlier"``; the report must exist
+    (``torchrl-hvac pretrain`` writes it).
 
     Raises:
         ValueError: for a selector without a report, or a rule that does not parse.
@@ -138,5 +138,8 @@ def write_pair_rule(selector: str | Path, rule: str, evidence: dict) -> Path:
             "torchrl-hvac pretrain writes"
         )
     report = json.loads(path.read_text())
+    earlier = report.get(REPORT_KEY)
     report[REPORT_KEY] = {"rule": rule, **evidence}
+    if earlier is not None:  # the choices before it, newest first, for the record
+        report[REPORT_KEY]["earlier"] = earlier
     return write_json(path, report)

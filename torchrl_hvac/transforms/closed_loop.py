@@ -137,6 +137,15 @@ class Reanchor:
         check_rejoin_slope_k: see ``check_rejoin_k``, K per minute. Defaults to ``0.005``.
         check_max_minutes: the longest a zone stays distrusted by the check; then it
             re-anchors as usual. Defaults to ``240``.
+        replay_minutes: the replay check's longest lag, minutes (``1440``: a day), or
+            ``None`` for no check (see below). Defaults to ``None``.
+        replay_from_minutes: its shortest lag, minutes; in ``[2, replay_minutes]``.
+            Defaults to ``60``.
+        replay_k: readings within this many K of the readings one lag earlier repeat them.
+            Defaults to ``1e-4``.
+        replay_run: a reading is rejected once it and the ``replay_run − 1`` before it
+            repeat the readings of one lag earlier and move by ``flat_k`` at least (a flat
+            line is the flat-line rule's); in ``[2, minutes + 1]``. Defaults to ``5``.
 
     The drift alarm (``cusum_k``) is for readings that move smoothly away from the truth
     (a slow ramp, an attacker walking the reading): each minute's readings agree with the
@@ -175,6 +184,18 @@ class Reanchor:
     the mirrored value is steady but kelvins off), or after ``check_max_minutes`` in any
     case. A zone that re-anchors takes the shadow with it, so the check never undoes a
     re-anchoring. Off by default (docs/predictor.md, "A model check over a segment").
+
+    The replay check (``replay_minutes``) is the flat-line rule at longer lags: a sensor
+    whose last ``replay_run`` readings repeat, within ``replay_k``, the readings of one lag
+    between ``replay_from_minutes`` and ``replay_minutes`` earlier is replaying a recording
+    (an attacker's tape of yesterday, :class:`~torchrl_hvac.transforms.ReplayAttack`), and
+    the reading is rejected and never re-anchored onto, as a flat line is. Readings that do
+    not move are left to the flat-line rule: a value held or clamped at the band's edge
+    repeats itself at every lag. A zone's
+    temperature does not retrace a stretch of itself to a ten-thousandth of a kelvin: on the
+    simulated buildings no healthy minute does (docs/predictor.md, "A replay check").
+    It catches a verbatim replay only: a tape with noise added, or a quantizing sensor
+    (whose readings repeat by themselves), needs ``replay_k`` rethought or the check off.
     """
 
     minutes: int = 30
@@ -204,6 +225,10 @@ class Reanchor:
     check_rejoin_k_per_hour: float = 1.0
     check_rejoin_slope_k: float = 0.005
     check_max_minutes: int = 240
+    replay_minutes: int | None = None
+    replay_from_minutes: int = 60
+    replay_k: float = 1e-4
+    replay_run: int = 5
 
     def __post_init__(self):
         if self.minutes < 1 or not 1 <= self.agree <= self.minutes or not self.tolerance_k > 0:
@@ -276,6 +301,18 @@ class Reanchor:
                 f"{self.check_k}, {self.check_rejoin_k}, {self.check_max_minutes}"
             )
 
+        if self.replay_minutes is not None and not (
+            2 <= self.replay_from_minutes <= self.replay_minutes
+            and self.replay_k >= 0
+            and 2 <= self.replay_run <= self.minutes + 1
+        ):
+            raise ValueError(
+                f"Reanchor's replay check needs 2 <= replay_from_minutes <= replay_minutes, "
+                f"replay_k >= 0 and 2 <= replay_run <= minutes + 1, got "
+                f"{self.replay_from_minutes}, {self.replay_minutes}, {self.replay_k}, "
+                f"{self.replay_run}"
+            )
+
     @classmethod
     def parse(cls, text: str) -> Reanchor:
         """The rule of ``"field=value,..."`` on top of the defaults (``""``: the defaults;
@@ -317,11 +354,22 @@ class Reanchor:
             fields = {k: v for k, v in fields.items() if k not in _MARGIN_FIELDS}
         if self.check_minutes is None:  # nor the model check's
             fields = {k: v for k, v in fields.items() if k not in _CHECK_FIELDS}
+        if self.replay_minutes is None:  # nor the replay check's
+            fields = {k: v for k, v in fields.items() if k not in _REPLAY_FIELDS}
         return {k: v for k, v in fields.items() if k not in _LATER_FIELDS or v is not None}
 
 
 #: Reanchor fields added after results were keyed on the rule (left out of the key when off).
-_LATER_FIELDS = ("raw_k", "cusum_k", "hold_after_minutes", "margin_k", "check_minutes")
+_LATER_FIELDS = (
+    "raw_k",
+    "cusum_k",
+    "hold_after_minutes",
+    "margin_k",
+    "check_minutes",
+    "replay_minutes",
+)
+#: The replay check's settings besides ``replay_minutes``.
+_REPLAY_FIELDS = ("replay_from_minutes", "replay_k", "replay_run")
 #: The margin's settings besides ``margin_k``.
 _MARGIN_FIELDS = ("margin_k_per_hour", "margin_max_k", "margin_band_c")
 #: The model check's settings besides ``check_minutes``.
@@ -364,6 +412,8 @@ class LoopMemory:
             where none), oldest first.
         check: the model check's state (:class:`Reanchor` ``check_minutes``), ``None`` until
             the check first runs (:class:`ModelCheck`).
+        tape: the replay check's state (:class:`Reanchor` ``replay_minutes``), ``None``
+            until the check first runs (:class:`ReplayTape`).
     """
 
     residuals: torch.Tensor
@@ -372,6 +422,7 @@ class LoopMemory:
     alarm: torch.Tensor
     innovations: torch.Tensor
     check: ModelCheck | None = None
+    tape: ReplayTape | None = None
 
     @classmethod
     def empty(cls, count: int, minutes: int, n: int, like: torch.Tensor) -> LoopMemory:
@@ -390,6 +441,7 @@ class LoopMemory:
             self.alarm.masked_fill(mask, 0.0),
             self.innovations.masked_fill(mask, 0.0),
             None if self.check is None else self.check.forget(mask[:, 0, 0]),
+            None if self.tape is None else self.tape.forget(mask[:, 0, 0]),
         )
 
     def remember(self, residual: torch.Tensor, reading: torch.Tensor, used: torch.Tensor):
@@ -428,6 +480,53 @@ class ModelCheck:
             self.age.masked_fill(mask, 0.0),
             self.suspect.masked_fill(mask.unsqueeze(-1), 0.0),
         )
+
+
+@dataclass
+class ReplayTape:
+    """The replay check's state (:class:`Reanchor` ``replay_minutes``).
+
+    Args:
+        readings: ``[N, L, n]``, each zone's last L readings (L the longest lag), oldest
+            first (NaN: none).
+        runs: ``[N, L − L₀ + 1, n]``, for each lag from L (first) down to the shortest L₀,
+            how many minutes in a row the reading has repeated the one that lag earlier.
+    """
+
+    readings: torch.Tensor
+    runs: torch.Tensor
+
+    @classmethod
+    def empty(cls, rule: Reanchor, like: torch.Tensor) -> ReplayTape:
+        """An empty tape for the readings ``like`` ``[N, n]``."""
+        count, n = like.shape
+        longest, lags = rule.replay_minutes, rule.replay_minutes - rule.replay_from_minutes + 1
+        blank = like.new_full((count, longest, n), float("nan"))
+        return cls(blank, like.new_zeros(count, lags, n))
+
+    def forget(self, mask: torch.Tensor) -> ReplayTape:
+        """This tape with the buildings where ``mask`` ``[N]`` is True emptied."""
+        mask = mask.reshape(-1, 1, 1)
+        return ReplayTape(
+            self.readings.masked_fill(mask, float("nan")), self.runs.masked_fill(mask, 0.0)
+        )
+
+
+def _replayed(rule: Reanchor, memory: LoopMemory, reading: torch.Tensor) -> torch.Tensor:
+    """``[N, n]``: where ``reading`` and the ``replay_run − 1`` readings before it repeat
+    the readings of one lag earlier and move (by ``flat_k`` at least, so a flat line is left
+    to the flat-line rule), :class:`Reanchor` ``replay_minutes``; records it."""
+    if memory.tape is None:
+        memory.tape = ReplayTape.empty(rule, reading)
+    tape = memory.tape
+    lags = tape.runs.shape[1]  # tape position j holds the reading L − j minutes back
+    same = (tape.readings[:, :lags] - reading.unsqueeze(1)).abs() <= rule.replay_k  # NaN: no
+    tape.runs = torch.where(same, tape.runs + 1, 0.0)
+    tape.readings = torch.cat([tape.readings[:, 1:], reading.unsqueeze(1)], 1)
+    # A flat line is the flat-line rule's: this check is for a recording of a zone that moves.
+    recent = torch.cat([memory.readings[:, 2 - rule.replay_run :], reading.unsqueeze(1)], 1)
+    moving = recent.amax(1) - recent.amin(1) >= rule.flat_k
+    return (tape.runs >= rule.replay_run).any(1) & moving
 
 
 def _shadow_step(check: ModelCheck, predictor, window, row, plausible_c) -> torch.Tensor:
@@ -653,6 +752,8 @@ def clean_minutes(
             estimate = torch.where(use, guess, reading)
         if reanchor is not None:
             flat = _flat(reanchor, memory, reading)
+            if reanchor.replay_minutes is not None:  # a replayed tape is refused as a flat line
+                flat = flat | _replayed(reanchor, memory, reading)
             use, estimate = use | flat, torch.where(flat, guess, estimate)
             offset = reading - guess
             distrust = rejoin = torch.zeros_like(use)
