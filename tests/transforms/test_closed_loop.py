@@ -321,8 +321,8 @@ def test_the_replay_check_is_off_by_default_and_keys_results_only_when_on():
     assert Reanchor.parse("replay_minutes=1440").replay_from_minutes == 60
     with pytest.raises(ValueError, match="2 <= replay_from_minutes <= replay_minutes"):
         Reanchor(replay_minutes=30, replay_from_minutes=60)
-    with pytest.raises(ValueError, match=r"2 <= replay_run <= minutes \+ 1"):
-        Reanchor(replay_minutes=30, replay_run=1)
+    with pytest.raises(ValueError, match=r"3 <= replay_run <= minutes \+ 2"):
+        Reanchor(replay_minutes=30, replay_run=2)  # one reading cannot move
 
 
 def test_make_env_carries_the_replay_tape_over_steps_and_forgets_it_on_a_reset():

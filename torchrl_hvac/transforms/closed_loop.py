@@ -144,8 +144,9 @@ class Reanchor:
         replay_k: readings within this many K of the readings one lag earlier repeat them.
             Defaults to ``1e-4``.
         replay_run: a reading is rejected once it and the ``replay_run − 1`` before it
-            repeat the readings of one lag earlier and move by ``flat_k`` at least (a flat
-            line is the flat-line rule's); in ``[2, minutes + 1]``. Defaults to ``5``.
+            repeat the readings of one lag earlier, and the newest ``replay_run − 1`` of
+            them span ``flat_k`` at least (a flat line is the flat-line rule's); in
+            ``[3, minutes + 2]``. Defaults to ``5``.
 
     The drift alarm (``cusum_k``) is for readings that move smoothly away from the truth
     (a slow ramp, an attacker walking the reading): each minute's readings agree with the
@@ -304,11 +305,11 @@ class Reanchor:
         if self.replay_minutes is not None and not (
             2 <= self.replay_from_minutes <= self.replay_minutes
             and self.replay_k >= 0
-            and 2 <= self.replay_run <= self.minutes + 1
+            and 3 <= self.replay_run <= self.minutes + 2
         ):
             raise ValueError(
                 f"Reanchor's replay check needs 2 <= replay_from_minutes <= replay_minutes, "
-                f"replay_k >= 0 and 2 <= replay_run <= minutes + 1, got "
+                f"replay_k >= 0 and 3 <= replay_run <= minutes + 2, got "
                 f"{self.replay_from_minutes}, {self.replay_minutes}, {self.replay_k}, "
                 f"{self.replay_run}"
             )
@@ -514,8 +515,9 @@ class ReplayTape:
 
 def _replayed(rule: Reanchor, memory: LoopMemory, reading: torch.Tensor) -> torch.Tensor:
     """``[N, n]``: where ``reading`` and the ``replay_run − 1`` readings before it repeat
-    the readings of one lag earlier and move (by ``flat_k`` at least, so a flat line is left
-    to the flat-line rule), :class:`Reanchor` ``replay_minutes``; records it."""
+    the readings of one lag earlier and the newest ``replay_run − 1`` of them move (by
+    ``flat_k`` at least, so a flat line is left to the flat-line rule), :class:`Reanchor`
+    ``replay_minutes``; records it."""
     if memory.tape is None:
         memory.tape = ReplayTape.empty(rule, reading)
     tape = memory.tape
@@ -523,7 +525,8 @@ def _replayed(rule: Reanchor, memory: LoopMemory, reading: torch.Tensor) -> torc
     same = (tape.readings[:, :lags] - reading.unsqueeze(1)).abs() <= rule.replay_k  # NaN: no
     tape.runs = torch.where(same, tape.runs + 1, 0.0)
     tape.readings = torch.cat([tape.readings[:, 1:], reading.unsqueeze(1)], 1)
-    # A flat line is the flat-line rule's: this check is for a recording of a zone that moves.
+    # A flat line is the flat-line rule's: this check is for a recording of a zone that moves
+    # (the newest replay_run − 1 readings: this one and the replay_run − 2 before it).
     recent = torch.cat([memory.readings[:, 2 - rule.replay_run :], reading.unsqueeze(1)], 1)
     moving = recent.amax(1) - recent.amin(1) >= rule.flat_k
     return (tape.runs >= rule.replay_run).any(1) & moving
