@@ -144,7 +144,7 @@ def test_cells_behind_the_closed_loop_are_keyed_on_its_reanchoring_rule():
     assert margin.key() == SweepSettings().key()
     jobs = cell_jobs(cells, lambda preset: model_paths(shipped, preset), margin)
     ftf_margin, dqn_margin = (jobs[cell.name][2] for cell in cells)
-    assert ftf_margin["reanchor"] == {**ftf_key["reanchor"], **Reanchor(margin_k=0.1).key()}
+    assert ftf_margin["reanchor"] == Reanchor(margin_k=0.1).key()  # that rule, not the pair's
     assert ftf_margin != ftf_key and dqn_margin == dqn_key
 
 
