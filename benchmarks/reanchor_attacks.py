@@ -21,6 +21,17 @@ DQN's fault-free week whose readings move less than 0.001 K and 0.01 K; ``--repe
 often one repeats an earlier stretch (the replay check's false alarms): the share of
 fault-free minutes whose reading and the 4 before it lie within 1e-3 K (and 1e-4 K) of the
 readings of one lag earlier.
+
+``--adopt`` then chooses among the rules by the rule fixed in advance
+(:func:`torchrl_hvac.evaluation.pair_rule.adopt`: the first rule is the baseline; of the others
+whose θ without faults rises by at most 0.05 pp and under every fault by at most 0.1 pp, the
+lowest held-value θ, or the lowest θ under the scenario ``--aim`` names) and keeps the choice,
+with this table, in the pair's report, where ``torchrl-hvac evaluate`` and the reports read it
+(it needs the scenarios ``clean`` and ``hold``, or the aim)::
+
+    python benchmarks/reanchor_attacks.py --preset single_zone --rules \
+        "shipped;margin_k=0.1,margin_k_per_hour=0.4,margin_max_k=0.8" \
+        --scenarios clean,iid0.8,continuous5,hold --adopt
 """
 
 from __future__ import annotations
@@ -62,11 +73,10 @@ def rule_of(text: str) -> Reanchor:
     return Reanchor.parse(RULES.get(text, text))
 
 
-@torch.no_grad()
-def flatness(preset: str, period: Period, backend: str, qnet: str, minutes: int = 10) -> None:
-    """Prints, per zone, the share of ``minutes``-long windows of fault-free readings (the
-    DQN in control) that move less than 0.001 K and 0.01 K."""
-    readings = _fault_free_readings(preset, period, backend, qnet)
+def flatness(readings: torch.Tensor, minutes: int = 10) -> None:
+    """Prints, per zone, the share of ``minutes``-long windows of fault-free ``readings``
+    (``[replicas, minutes, zones]``, :func:`fault_free_readings`) that move less than 0.001 K
+    and 0.01 K."""
     windows = readings.unfold(1, minutes, 1)  # [replicas, windows, zones, minutes]
     spread = windows.amax(-1) - windows.amin(-1)
     for threshold in (0.001, 0.01):
@@ -74,14 +84,12 @@ def flatness(preset: str, period: Period, backend: str, qnet: str, minutes: int 
         print(f"{minutes}-minute windows moving < {threshold} K, per zone: {shares} %")
 
 
-@torch.no_grad()
-def repeats(preset: str, period: Period, backend: str, qnet: str, run: int = 5) -> None:
-    """Prints, per zone, the share of fault-free minutes (the DQN in control) whose reading and
-    the ``run − 1`` before it repeat, within 1e-3 K and 1e-4 K, the readings of one lag
-    earlier, for lags from 2, 60 or 1440 minutes to a day: what the replay check
-    (``Reanchor`` ``replay_minutes=1440``, ``replay_from_minutes``) would reject on a healthy
-    sensor."""
-    readings = _fault_free_readings(preset, period, backend, qnet)  # [replicas, minutes, zones]
+def repeats(readings: torch.Tensor, run: int = 5) -> None:
+    """Prints, per zone, the share of fault-free minutes (``readings`` as for
+    :func:`flatness`) whose reading and the ``run − 1`` before it repeat, within 1e-3 K and
+    1e-4 K, the readings of one lag earlier, for lags from 2, 60 or 1440 minutes to a day:
+    what the replay check (``Reanchor`` ``replay_minutes=1440``, ``replay_from_minutes``)
+    would reject on a healthy sensor."""
     longest = 1440
     for tolerance_k in (1e-3, 1e-4):
         flagged = {lag: torch.zeros_like(readings, dtype=torch.bool) for lag in (2, 60, 1440)}
@@ -99,7 +107,8 @@ def repeats(preset: str, period: Period, backend: str, qnet: str, run: int = 5) 
             )
 
 
-def _fault_free_readings(preset: str, period: Period, backend: str, qnet: str) -> torch.Tensor:
+@torch.no_grad()
+def fault_free_readings(preset: str, period: Period, backend: str, qnet: str) -> torch.Tensor:
     """``[3, minutes, zones]``: the readings of ``period`` without faults, the DQN of the
     checkpoint ``qnet`` in control."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -162,10 +171,14 @@ def main() -> None:
     if args.models:  # another predictor and selector, behind the folder's DQN or the shipped
         own = model_paths(Path(args.models), args.preset)
         parts.update({k: v for k, v in own.items() if k != "qnet" or Path(v).exists()})
-    if args.flatness:
-        flatness(args.preset, Period(args.start, args.days), args.backend, parts["qnet"])
-    if args.repeats:
-        repeats(args.preset, Period(args.start, args.days), args.backend, parts["qnet"])
+    if args.flatness or args.repeats:  # one fault-free rollout for both
+        readings = fault_free_readings(
+            args.preset, Period(args.start, args.days), args.backend, parts["qnet"]
+        )
+        if args.flatness:
+            flatness(readings)
+        if args.repeats:
+            repeats(readings)
     known = scenarios()
     chosen = [s.strip() for s in args.scenarios.split(",") if s.strip()]
     unknown = [s for s in chosen if s not in known]
