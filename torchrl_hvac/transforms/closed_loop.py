@@ -193,8 +193,9 @@ class Reanchor:
     the reading is rejected and never re-anchored onto, as a flat line is. Readings that do
     not move are left to the flat-line rule: a value held or clamped at the band's edge
     repeats itself at every lag. A zone's
-    temperature does not retrace a stretch of itself to a ten-thousandth of a kelvin: on the
-    simulated buildings no healthy minute does (docs/predictor.md, "A replay check").
+    temperature hardly ever retraces a stretch of itself to a ten-thousandth of a kelvin: on
+    the simulated buildings 0.000–0.040 % of healthy minutes do (docs/predictor.md, "A replay
+    check").
     It catches a verbatim replay only: a tape with noise added, or a quantizing sensor
     (whose readings repeat by themselves), needs ``replay_k`` rethought or the check off.
     """
