@@ -301,8 +301,10 @@ def test_the_replay_check_rejects_a_recording_and_never_reanchors_onto_it():
 
 def test_the_replay_check_stays_quiet_on_a_healthy_zone_and_lags_outside_its_range():
     rows = _rows(_day(120))
-    _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, REPLAY)
-    assert not series["use_predicted"].any()
+    hold = Reanchor(**{**vars(REPLAY), "replay_hold_minutes": 60})
+    for rule in (REPLAY, hold):  # and a hold holds nothing it never caught
+        _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, rule)
+        assert not series["use_predicted"].any()
     # A replay 10 minutes back is shorter than replay_from_minutes (20): not this check's.
     healthy = _day(80)
     rows = _rows(healthy[:50] + healthy[40:70])
@@ -315,6 +317,36 @@ def test_the_replay_check_stays_quiet_on_a_healthy_zone_and_lags_outside_its_ran
     assert not series["use_predicted"].any()
 
 
+def _replay_over_a_lie():
+    """Readings whose minutes 50-79 replay the truth of 40 minutes earlier, of which the
+    loop saw minutes 20-29 only as a lie (35 °C), then today's zone, 0.5 K off the tape."""
+    healthy = _day(80)
+    seen = healthy[:20] + [35.0] * 10 + healthy[30:50]
+    today = [healthy[39] + 0.5 + 0.002 * m for m in range(20)]
+    return _rows(seen + healthy[10:40] + today)
+
+
+def test_the_replay_hold_keeps_a_caught_zone_caught_through_what_its_tape_cannot_match():
+    rows = _replay_over_a_lie()
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, REPLAY)
+    use = series["use_predicted"][0, :, 0]
+    # Without the hold: caught from minute 54, then the tape's lie (minutes 60-69 replay
+    # minutes 20-29) matches nothing and gets through until the run builds up again.
+    assert use[54:60].all() and not use[60:70].any() and use[74:80].all()
+    hold = Reanchor(**{**vars(REPLAY), "replay_hold_minutes": 60})
+    _, memory, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, hold)
+    use = series["use_predicted"][0, :, 0]
+    # With it: caught from minute 54 to the tape's end, released by the jump back to today.
+    assert use[20:30].all() and not use[30:54].any()  # the lie itself, then healthy
+    assert use[54:80].all() and not use[80:].any()
+    assert memory.tape.held.shape == (1, 1) and memory.tape.held.sum() == 0
+    # A hold shorter than the lie lets its end through.
+    short = Reanchor(**{**vars(REPLAY), "replay_hold_minutes": 4})
+    _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, short)
+    use = series["use_predicted"][0, :, 0]
+    assert use[54:63].all() and not use[63:70].any()
+
+
 def test_the_replay_check_is_off_by_default_and_keys_results_only_when_on():
     assert Reanchor().replay_minutes is None and "replay_k" not in Reanchor().key()
     assert REPLAY.key()["replay_minutes"] == 40 and REPLAY.key()["replay_run"] == 5
@@ -323,6 +355,13 @@ def test_the_replay_check_is_off_by_default_and_keys_results_only_when_on():
         Reanchor(replay_minutes=30, replay_from_minutes=60)
     with pytest.raises(ValueError, match=r"3 <= replay_run <= minutes \+ 2"):
         Reanchor(replay_minutes=30, replay_run=2)  # one reading cannot move
+    # The hold keys results only when on, so cells made under the check alone stay current.
+    assert "replay_hold_minutes" not in REPLAY.key() and "replay_jump_k" not in REPLAY.key()
+    hold = Reanchor.parse("replay_minutes=1440,replay_hold_minutes=120")
+    assert hold.key()["replay_hold_minutes"] == 120 and hold.key()["replay_jump_k"] == 0.2
+    assert "replay_jump_k" not in Reanchor(replay_hold_minutes=120).key()  # no check, no hold
+    with pytest.raises(ValueError, match="replay_hold_minutes >= 1"):
+        Reanchor(replay_minutes=30, replay_hold_minutes=0)
 
 
 def test_make_env_carries_the_replay_tape_over_steps_and_forgets_it_on_a_reset():

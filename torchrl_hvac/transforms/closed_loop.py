@@ -147,6 +147,12 @@ class Reanchor:
             repeat the readings of one lag earlier, and the newest ``replay_run − 1`` of
             them span ``flat_k`` at least (a flat line is the flat-line rule's); in
             ``[3, minutes + 2]``. Defaults to ``5``.
+        replay_hold_minutes: with the replay check, a zone caught replaying stays caught
+            for up to this many minutes after the last minute its readings repeated the
+            tape, until its reading jumps by more than ``replay_jump_k`` in a minute (the
+            attacker's tape ends), ``None`` for only the minutes that repeat (see below).
+            Defaults to ``None``.
+        replay_jump_k: see ``replay_hold_minutes``, K. Defaults to ``0.2``.
 
     The drift alarm (``cusum_k``) is for readings that move smoothly away from the truth
     (a slow ramp, an attacker walking the reading): each minute's readings agree with the
@@ -198,6 +204,10 @@ class Reanchor:
     check").
     It catches a verbatim replay only: a tape with noise added, or a quantizing sensor
     (whose readings repeat by themselves), needs ``replay_k`` rethought or the check off.
+    The attacker's tape holds the zone's true readings, also of minutes the loop saw only as
+    a lie (yesterday's attacks), and those stretches of it match nothing on the loop's tape.
+    With ``replay_hold_minutes`` a zone once caught stays caught through them: a tape plays
+    on continuously, and what ends it is the jump back to today's reading.
     """
 
     minutes: int = 30
@@ -231,6 +241,8 @@ class Reanchor:
     replay_from_minutes: int = 60
     replay_k: float = 1e-4
     replay_run: int = 5
+    replay_hold_minutes: int | None = None
+    replay_jump_k: float = 0.2
 
     def __post_init__(self):
         if self.minutes < 1 or not 1 <= self.agree <= self.minutes or not self.tolerance_k > 0:
@@ -307,12 +319,15 @@ class Reanchor:
             2 <= self.replay_from_minutes <= self.replay_minutes
             and self.replay_k >= 0
             and 3 <= self.replay_run <= self.minutes + 2
+            and (self.replay_hold_minutes is None or self.replay_hold_minutes >= 1)
+            and self.replay_jump_k > 0
         ):
             raise ValueError(
                 f"Reanchor's replay check needs 2 <= replay_from_minutes <= replay_minutes, "
-                f"replay_k >= 0 and 3 <= replay_run <= minutes + 2, got "
-                f"{self.replay_from_minutes}, {self.replay_minutes}, {self.replay_k}, "
-                f"{self.replay_run}"
+                f"replay_k >= 0, 3 <= replay_run <= minutes + 2, replay_hold_minutes >= 1 "
+                f"(or None) and replay_jump_k > 0, got {self.replay_from_minutes}, "
+                f"{self.replay_minutes}, {self.replay_k}, {self.replay_run}, "
+                f"{self.replay_hold_minutes}, {self.replay_jump_k}"
             )
 
     @classmethod
@@ -358,6 +373,8 @@ class Reanchor:
             fields = {k: v for k, v in fields.items() if k not in _CHECK_FIELDS}
         if self.replay_minutes is None:  # nor the replay check's
             fields = {k: v for k, v in fields.items() if k not in _REPLAY_FIELDS}
+        if self.replay_minutes is None or self.replay_hold_minutes is None:  # nor its hold's
+            fields = {k: v for k, v in fields.items() if k not in _REPLAY_HOLD_FIELDS}
         return {k: v for k, v in fields.items() if k not in _LATER_FIELDS or v is not None}
 
 
@@ -372,6 +389,8 @@ _LATER_FIELDS = (
 )
 #: The replay check's settings besides ``replay_minutes``.
 _REPLAY_FIELDS = ("replay_from_minutes", "replay_k", "replay_run")
+#: Its hold's settings (added after results were keyed on the check; left out when off).
+_REPLAY_HOLD_FIELDS = ("replay_hold_minutes", "replay_jump_k")
 #: The margin's settings besides ``margin_k``.
 _MARGIN_FIELDS = ("margin_k_per_hour", "margin_max_k", "margin_band_c")
 #: The model check's settings besides ``check_minutes``.
@@ -493,10 +512,13 @@ class ReplayTape:
             first (NaN: none).
         runs: ``[N, L − L₀ + 1, n]``, for each lag from L (first) down to the shortest L₀,
             how many minutes in a row the reading has repeated the one that lag earlier.
+        held: ``[N, n]``, minutes since the zone was last caught replaying, counting from 1
+            while :class:`Reanchor` ``replay_hold_minutes`` holds it caught (0: it does not).
     """
 
     readings: torch.Tensor
     runs: torch.Tensor
+    held: torch.Tensor
 
     @classmethod
     def empty(cls, rule: Reanchor, like: torch.Tensor) -> ReplayTape:
@@ -504,13 +526,15 @@ class ReplayTape:
         count, n = like.shape
         longest, lags = rule.replay_minutes, rule.replay_minutes - rule.replay_from_minutes + 1
         blank = like.new_full((count, longest, n), float("nan"))
-        return cls(blank, like.new_zeros(count, lags, n))
+        return cls(blank, like.new_zeros(count, lags, n), like.new_zeros(count, n))
 
     def forget(self, mask: torch.Tensor) -> ReplayTape:
         """This tape with the buildings where ``mask`` ``[N]`` is True emptied."""
         mask = mask.reshape(-1, 1, 1)
         return ReplayTape(
-            self.readings.masked_fill(mask, float("nan")), self.runs.masked_fill(mask, 0.0)
+            self.readings.masked_fill(mask, float("nan")),
+            self.runs.masked_fill(mask, 0.0),
+            self.held.masked_fill(mask[:, 0], 0.0),
         )
 
 
@@ -518,7 +542,8 @@ def _replayed(rule: Reanchor, memory: LoopMemory, reading: torch.Tensor) -> torc
     """``[N, n]``: where ``reading`` and the ``replay_run − 1`` readings before it repeat
     the readings of one lag earlier and the newest ``replay_run − 1`` of them move (by
     ``flat_k`` at least, so a flat line is left to the flat-line rule), :class:`Reanchor`
-    ``replay_minutes``; records it."""
+    ``replay_minutes``, or where ``replay_hold_minutes`` still holds the zone caught;
+    records it."""
     if memory.tape is None:
         memory.tape = ReplayTape.empty(rule, reading)
     tape = memory.tape
@@ -530,7 +555,13 @@ def _replayed(rule: Reanchor, memory: LoopMemory, reading: torch.Tensor) -> torc
     # (the newest replay_run − 1 readings: this one and the replay_run − 2 before it).
     recent = torch.cat([memory.readings[:, 2 - rule.replay_run :], reading.unsqueeze(1)], 1)
     moving = recent.amax(1) - recent.amin(1) >= rule.flat_k
-    return (tape.runs >= rule.replay_run).any(1) & moving
+    caught = (tape.runs >= rule.replay_run).any(1) & moving
+    if rule.replay_hold_minutes is None:
+        return caught
+    jump = (reading - memory.readings[:, -1]).abs() > rule.replay_jump_k  # NaN: no jump
+    held = (tape.held > 0) & (tape.held < rule.replay_hold_minutes) & ~jump
+    tape.held = torch.where(caught, 1.0, torch.where(held, tape.held + 1, 0.0))
+    return caught | held
 
 
 def _shadow_step(check: ModelCheck, predictor, window, row, plausible_c) -> torch.Tensor:
