@@ -148,9 +148,9 @@ class Reanchor:
             them span ``flat_k`` at least (a flat line is the flat-line rule's); in
             ``[3, minutes + 2]``. Defaults to ``5``.
         replay_hold_minutes: with the replay check, a zone caught replaying stays caught
-            for up to this many minutes after the last minute its readings repeated the
-            tape, until its reading jumps by more than ``replay_jump_k`` in a minute (the
-            attacker's tape ends), ``None`` for only the minutes that repeat (see below).
+            until this many minutes have passed since its readings last repeated the tape,
+            or until its reading jumps by more than ``replay_jump_k`` in a minute (the
+            attacker's tape ends); ``None`` for only the minutes that repeat (see below).
             Defaults to ``None``.
         replay_jump_k: see ``replay_hold_minutes``, K. Defaults to ``0.2``.
 
