@@ -6,6 +6,7 @@ import pytest
 import torch
 from torchrl.trainers.algorithms import DQNTrainer
 
+from torchrl_hvac.envs.spec import building_zones
 from torchrl_hvac.modules import QNet, load_checkpoint
 from torchrl_hvac.trainers.dqn import DQNConfig, make_dqn_trainer, train_dqn
 
@@ -277,26 +278,32 @@ def test_a_dqn_on_the_mass_observation_trains_reloads_and_evaluates_under_faults
     assert day["cost"] > 0 and len(day["theta"]) == 4
 
 
-def test_a_setpoint_dqn_trains_reloads_and_evaluates(tmp_path):
+@pytest.mark.parametrize(
+    "preset, options",
+    [
+        ("four_zone", {"features": "tariff", "factored": True}),
+        ("single_zone", {"features": "mass", "value_shaping": True}),  # the shaped recipe's
+    ],
+)
+def test_a_setpoint_dqn_trains_reloads_and_evaluates(tmp_path, preset, options):
     """``setpoints``: the DQN picks each zone's setpoint, the building's loop tracks it; the
     checkpoint records the setpoints, so ``evaluate`` builds the env the network needs."""
     from torchrl_hvac.envs import Period
     from torchrl_hvac.evaluation import LearnedParts, evaluate
     from torchrl_hvac.trainers.dqn import qnet_env_options
 
-    setpoints = (20.0, 22.0, 23.4)
-    config = _config(
-        tmp_path, preset="four_zone", features="tariff", factored=True, setpoints=setpoints
-    )
+    setpoints, n = (20.0, 22.0, 23.4), building_zones(preset)
+    config = _config(tmp_path, preset=preset, setpoints=setpoints, **options)
     assert config.env_options()["setpoints_c"] == setpoints
     train_dqn(config)
-    net, _ = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=4)
-    assert net.config.n_actions == 3**4 and net.config.setpoints_c == setpoints
-    assert qnet_env_options(net, "four_zone") == {"features": "tariff", "setpoints_c": setpoints}
+    net, _ = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=n)
+    assert net.config.n_actions == 3**n and net.config.setpoints_c == setpoints
+    features = options["features"]
+    assert qnet_env_options(net, preset) == {"features": features, "setpoints_c": setpoints}
     day = evaluate(
-        "dqn", "four_zone", parts=LearnedParts(qnet=net), period=Period("08-01", 1), progress=False
+        "dqn", preset, parts=LearnedParts(qnet=net), period=Period("08-01", 1), progress=False
     )
-    assert day["cost"] > 0 and len(day["theta"]) == 4
+    assert day["cost"] > 0 and len(day["theta"]) == n
 
 
 @pytest.mark.parametrize(
