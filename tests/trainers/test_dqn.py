@@ -326,3 +326,26 @@ def test_a_setpoint_dqn_under_faults_is_a_clear_error():
     net = QNet(QNetConfig(n_observations=16, n_actions=2, features="tariff", setpoints_c=(20, 23)))
     with pytest.raises(ValueError, match=r"picks setpoints.*evaluate it without faults"):
         evaluate("dqn", "single_zone", [IIDFault(0.2)], parts=LearnedParts(qnet=net))
+
+
+def test_the_committed_setpoint_dqn_rebuilds_its_env_and_holds_the_band():
+    """``results/rc/setpoint_dqn/single_zone_qnet.pt`` (docs/controllers.md, "Setpoints instead
+    of airflow") still loads: its checkpoint names the walls' observation and the two
+    setpoints, and on an August day the building's loop keeps the zone in band."""
+    from pathlib import Path
+
+    from torchrl_hvac.envs import Period
+    from torchrl_hvac.evaluation import LearnedParts, evaluate
+    from torchrl_hvac.trainers.dqn import qnet_env_options
+
+    path = Path(__file__).parents[2] / "results" / "rc" / "setpoint_dqn" / "single_zone_qnet.pt"
+    net, _ = load_checkpoint(path, kind="qnet", n_zones=1)
+    assert qnet_env_options(net, "single_zone") == {"features": "mass", "setpoints_c": (19.6, 23.4)}
+    day = evaluate(
+        "dqn",
+        "single_zone",
+        parts=LearnedParts(qnet=net),
+        period=Period("08-05", 1),
+        progress=False,
+    )
+    assert day["theta"] == [0.0] and day["cost"] > 0
