@@ -1,5 +1,7 @@
 """The closed-loop history: rejected readings never enter it, re-anchoring, reset, make_env."""
 
+from dataclasses import replace
+
 import pytest
 import torch
 from torch import nn
@@ -274,6 +276,7 @@ def test_make_env_carries_the_model_check_over_steps_and_partial_resets():
 
 
 REPLAY = Reanchor(minutes=10, agree=5, tolerance_k=0.25, replay_minutes=40, replay_from_minutes=20)
+HOLD = replace(REPLAY, replay_hold_minutes=60)  # the check, holding a caught zone an hour
 
 
 def _day(minutes):
@@ -301,8 +304,7 @@ def test_the_replay_check_rejects_a_recording_and_never_reanchors_onto_it():
 
 def test_the_replay_check_stays_quiet_on_a_healthy_zone_and_lags_outside_its_range():
     rows = _rows(_day(120))
-    hold = Reanchor(**{**vars(REPLAY), "replay_hold_minutes": 60})
-    for rule in (REPLAY, hold):  # and a hold holds nothing it never caught
+    for rule in (REPLAY, HOLD):  # and a hold holds nothing it never caught
         _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, rule)
         assert not series["use_predicted"].any()
     # A replay 10 minutes back is shorter than replay_from_minutes (20): not this check's.
@@ -311,7 +313,7 @@ def test_the_replay_check_stays_quiet_on_a_healthy_zone_and_lags_outside_its_ran
     _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, REPLAY)
     assert not series["use_predicted"].any()
     # A value that does not move repeats itself at every lag: the flat-line rule's, not this.
-    no_flat_line = Reanchor(**{**vars(REPLAY), "flat_minutes": 0})
+    no_flat_line = replace(REPLAY, flat_minutes=0)
     rows = _rows([22.0] * 80)
     _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, no_flat_line)
     assert not series["use_predicted"].any()
@@ -333,15 +335,14 @@ def test_the_replay_hold_keeps_a_caught_zone_caught_through_what_its_tape_cannot
     # Without the hold: caught from minute 54, then the tape's lie (minutes 60-69 replay
     # minutes 20-29) matches nothing and gets through until the run builds up again.
     assert use[54:60].all() and not use[60:70].any() and use[74:80].all()
-    hold = Reanchor(**{**vars(REPLAY), "replay_hold_minutes": 60})
-    _, memory, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, hold)
+    _, memory, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, HOLD)
     use = series["use_predicted"][0, :, 0]
     # With it: caught from minute 54 to the tape's end, released by the jump back to today.
     assert use[20:30].all() and not use[30:54].any()  # the lie itself, then healthy
     assert use[54:80].all() and not use[80:].any()
     assert memory.tape.held.shape == (1, 1) and memory.tape.held.sum() == 0
     # A hold shorter than the lie lets its end through.
-    short = Reanchor(**{**vars(REPLAY), "replay_hold_minutes": 4})
+    short = replace(REPLAY, replay_hold_minutes=4)
     _, _, series = clean_minutes(Persistence(1), Gate(), _window(22.0), rows, None, short)
     use = series["use_predicted"][0, :, 0]
     assert use[54:63].all() and not use[63:70].any()
