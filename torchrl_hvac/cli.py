@@ -409,7 +409,7 @@ class TrainDQNSettings:
         default="",
         metadata={
             "help": "comma-separated zone setpoints in °C the DQN picks from every step, tracked "
-            "every minute by an on/off deadband loop (RC only; '' = it picks the airflow)"
+            "every minute by an on/off deadband loop in the building ('' = it picks the airflow)"
         },
     )
     n_steps: int = _flag(

@@ -239,6 +239,20 @@ def test_a_reference_building_with_setpoint_actuation_steps_through_a_day():
     assert td[keys.KPI_ENERGY].item() > 0
 
 
+def test_the_envs_setpoint_loop_and_energyplus_thermostats_are_one_or_the_other():
+    from torchrl_hvac.envs import BuildingConfig
+
+    with pytest.raises(ValueError, match=r"setpoints_c=\[20.0, 23.4\] runs the env's own"):
+        EnergyPlusBuildingEnv(
+            ref_models["small_office"],
+            zones=["Core_ZN"],
+            actuation="setpoint",
+            setpoints_c=[26.0, 22.0],
+            config=BuildingConfig(setpoints_c=(20.0, 23.4)),
+            period=DAY,
+        )
+
+
 def test_bad_zone_names_and_actuators_list_what_the_model_has():
     import tempfile
     from pathlib import Path

@@ -19,13 +19,18 @@ def _held(env, choice):
     return env.rollout(10_000, lambda td: td.set(keys.ACTION, action), break_when_any_done=True)
 
 
-@pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
-def test_a_fixed_setpoint_is_the_band_edge_thermostat(preset):
-    # setpoint 23.4 with the 0.4 K deadband: on above 23.8, off below 23.0, every minute
-    ours = _held(make_building(preset, period=DAY, seed=0, setpoints_c=SETPOINTS), 1)
-    env = make_building(preset, period=DAY, seed=0, step_minutes=1)
-    thermostat = OnOffController(env.n_zones, on_above=23.8, off_below=23.0)
-    rule = env.rollout(10_000, thermostat, break_when_any_done=True)
+def _fixed_setpoint_against_the_thermostat(preset, **where):
+    """A day at setpoint 23.4 with the 0.4 K deadband against the rule on above 23.8 and off
+    below 23.0 every minute: the same building, minute for minute."""
+    env = make_building(preset, period=DAY, seed=0, setpoints_c=SETPOINTS, **where)
+    rule_env = make_building(preset, period=DAY, seed=0, step_minutes=1, **where)
+    try:
+        ours = _held(env, 1)
+        thermostat = OnOffController(env.n_zones, on_above=23.8, off_below=23.0)
+        rule = rule_env.rollout(10_000, thermostat, break_when_any_done=True)
+    finally:
+        env.close()
+        rule_env.close()
     assert len(ours) == 96 and len(rule) == 96 * 15
     for key in (keys.KPI_COST, keys.KPI_VIOLATION_MINUTES, keys.KPI_ENERGY):
         torch.testing.assert_close(ours[-1]["next", key], rule[-1]["next", key])
@@ -35,6 +40,22 @@ def test_a_fixed_setpoint_is_the_band_edge_thermostat(preset):
     assert 0 < (airflow > 0).float().mean() < 1
     temperature = ours["next", keys.minute_series(keys.TRUE_TEMPERATURE)].reshape(-1, env.n_zones)
     torch.testing.assert_close(temperature, rule["next", keys.TRUE_TEMPERATURE])
+
+
+@pytest.mark.parametrize("preset", ["single_zone", "four_zone"])
+def test_a_fixed_setpoint_is_the_band_edge_thermostat(preset):
+    _fixed_setpoint_against_the_thermostat(preset)
+
+
+@pytest.mark.energyplus
+def test_a_fixed_setpoint_is_the_thermostat_on_energyplus():
+    # EnergyPlus runs the loop one minute per request, as the thermostat's per-minute env does
+    _fixed_setpoint_against_the_thermostat("four_zone", backend="energyplus")
+
+
+@pytest.mark.fmu
+def test_a_fixed_setpoint_is_the_thermostat_on_an_fmu():
+    _fixed_setpoint_against_the_thermostat("single_zone", backend="fmu")
 
 
 def test_the_setpoint_is_tracked_and_switching_it_moves_the_zone():
@@ -78,7 +99,8 @@ def test_out_of_range_setpoint_is_a_clear_error():
 
 
 class _WholeSteps(BuildingEnv):
-    """A backend that can only advance whole steps, as EnergyPlus and the FMUs do."""
+    """A backend that can only advance whole steps (RC, EnergyPlus and the FMUs can do single
+    minutes too)."""
 
     def _physics_reset(self, index, temperature_c):
         pass
@@ -92,7 +114,7 @@ class _WholeSteps(BuildingEnv):
 
 def test_a_backend_without_minute_steps_refuses_setpoints():
     config = BuildingConfig(setpoints_c=SETPOINTS)
-    with pytest.raises(ValueError, match=r"setpoints_c runs a local loop every minute.*rc backend"):
+    with pytest.raises(ValueError, match=r"local loop every minute.*implement _physics_step"):
         _WholeSteps(1, torch.tensor([0.5]), config=config)
 
 

@@ -232,7 +232,7 @@ class BuildingEnv(EnvBase):
         if self.config.setpoints_c and type(self)._physics_step is BuildingEnv._physics_step:
             raise ValueError(
                 f"setpoints_c runs a local loop every minute, and {type(self).__name__} "
-                "advances whole steps only: use the rc backend, or leave setpoints_c empty"
+                "advances whole steps only: implement _physics_step, or leave setpoints_c empty"
             )
         self._setpoints = torch.tensor(self.config.setpoints_c, dtype=torch.float32)
         self._build_tables()

@@ -441,6 +441,12 @@ class EnergyPlusBuildingEnv(BuildingEnv):
             fan_power_w_per_kg_per_s=float(fan_power_w_per_kg_per_s),
         )
         control.check_levels(config.airflow_levels)
+        if config.setpoints_c and control.actuation == "setpoint":
+            raise ValueError(
+                f"setpoints_c={list(config.setpoints_c)} runs the env's own deadband loop on "
+                "airflow; with actuation='setpoint' EnergyPlus's thermostats act instead: give "
+                "one or the other"
+            )
         weather_file = epw_path(weather)
         self._scratch = Path(tempfile.mkdtemp(prefix="torchrl_hvac_energyplus_"))
         try:
@@ -532,8 +538,18 @@ class EnergyPlusBuildingEnv(BuildingEnv):
         return [[self.control.setpoints_c[level] for level in row] for row in levels.tolist()]
 
     def _physics_block(self, levels, airflow_kg_per_s, minute):
+        return self._advance(levels, airflow_kg_per_s, self.step_minutes)
+
+    def _physics_step(self, levels, airflow_kg_per_s, minute):
+        # One minute at a time, for the building's own setpoint loop (``setpoints_c``): one
+        # request per minute and building, where a step's block is one.
+        temperature, power = self._advance(levels, airflow_kg_per_s, 1)
+        return temperature[:, 0], power[:, 0]
+
+    def _advance(self, levels, airflow_kg_per_s, t: int):
+        """``t`` minutes of every building under held actuation: ``[N, t, n]``, ``[N, t, 1]``."""
         values = self._values(levels, airflow_kg_per_s)
-        t, n = self.step_minutes, self.n_zones
+        n = self.n_zones
         for i, worker in enumerate(self._workers):
             if not worker.running:
                 raise RuntimeError("the EnergyPlus run has ended: reset the env")

@@ -117,15 +117,17 @@ class _Instance:
 
     def run_block(self, values: np.ndarray, time_s: float, step_s: float) -> np.ndarray:
         """T communication steps of ``step_s`` from ``time_s``, minute ``t`` under the inputs
-        ``values[t]`` (``[T, inputs]``); returns the outputs after each, ``[T, outputs]``."""
+        ``values[t]`` (``[T, inputs]``, T at most the buffers' minutes); returns the outputs
+        after each, ``[T, outputs]``."""
         fmu = self.fmu
         functions = fmu._functions
         set_real, do_step = functions["fmi2SetReal"], functions["fmi2DoStep"]
         get_real = functions["fmi2GetReal"]
         component, n_in, n_out = fmu.component, len(self.inputs), len(self.outputs)
         input_vr, output_vr = self._input_vr, self._output_vr
-        self.block_inputs[:] = values
-        for t, (row_in, row_out) in enumerate(self._block_rows):
+        minutes = len(values)
+        self.block_inputs[:minutes] = values
+        for t, (row_in, row_out) in enumerate(self._block_rows[:minutes]):
             now = time_s + t * step_s
             status = max(
                 set_real(component, input_vr, n_in, row_in),
@@ -137,8 +139,8 @@ class _Instance:
                     f"the FMU returned status {status} ({FMI2_STATUS.get(status, '?')}) in the "
                     f"communication step from t = {now:.0f} s"
                 )
-        self.outputs[:] = self.block_outputs[-1]
-        return self.block_outputs
+        self.outputs[:] = self.block_outputs[minutes - 1]
+        return self.block_outputs[:minutes]
 
     def close(self):
         if self.live:
@@ -499,7 +501,16 @@ class FMUBuildingEnv(BuildingEnv):
         self._power_kw[i, 0] = float(outputs[n:].sum()) / 1000.0
 
     def _physics_block(self, levels, airflow_kg_per_s, minute):
-        t, n = self.step_minutes, self.n_zones
+        return self._advance(airflow_kg_per_s, minute, self.step_minutes)
+
+    def _physics_step(self, levels, airflow_kg_per_s, minute):
+        # One minute at a time, for the building's own setpoint loop (``setpoints_c``).
+        temperature, power = self._advance(airflow_kg_per_s, minute, 1)
+        return temperature[:, 0], power[:, 0]
+
+    def _advance(self, airflow_kg_per_s, minute, t: int):
+        """``t`` minutes of every instance under held airflow: ``[N, t, n]``, ``[N, t, 1]``."""
+        n = self.n_zones
         index = (minute[:, None] + torch.arange(t)).view(-1)
         shape = (self._n, t, -1)
         parts = [(airflow_kg_per_s.double() * self._airflow_scale).unsqueeze(1).expand(shape)]
