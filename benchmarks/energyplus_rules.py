@@ -7,9 +7,12 @@ What docs/controllers.md ("Rules, MPC and a DQN from scratch on EnergyPlus") quo
 * ``bands``: the thermostat and the pre-cooling rule with four bands on the EnergyPlus July
   validation week (07-18, 7 days, one replica, seed 10,000), cost and θ;
 * ``august``: the highest band whose July θ is <= 0.1 % (on every preset asked), over August
-  on EnergyPlus, 3 replicas, seed 0.
+  on EnergyPlus, 3 replicas, seed 0; ``--august-band ON/OFF`` (repeatable) adds a band of
+  your own over August (a band is the building's setpoint loop held at its middle: the
+  references of a setpoint DQN's actions).
 
-About 3 min per preset on 2 cores (``--preset single_zone four_zone``, the default).
+About 3 min per preset on 2 cores (``--preset single_zone four_zone``, the default), 40 s more
+a preset and band with ``--august-band``.
 """
 
 from __future__ import annotations
@@ -64,9 +67,29 @@ def rules(preset: str, period: Period, band, replicas: int, seed: int) -> float:
     return theta
 
 
+def _band(text: str) -> tuple[float, float]:
+    try:
+        on, off = (float(part) for part in text.split("/"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"a band is ON/OFF in °C (on above, off below), e.g. 23.5/22.7, got {text!r}"
+        ) from None
+    if not on > off:
+        raise argparse.ArgumentTypeError(f"a band's ON must be above its OFF, got {text!r}")
+    return on, off
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", nargs="+", default=["single_zone", "four_zone"])
+    parser.add_argument(
+        "--august-band",
+        action="append",
+        default=[],
+        type=_band,
+        metavar="ON/OFF",
+        help="a band (on above / off below, °C) to run over August too, e.g. 23.5/22.7",
+    )
     args = parser.parse_args()
     step_response()
     chosen = {}
@@ -74,7 +97,8 @@ def main() -> None:
         ok = [band for band in BANDS if rules(preset, JULY, band, 1, 10_000) <= 0.1]
         chosen[preset] = ok[0] if ok else BANDS[-1]
     for preset, band in chosen.items():
-        rules(preset, Period(start="08-01", days=31), band, 3, 0)
+        for each in (band, *args.august_band):
+            rules(preset, Period(start="08-01", days=31), each, 3, 0)
 
 
 if __name__ == "__main__":

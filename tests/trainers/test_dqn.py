@@ -349,3 +349,25 @@ def test_the_committed_setpoint_dqn_rebuilds_its_env_and_holds_the_band():
         progress=False,
     )
     assert day["theta"] == [0.0] and day["cost"] > 0
+
+
+@pytest.mark.energyplus
+def test_the_committed_energyplus_setpoint_dqn_undercuts_the_thermostat_on_a_day():
+    """``results/energyplus/setpoint_dqn/four_zone_qnet.pt`` (docs/controllers.md, "Picking
+    setpoints") still loads, rebuilds its two setpoints on the EnergyPlus
+    building, and on an August day costs less than the retuned thermostat, each zone within
+    1 % out of band."""
+    from pathlib import Path
+
+    from torchrl_hvac.envs import Period
+    from torchrl_hvac.evaluation import LearnedParts, evaluate
+    from torchrl_hvac.trainers.dqn import qnet_env_options
+
+    path = Path(__file__).parents[2] / "results/energyplus/setpoint_dqn/four_zone_qnet.pt"
+    net, _ = load_checkpoint(path, kind="qnet", n_zones=4)
+    assert qnet_env_options(net, "four_zone") == {"features": "tariff", "setpoints_c": (22.8, 23.1)}
+    where = dict(backend="energyplus", period=Period("08-12", 1), replicas=1, progress=False)
+    day = evaluate("dqn", "four_zone", parts=LearnedParts(qnet=net), **where)
+    thermostat = evaluate("thermostat", "four_zone", **where)
+    assert max(day["theta"]) <= 1.0 and thermostat["theta"] == [0.0] * 4
+    assert day["cost"] < thermostat["cost"]
