@@ -126,3 +126,30 @@ def test_the_gymnasium_adapter_offers_the_setpoints():
     env.reset(seed=0)
     _, reward, *_ = env.step(env.action_space.sample())
     assert reward <= 0
+
+
+@pytest.mark.energyplus
+def test_energyplus_workers_run_the_loop_as_the_env_would():
+    """The workers' loop inside EnergyPlus against the base class's, one request a minute,
+    with the setpoints switching between steps and zones (the loop's state carries over)."""
+    import types
+
+    runs = []
+    for generic in (False, True):
+        env = make_building(
+            "four_zone", backend="energyplus", period=DAY, seed=1, setpoints_c=SETPOINTS
+        )
+        if generic:
+            env._setpoint_block = types.MethodType(BuildingEnv._setpoint_block, env)
+        try:
+            td, rows = env.reset(), []
+            for step in range(24):
+                choice = torch.tensor([(step // 3 + zone) % 2 for zone in range(4)])
+                td = env.step(td.set(keys.ACTION, choice))["next"]
+                rows.append(td[keys.MINUTES].select(keys.TRUE_TEMPERATURE, keys.AIRFLOW))
+        finally:
+            env.close()
+        runs.append(torch.cat(rows))
+    assert torch.equal(runs[0][keys.TRUE_TEMPERATURE], runs[1][keys.TRUE_TEMPERATURE])
+    assert torch.equal(runs[0][keys.AIRFLOW], runs[1][keys.AIRFLOW])
+    assert 0 < (runs[0][keys.AIRFLOW] > 0).float().mean() < 1

@@ -9,13 +9,18 @@ needs no ``if __name__ == "__main__"`` guard in the user's script). Messages are
   ``output_dir``, ``actuators`` as ``(component, control, key)``, ``readings`` as
   ``(variable, key)``, ``start_temperatures`` as ``(zone, °C)``: during the warm-up days the
   zone thermostats hold these, so the run period starts from them); ``("act", values,
-  minutes)``; ``("stop",)``; ``("close",)``.
+  minutes)``; ``("loop", on_above, off_below, top, supply, was_on, minutes)``, the env's
+  per-minute setpoint loop run here (each zone's airflow ``top`` at supply temperature
+  ``supply`` when on, on above ``on_above``, off below ``off_below``, as before in between, on
+  the zone's reading rounded to float32 as the env compares it), whose rows end with the
+  minute's airflows; ``("stop",)``; ``("close",)``.
 * worker → env: ``("ready", readings)`` when the run period's warm-up is complete,
   ``("missing", lines)`` when handles do not resolve, ``("rows", [readings per minute])``
   after each ``act``, and ``("ended", code)`` / ``("failed", code)`` when a run returns
   (``failed``: it never reached the run period).
 """
 
+import struct
 import sys
 import time
 from multiprocessing.connection import Connection
@@ -95,6 +100,8 @@ class Episode:
         self.pending = None  # a command that arrived mid-run and belongs to the serve loop
         self._get = api.exchange.api.getVariableValue  # the C function, no argument checks
         self._readings: tuple[int, ...] = ()
+        self.last: list[float] = []  # the newest readings
+        self.loop = None  # (on_above, off_below, top, supply, on) while a "loop" block runs
 
     def read(self, state) -> list[float]:
         get = self._get
@@ -103,16 +110,32 @@ class Episode:
     def wait_command(self, state) -> None:
         spin(self.conn, self.spec.get("spin_s", 0.0))
         command = self.conn.recv()
-        if command[0] != "act":  # "stop" ends this run; anything else is kept for later
+        if command[0] not in ("act", "loop"):  # "stop" ends this run; the rest waits
             self.pending = None if command[0] == "stop" else command
             self.finished = True
             self.api.runtime.stop_simulation(state)
             return
-        values, self.left, self.rows = command[1], command[2], []
-        # EMS actuator values persist until reset: set them once per command, here, and they
-        # drive every timestep of the block that follows.
+        if command[0] == "loop":
+            on_above, off_below, top, supply, on, self.left = command[1:]
+            self.loop, self.rows = (on_above, off_below, top, supply, list(on)), []
+            self.switch(state)
+            return
+        values, self.left, self.rows, self.loop = command[1], command[2], [], None
+        self.actuate(state, values)
+
+    def actuate(self, state, values) -> None:
+        # EMS actuator values persist until reset: set them once per command (or, in a loop,
+        # per minute), and they drive every timestep that follows.
         for handle, value in zip(self.handles["actuators"], values, strict=True):
             self.api.exchange.set_actuator_value(state, handle, value)
+
+    def switch(self, state) -> None:
+        """The loop's next minute: each zone's deadband on its newest reading."""
+        on_above, off_below, top, supply, on = self.loop
+        for zone, reading in enumerate(self.last[: len(on)]):
+            reading = struct.unpack("f", struct.pack("f", reading))[0]
+            on[zone] = reading > on_above[zone] or (on[zone] and not reading < off_below[zone])
+        self.actuate(state, [v for z, m in enumerate(top) for v in (m * on[z], supply)])
 
     def new_environment(self, state) -> None:
         """Before warm-up: the thermostats hold the env's start temperatures (±0.25 K)."""
@@ -144,14 +167,22 @@ class Episode:
             self.api.runtime.stop_simulation(state)
             return
         self._readings = tuple(self.handles["readings"])
-        self.conn.send(("ready", self.read(state)))
+        self.last = self.read(state)
+        self.conn.send(("ready", self.last))
         self.wait_command(state)
 
     def end(self, state) -> None:
         if self.left <= 0:  # warm-up, or a run that is finishing
             return
-        self.rows.append(self.read(state))
+        self.last = self.read(state)
         self.left -= 1
+        if self.loop is None:
+            self.rows.append(self.last)
+        else:
+            _, _, top, _, on = self.loop
+            self.rows.append(self.last + [m * z_on for m, z_on in zip(top, on, strict=True)])
+            if self.left:
+                self.switch(state)
         if self.left == 0:
             self.conn.send(("rows", self.rows))
             self.wait_command(state)

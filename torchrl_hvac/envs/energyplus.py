@@ -208,6 +208,10 @@ class _Worker:
     def request(self, values: list[float], minutes: int) -> None:
         self.conn.send(("act", values, int(minutes)))
 
+    def request_loop(self, on_above, off_below, top, supply: float, on, minutes: int) -> None:
+        """``minutes`` of the setpoint loop run in the worker (its rows end with the airflows)."""
+        self.conn.send(("loop", on_above, off_below, top, float(supply), on, int(minutes)))
+
     def collect(self) -> list[list[float]]:
         kind, payload = self._receive(STEP_TIMEOUT_S)
         if kind != "rows":
@@ -538,32 +542,62 @@ class EnergyPlusBuildingEnv(BuildingEnv):
         return [[self.control.setpoints_c[level] for level in row] for row in levels.tolist()]
 
     def _physics_block(self, levels, airflow_kg_per_s, minute):
-        return self._advance(levels, airflow_kg_per_s, self.step_minutes)
+        values = self._values(levels, airflow_kg_per_s)
+        rows = self._exchange(lambda i, worker: worker.request(values[i], self.step_minutes))
+        return self._rows(rows, airflow_kg_per_s.unsqueeze(1))
 
     def _physics_step(self, levels, airflow_kg_per_s, minute):
-        # One minute at a time, for the building's own setpoint loop (``setpoints_c``): one
-        # request per minute and building, where a step's block is one.
-        temperature, power = self._advance(levels, airflow_kg_per_s, 1)
+        # One minute, one request per building (the generic setpoint loop's; with airflow
+        # actuation the loop runs in the workers instead, _setpoint_block).
+        values = self._values(levels, airflow_kg_per_s)
+        rows = self._exchange(lambda i, worker: worker.request(values[i], 1))
+        temperature, power = self._rows(rows, airflow_kg_per_s.unsqueeze(1))
         return temperature[:, 0], power[:, 0]
 
-    def _advance(self, levels, airflow_kg_per_s, t: int):
-        """``t`` minutes of every building under held actuation: ``[N, t, n]``, ``[N, t, 1]``."""
-        values = self._values(levels, airflow_kg_per_s)
+    def _setpoint_block(self, choice, minute):
+        """The step's setpoint loop, run by each worker inside EnergyPlus's own timestep
+        callbacks: one request per step where the generic loop makes one a minute, the same
+        minutes (``tests/envs/test_setpoints.py``)."""
+        if self.actuation != "airflow":
+            return super()._setpoint_block(choice, minute)
+        setpoint = self._setpoints[choice]  # [N, n], float32 as the generic loop compares
+        on_above = (setpoint + self.config.setpoint_deadband_c).tolist()
+        off_below = (setpoint - self.config.setpoint_deadband_c).tolist()
+        top = self.airflow_levels_kg_per_s[:, -1].tolist()
+        on = (self._airflow > 0).tolist()
+        supply = self.config.supply_air_temperature_c
+        rows = self._exchange(
+            lambda i, worker: worker.request_loop(
+                on_above[i], off_below[i], top, supply, on[i], self.step_minutes
+            )
+        )
         n = self.n_zones
+        airflows = rows[..., -n:].float()  # [N, T, n]
+        temperature, power = self._rows(rows[..., :-n], airflows)
+        return temperature, power, airflows
+
+    def _exchange(self, ask) -> torch.Tensor:
+        """``ask(i, worker)`` of every building, then their rows in order, ``[N, T, ...]``."""
         for i, worker in enumerate(self._workers):
             if not worker.running:
                 raise RuntimeError("the EnergyPlus run has ended: reset the env")
-            worker.request(values[i], t)
+            ask(i, worker)
         # Every building simulates its block in parallel; then collect the rows in order.
         rows = torch.tensor([worker.collect() for worker in self._workers], dtype=torch.float64)
-        self._run_minute = self._run_minute + t
+        self._run_minute = self._run_minute + rows.shape[1]
+        return rows
+
+    def _rows(self, rows: torch.Tensor, airflow_kg_per_s: torch.Tensor):
+        """Zone temperatures ``[N, T, n]`` and electric power ``[N, T, 1]`` (kW) from the
+        workers' rows, the airflow ``[N, T or 1, n]`` of each minute for the fans."""
+        n = self.n_zones
         temperature = rows[..., :n].float()  # [N, T, n]
         if self.actuation == "airflow":
             cooling = rows[..., n:].clamp_min(0.0)
             control = self.control
             electric = (
                 cooling / control.cooling_cop
-                + control.fan_power_w_per_kg_per_s * airflow_kg_per_s.double().unsqueeze(1)
+                + control.fan_power_w_per_kg_per_s * airflow_kg_per_s.double()
             )
             power = electric.sum(-1, keepdim=True) / 1000.0
         else:
