@@ -460,6 +460,13 @@ class BuildingEnv(EnvBase):
             )
         return levels
 
+    def _deadband(self, choice: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each zone's loop thresholds for setpoint indices ``choice``: ``(on_above,
+        off_below)``, ``[N, n]`` float32 (what the loop compares its readings with)."""
+        setpoint = self._setpoints[choice]
+        deadband = self.config.setpoint_deadband_c
+        return setpoint + deadband, setpoint - deadband
+
     def _setpoint_block(
         self, choice: torch.Tensor, minute: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -471,9 +478,7 @@ class BuildingEnv(EnvBase):
         the minute before in between (the rules' :class:`~torchrl_hvac.modules.OnOffController`
         logic, so a fixed setpoint is that thermostat).
         """
-        setpoint = self._setpoints[choice]  # [N, n]
-        on_above = setpoint + self.config.setpoint_deadband_c
-        off_below = setpoint - self.config.setpoint_deadband_c
+        on_above, off_below = self._deadband(choice)
         top = self.config.airflow_levels - 1
         full = self.airflow_levels_kg_per_s[:, -1]
         temperature, on = self._physics_temperature(), self._airflow > 0

@@ -542,27 +542,26 @@ class EnergyPlusBuildingEnv(BuildingEnv):
         return [[self.control.setpoints_c[level] for level in row] for row in levels.tolist()]
 
     def _physics_block(self, levels, airflow_kg_per_s, minute):
-        values = self._values(levels, airflow_kg_per_s)
-        rows = self._exchange(lambda i, worker: worker.request(values[i], self.step_minutes))
-        return self._rows(rows, airflow_kg_per_s.unsqueeze(1))
+        return self._held(levels, airflow_kg_per_s, self.step_minutes)
 
     def _physics_step(self, levels, airflow_kg_per_s, minute):
-        # One minute, one request per building (the generic setpoint loop's; with airflow
-        # actuation the loop runs in the workers instead, _setpoint_block).
-        values = self._values(levels, airflow_kg_per_s)
-        rows = self._exchange(lambda i, worker: worker.request(values[i], 1))
-        temperature, power = self._rows(rows, airflow_kg_per_s.unsqueeze(1))
+        # The base class's one-minute loop (setpoints_c needs it); _setpoint_block below runs
+        # the same loop in the workers, a request per step instead of per minute.
+        temperature, power = self._held(levels, airflow_kg_per_s, 1)
         return temperature[:, 0], power[:, 0]
+
+    def _held(self, levels, airflow_kg_per_s, t: int):
+        """``t`` minutes of every building under held actuation: ``[N, t, n]``, ``[N, t, 1]``."""
+        values = self._values(levels, airflow_kg_per_s)
+        rows = self._exchange(lambda i, worker: worker.request(values[i], t))
+        return self._rows(rows, airflow_kg_per_s.unsqueeze(1))
 
     def _setpoint_block(self, choice, minute):
         """The step's setpoint loop, run by each worker inside EnergyPlus's own timestep
         callbacks: one request per step where the generic loop makes one a minute, the same
-        minutes (``tests/envs/test_setpoints.py``)."""
-        if self.actuation != "airflow":
-            return super()._setpoint_block(choice, minute)
-        setpoint = self._setpoints[choice]  # [N, n], float32 as the generic loop compares
-        on_above = (setpoint + self.config.setpoint_deadband_c).tolist()
-        off_below = (setpoint - self.config.setpoint_deadband_c).tolist()
+        minutes (``tests/envs/test_setpoints.py``). Airflow actuation only: the constructor
+        refuses ``setpoints_c`` with EnergyPlus's own thermostats."""
+        on_above, off_below = (bound.tolist() for bound in self._deadband(choice))
         top = self.airflow_levels_kg_per_s[:, -1].tolist()
         on = (self._airflow > 0).tolist()
         supply = self.config.supply_air_temperature_c
