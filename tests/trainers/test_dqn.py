@@ -318,16 +318,6 @@ def test_bad_setpoint_settings_are_clear_errors(options, message):
         DQNConfig(**options)
 
 
-def test_a_setpoint_dqn_under_faults_is_a_clear_error():
-    from torchrl_hvac.evaluation import LearnedParts, evaluate
-    from torchrl_hvac.modules import QNetConfig
-    from torchrl_hvac.transforms import IIDFault
-
-    net = QNet(QNetConfig(n_observations=16, n_actions=2, features="tariff", setpoints_c=(20, 23)))
-    with pytest.raises(ValueError, match=r"picks setpoints.*evaluate it without faults"):
-        evaluate("dqn", "single_zone", [IIDFault(0.2)], parts=LearnedParts(qnet=net))
-
-
 def test_the_committed_setpoint_dqn_rebuilds_its_env_and_holds_the_band():
     """``results/rc/setpoint_dqn/single_zone_qnet.pt`` (docs/controllers.md, "Setpoints instead
     of airflow") still loads: its checkpoint names the walls' observation and the two

@@ -50,6 +50,7 @@ from torchrl_hvac.envs import BuildingSpec, Period, make_building
 from torchrl_hvac.envs.spec import building_name, resolve_building
 from torchrl_hvac.evaluation.detection import DetectionCounter
 from torchrl_hvac.evaluation.pair_rule import pair_rule
+from torchrl_hvac.modules.setpoints import SetpointTracker
 from torchrl_hvac.trainers.dqn import actor_from_qnet, qnet_env_options
 from torchrl_hvac.transforms import (
     DropMinuteSeries,
@@ -180,12 +181,11 @@ def _policy_env(
     steps_of = {}  # the env steps as often as the MPC acts
     if not controller.startswith("mpc"):
         building = {**qnet_env_options(parts.get("qnet"), preset), **building}
-        if faults and building.get("setpoints_c"):
-            raise ValueError(
-                "this Q-network picks setpoints, and the zones' loops that track them run "
-                "inside the building on its own readings, which the fault models do not reach: "
-                "evaluate it without faults"
-            )
+        if building.get("setpoints_c") and (faults or extra):
+            # The zones' loops must read what the controller reads: out of the building,
+            # behind the stack, one minute at a time (SetpointTracker).
+            building = {name: v for name, v in building.items() if name != "setpoints_c"}
+            steps_of = {"step_minutes": 1}
     elif mpc.act_minutes is not None:
         steps_of = {"step_minutes": mpc.act_minutes}
     # The estimators' per-minute decisions feed the detection metrics (DetectionCounter).
@@ -196,6 +196,8 @@ def _policy_env(
         from torchrl_hvac.control.mpc import mpc_for
 
         return env, mpc_for(env, preset, period, mpc, **building), steps
+    if steps_of:
+        return env, SetpointTracker.for_env(parts.get("qnet"), env), steps
     return env, actor_from_qnet(parts.get("qnet"), env), steps
 
 

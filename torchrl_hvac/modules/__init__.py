@@ -15,6 +15,7 @@ from torchrl_hvac.modules.rules import (
     PrecoolController,
     RandomAirflowController,
 )
+from torchrl_hvac.modules.setpoints import SetpointTracker
 
 __all__ = [
     "ConstantController",
@@ -27,6 +28,7 @@ __all__ = [
     "QNetConfig",
     "SelectorConfig",
     "SelectorNet",
+    "SetpointTracker",
     "load_checkpoint",
     "save_checkpoint",
 ]
