@@ -248,7 +248,7 @@ DQN_THETA_TARGET = {"rc": 0.5, "energyplus": 1.0}
 
 
 def check_claims(
-    tables: dict, bounds: dict | None = None, backend: str = "rc"
+    tables: dict, bounds: dict | None = None, backend: str = "rc", presets=PRESETS
 ) -> list[tuple[str, bool | None, str]]:
     """The issues' claims, each ``(claim, holds, the numbers)``: the paper's shape (FTF cuts
     violations, costs about what the DQN costs) at the targets of the fault-tolerance issue
@@ -256,10 +256,11 @@ def check_claims(
     without faults, better than a Hampel filter), and the controller issue's where the
     report has their rows (FTF + DQN within +5 % of the fault-free DQN's cost under faults;
     the DQN at most the pre-cooling rule's cost at the backend's θ target,
-    :data:`DQN_THETA_TARGET`, and, on RC, 1.08× the bound ``bounds``; the MPC's)."""
+    :data:`DQN_THETA_TARGET`, and, on RC, 1.08× the bound ``bounds``; the MPC's), for each
+    of ``presets``."""
     claims = []
     theta_target = DQN_THETA_TARGET.get(backend, 0.5)
-    for preset in PRESETS:
+    for preset in presets:
         iid = tables[f"iid_{preset}"]["controllers"]
         cont = tables[f"continuous_{preset}"]["controllers"]
         cuts = [
