@@ -13,8 +13,10 @@ the claims that compare with them hold against the same runs that report shows; 
 outdated one is an error, not a rerun.
 
 Writes ``OUT/cells/`` (a rerun skips the cells saved there), ``OUT/faults.json`` and
-``OUT/faults.md``. About 30 CPU-min on the RC single zone and 60 on the EnergyPlus four zones
-(29 cells; on 2 workers about half that).
+``OUT/faults.md``; with ``--attacks`` also the attack table's, ``OUT/attacks.md`` and
+``OUT/attacks.json`` (the plausible-value attacks on zone 1 of ``reproduce --table attacks``).
+About 34 CPU-min for the RC single zone's 33 fault cells and 10 more for the attacks (on 2
+workers about half that); the EnergyPlus four zones take about twice as long.
 
     python benchmarks/setpoint_faults.py --preset single_zone \\
         --qnet results/rc/setpoint_dqn/single_zone_qnet.pt --out results/rc/setpoint_dqn
@@ -30,6 +32,12 @@ import time
 from pathlib import Path
 
 from torchrl_hvac._io import atomic_write, versions, write_json
+from torchrl_hvac.evaluation.attacks import (
+    ATTACK_CONTROLLERS,
+    build_attack_table,
+    check_attack_claims,
+    write_attack_report,
+)
 from torchrl_hvac.evaluation.report import (
     _table_markdown,
     bound_cell,
@@ -38,7 +46,15 @@ from torchrl_hvac.evaluation.report import (
     check_claims,
     model_paths,
 )
-from torchrl_hvac.evaluation.sweep import SweepSettings, cell_jobs, grid, load_cached, sweep
+from torchrl_hvac.evaluation.sweep import (
+    ATTACK_TABLES,
+    SweepSettings,
+    cell_jobs,
+    cell_rule,
+    grid,
+    load_cached,
+    sweep,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = {
@@ -106,6 +122,9 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--replicas", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--attacks", action="store_true", help="also the attack table (OUT/attacks.md, .json)"
+    )
     args = parser.parse_args()
     if args.backend not in MODELS:
         parser.error(f"--backend must be one of {sorted(MODELS)}, got {args.backend!r}")
@@ -149,6 +168,36 @@ def main() -> None:
     atomic_write(out / "faults.md", lambda tmp: Path(tmp).write_text(text))
     print(json.dumps(results["claims"], indent=1, ensure_ascii=False))
     print(f"wrote {out / 'faults.md'}")
+    if args.attacks:
+        attacks(args, settings, parts, started)
+
+
+def attacks(args, settings: SweepSettings, parts, started: float) -> None:
+    """The attack table's cells (shared with the fault tables' where fault-free) and report."""
+    cells = grid((args.preset,), tables=tuple(ATTACK_TABLES), controllers=ATTACK_CONTROLLERS)
+    print(f"{len(cells)} attack cells of {args.qnet} into {args.out}/cells", flush=True)
+    records = sweep(cells, parts, args.out, settings, workers=args.workers)
+    tables = build_attack_table(records, presets=(args.preset,))
+    results = {
+        "command": "python benchmarks/setpoint_faults.py " + shlex.join(sys.argv[1:]),
+        "versions": versions(),
+        "seeds": [settings.seed],
+        "replicas": settings.replicas,
+        "period": f"{settings.period_start} + {settings.period_days} days",
+        "backend": settings.backend,
+        "reanchor": {args.preset: cell_rule(settings, parts(args.preset))},
+        "wall_time_s": time.perf_counter() - started,
+        "cells": len(cells),
+        "tables": tables,
+        "claims": [
+            {"claim": c, "holds": h, "measured": m} for c, h, m in check_attack_claims(tables)
+        ],
+    }
+    out = Path(args.out)
+    write_json(out / "attacks.json", results)
+    write_attack_report(out, results)
+    print(json.dumps(results["claims"], indent=1, ensure_ascii=False))
+    print(f"wrote {out / 'attacks.md'}")
 
 
 if __name__ == "__main__":

@@ -33,8 +33,9 @@ class SetpointTracker(TensorDictModuleBase):
     :class:`~torchrl_hvac.transforms.JointAction`). Every minute each zone runs its top airflow
     level if ``("estimate","zone_temperature")`` is above ``setpoint + deadband_c``, none below
     ``setpoint − deadband_c``, and what ``("hvac","airflow")`` says it ran the minute before in
-    between: the building's own loop (:meth:`BuildingEnv._setpoint_block
-    <torchrl_hvac.envs.BuildingEnv>`), run on the reading the stack hands the controller. It
+    between: the building's own loop (``setpoints_c`` of
+    :class:`~torchrl_hvac.envs.BuildingConfig`), run on the reading the stack hands the
+    controller. It
     writes the joint airflow ``"action"`` of a one-minute :func:`~torchrl_hvac.transforms.make_env`
     stack. The setpoints picked last are its only state (kept per building, so partial resets
     work: a building re-picks at its own minute 0).
