@@ -15,8 +15,9 @@ outdated one is an error, not a rerun.
 Writes ``OUT/cells/`` (a rerun skips the cells saved there), ``OUT/faults.json`` and
 ``OUT/faults.md``; with ``--attacks`` also the attack table's, ``OUT/attacks.md`` and
 ``OUT/attacks.json`` (the plausible-value attacks on zone 1 of ``reproduce --table attacks``).
-About 34 CPU-min for the RC single zone's 33 fault cells and 10 more for the attacks (on 2
-workers about half that); the EnergyPlus four zones take about twice as long.
+About 34 CPU-min for the RC single zone's 33 fault cells and about 12 more for its 12 attack
+cells (on 2 workers about half the wall time); the EnergyPlus four zones' 33 fault cells took
+110 CPU-min with another run beside them.
 
     python benchmarks/setpoint_faults.py --preset single_zone \\
         --qnet results/rc/setpoint_dqn/single_zone_qnet.pt --out results/rc/setpoint_dqn

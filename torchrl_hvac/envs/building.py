@@ -43,6 +43,16 @@ def deadband_on(temperature, was_on, on_above, off_below) -> torch.Tensor:
     return (temperature > on_above) | (was_on & ~(temperature < off_below))
 
 
+def setpoint_thresholds(
+    setpoints_c: torch.Tensor, choice: torch.Tensor, deadband_c: float
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The loop thresholds ``(on_above, off_below)`` of setpoint indices ``choice`` into the
+    float32 ``setpoints_c``: each setpoint ± ``deadband_c``, rounded as the loop compares
+    them (the building's loop and :class:`~torchrl_hvac.modules.SetpointTracker` share it)."""
+    setpoint = setpoints_c[choice]
+    return setpoint + deadband_c, setpoint - deadband_c
+
+
 @dataclass(frozen=True)
 class BuildingConfig:
     """Settings shared by every building backend; the defaults are the paper's.
@@ -463,9 +473,7 @@ class BuildingEnv(EnvBase):
     def _deadband(self, choice: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Each zone's loop thresholds for setpoint indices ``choice``: ``(on_above,
         off_below)``, ``[N, n]`` float32 (what the loop compares its readings with)."""
-        setpoint = self._setpoints[choice]
-        deadband = self.config.setpoint_deadband_c
-        return setpoint + deadband, setpoint - deadband
+        return setpoint_thresholds(self._setpoints, choice, self.config.setpoint_deadband_c)
 
     def _setpoint_block(
         self, choice: torch.Tensor, minute: torch.Tensor

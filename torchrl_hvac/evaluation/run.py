@@ -178,10 +178,12 @@ def _policy_env(
             f"the MPC's model is the RC preset of the same name; building {preset.name!r} has "
             "none (evaluate the rules, dqn, ftf or filter on it)"
         )
-    steps_of = {}  # the env steps as often as the MPC acts
+    steps_of = {}  # the env steps as often as the MPC acts, or every minute when tracked
+    tracked = False
     if not controller.startswith("mpc"):
         building = {**qnet_env_options(parts.get("qnet"), preset), **building}
-        if building.get("setpoints_c") and (faults or extra):
+        tracked = bool(building.get("setpoints_c")) and bool(faults or extra)
+        if tracked:
             # The zones' loops must read what the controller reads: out of the building,
             # behind the stack, one minute at a time (SetpointTracker).
             building = {name: v for name, v in building.items() if name != "setpoints_c"}
@@ -196,7 +198,7 @@ def _policy_env(
         from torchrl_hvac.control.mpc import mpc_for
 
         return env, mpc_for(env, preset, period, mpc, **building), steps
-    if steps_of:
+    if tracked:
         return env, SetpointTracker.for_env(parts.get("qnet"), env), steps
     return env, actor_from_qnet(parts.get("qnet"), env), steps
 

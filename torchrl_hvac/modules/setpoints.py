@@ -20,8 +20,9 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 
 from torchrl_hvac import keys
-from torchrl_hvac.envs.building import deadband_on
+from torchrl_hvac.envs.building import deadband_on, setpoint_thresholds
 from torchrl_hvac.transforms.actions import JointAction
+from torchrl_hvac.transforms.pipeline import FEATURES
 
 
 class SetpointTracker(TensorDictModuleBase):
@@ -35,10 +36,9 @@ class SetpointTracker(TensorDictModuleBase):
     ``setpoint − deadband_c``, and what ``("hvac","airflow")`` says it ran the minute before in
     between: the building's own loop (``setpoints_c`` of
     :class:`~torchrl_hvac.envs.BuildingConfig`), run on the reading the stack hands the
-    controller. It
-    writes the joint airflow ``"action"`` of a one-minute :func:`~torchrl_hvac.transforms.make_env`
-    stack. The setpoints picked last are its only state (kept per building, so partial resets
-    work: a building re-picks at its own minute 0).
+    controller. It writes the joint airflow ``"action"`` of a one-minute
+    :func:`~torchrl_hvac.transforms.make_env` stack. The setpoints picked last are its only
+    state (kept per building, so partial resets work: a building re-picks at its own minute 0).
 
     Args:
         qnet: a :class:`~torchrl_hvac.modules.QNet` over ``len(setpoints_c) ** n_zones`` joint
@@ -105,8 +105,6 @@ class SetpointTracker(TensorDictModuleBase):
     def for_env(cls, qnet: nn.Module, env) -> SetpointTracker:
         """The tracker of ``qnet`` (its ``config.setpoints_c``) on a one-minute stack ``env``
         with airflow actions, or a clear error on any other stack."""
-        from torchrl_hvac.transforms.pipeline import FEATURES
-
         config = env.base_env.config
         setpoints = tuple(getattr(qnet.config, "setpoints_c", ()))
         if not setpoints:
@@ -154,9 +152,7 @@ class SetpointTracker(TensorDictModuleBase):
             values = self.qnet(observation.reshape(estimate.shape[0], -1))
             choice = self.choices.to_levels(values.argmax(-1))
             self._choice = torch.where(pick.unsqueeze(-1), choice, self._choice)
-        setpoint = self.setpoints_c[self._choice]
-        on = deadband_on(
-            estimate, airflow > 0, setpoint + self.deadband_c, setpoint - self.deadband_c
-        )
+        on_above, off_below = setpoint_thresholds(self.setpoints_c, self._choice, self.deadband_c)
+        on = deadband_on(estimate, airflow > 0, on_above, off_below)
         action = self.airflow.to_joint(on.long() * self.top_level)
         return tensordict.set(keys.ACTION, action.reshape(batch))
