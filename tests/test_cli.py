@@ -40,6 +40,10 @@ def test_bad_setpoints_are_a_clear_error(tmp_path, capsys):
     )
     assert main([*args, "--setpoints", "20,23", "--airflow-levels", "5"]) == 2
     assert "leave airflow_levels at 2, got 5" in capsys.readouterr().err
+    assert main([*args, "--control-step-minutes", "-60"]) == 2
+    assert "control_step_minutes must be a positive whole number of minutes" in (
+        capsys.readouterr().err
+    )
     assert not list(tmp_path.iterdir())  # nothing written
 
 
@@ -308,6 +312,7 @@ NOT_FROM_A_CONFIG = {
     ("train-dqn", "violation_weight"): "0 for None (the building's)",
     ("train-dqn", "setpoints"): "a comma list for the tuple, '' for ()",
     ("train-dqn", "eps_frames"): "0 for half of --frames",
+    ("train-dqn", "control_step_minutes"): "0 for None (the building's)",
     ("pretrain", "seed"): "one seed for both trainers and the data",
 }
 

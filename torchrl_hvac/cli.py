@@ -412,6 +412,13 @@ class TrainDQNSettings:
             "every minute by an on/off deadband loop in the building ('' = it picks the airflow)"
         },
     )
+    control_step_minutes: int = field(
+        default=0,
+        metadata={
+            "help": "minutes between the DQN's decisions, the building's control step (0 = "
+            "the building's, 15); --frames, --eps-frames and --eval-interval count these steps"
+        },
+    )
     n_steps: int = _flag(
         DQNConfig, "n_steps", "rewards summed into one target (TorchRL's MultiStep); 1 = one-step"
     )
@@ -497,6 +504,7 @@ def train_dqn(settings: TrainDQNSettings) -> int:
         cost_weight=settings.cost_weight or None,
         violation_weight=settings.violation_weight or None,
         setpoints=_temperatures(settings.setpoints, "--setpoints"),
+        control_step_minutes=settings.control_step_minutes or None,
     )
     result = train(config)
     metrics = {

@@ -141,6 +141,22 @@ class SelectorConfig:
         return 2 + 2 * self.n_zones
 
 
+def _check_control_step(minutes, owner: str) -> int | None:
+    """``minutes`` as an int (``None`` kept: the building's own step), or a clear error."""
+    if minutes is None:
+        return None
+    try:
+        whole = not isinstance(minutes, bool) and int(minutes) == minutes and minutes >= 1
+    except (TypeError, ValueError):
+        whole = False
+    if not whole:
+        raise ValueError(
+            f"{owner} control_step_minutes must be a positive whole number of minutes or "
+            f"None (the building's own), got {minutes!r}"
+        )
+    return int(minutes)
+
+
 @dataclass(frozen=True)
 class QNetConfig:
     """Shape of a :class:`~torchrl_hvac.modules.QNet`; the defaults are the paper's four-zone table.
@@ -167,6 +183,10 @@ class QNetConfig:
         setpoints_c: the zone setpoints its actions pick (the env's ``setpoints_c``), so that
             :func:`~torchrl_hvac.evaluation.evaluate` builds the env it needs. Defaults to
             ``()``: its actions are airflow levels.
+        control_step_minutes: the control step it acts on (the building's
+            ``control_step_minutes``), so that :func:`~torchrl_hvac.evaluation.evaluate`
+            builds the env it needs. Defaults to ``None``: the building's own (15 minutes on
+            every preset).
     """
 
     n_observations: int = 13
@@ -176,9 +196,12 @@ class QNetConfig:
     dueling: bool = False
     zone_columns: tuple[tuple[int, ...], ...] = ()
     setpoints_c: tuple[float, ...] = ()
+    control_step_minutes: int | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "setpoints_c", tuple(float(c) for c in self.setpoints_c))
+        step = _check_control_step(self.control_step_minutes, "QNetConfig")
+        object.__setattr__(self, "control_step_minutes", step)
         if self.features not in OBSERVATIONS:
             raise ValueError(
                 f"QNetConfig features must be one of {OBSERVATIONS}, got {self.features!r}"
@@ -514,6 +537,11 @@ class DQNConfig:
             deadband loop in the building tracks it with on/off airflow (the action has
             ``len(setpoints) ** n`` joint settings; ``airflow_levels`` must stay ``2``).
             Defaults to ``()``: the DQN picks the airflow itself, held over the step.
+        control_step_minutes: the building's control step, the minutes between the DQN's
+            decisions (the building's ``control_step_minutes``; its forecasts are spaced by
+            it too). A frame is one control step, so ``total_frames``, ``eps_frames`` and
+            ``eval_interval`` count these steps and a step's reward sums its minutes: scale
+            ``reward_offset`` with the step. Defaults to ``None``: the building's own, 15.
         init_qnet: start from the Q-network in this checkpoint (e.g. one trained on the RC
             building, to fine-tune on EnergyPlus) instead of a fresh one; ``hidden`` is then
             the checkpoint's. Defaults to ``None``.
@@ -570,6 +598,7 @@ class DQNConfig:
     features: str = "paper"
     airflow_levels: int = 2
     setpoints: tuple[float, ...] = ()
+    control_step_minutes: int | None = None
     init_qnet: Path | None = None
     collector: str = "single"
     num_collectors: int = 2
@@ -656,6 +685,7 @@ class DQNConfig:
                 "the demonstrations' MPC acts on airflow levels, not setpoints: use "
                 "demo_days=0 with setpoints"
             )
+        self.control_step_minutes = _check_control_step(self.control_step_minutes, "DQNConfig")
         self.hidden = tuple(int(h) for h in self.hidden)
         self.log_dir = Path(self.log_dir)
 
@@ -668,10 +698,12 @@ class DQNConfig:
         """What :func:`~torchrl_hvac.transforms.make_env` needs beyond the preset: the
         observation, the airflow levels (or setpoints) and the reward weights."""
         setpoints = {"setpoints_c": self.setpoints} if self.setpoints else {}
+        step = self.control_step_minutes
         return {
             "features": self.features,
             "airflow_levels": int(self.airflow_levels),
             **setpoints,
+            **({"control_step_minutes": step} if step is not None else {}),
             **self.reward_overrides(),
         }
 

@@ -51,3 +51,22 @@ def test_state_values_needs_whole_days_enough_for_a_week():
     env.reset()
     with pytest.raises(ValueError, match="at least 10 whole days"):
         state_values(env)
+
+
+def test_the_shadow_prices_read_on_a_longer_control_step():
+    """``every(60)``: the value at the start of each hour is the 15-minute table's there, and
+    ValueShaping takes it on an hourly building; a step that is no multiple of 15 or does not
+    divide the day is refused."""
+    from torchrl_hvac.transforms import ValueShaping
+
+    env = make_building("single_zone", period=Period("07-05", 14), seed=0)
+    env.reset()
+    values = state_values(env)
+    hourly = values.every(60)
+    assert hourly.step_minutes == 60 and hourly.table.shape == (7, 24, 2)
+    assert np.array_equal(hourly.table, values.table[:, ::4]) and hourly.cost == values.cost
+    shaping = ValueShaping(hourly, cost_weight=1e-3, gamma=0.96)
+    assert shaping.step_minutes == 60
+    for bad in (20, 100, 7 * 60):
+        with pytest.raises(ValueError, match=f"multiple of it and divides the day, got {bad}"):
+            values.every(bad)

@@ -250,7 +250,11 @@ def test_a_factored_q_network_on_the_trend_observation_trains_and_reloads(tmp_pa
     assert net.config.factored_zones == 4 and net.config.n_actions == 81
     # each zone reads its estimate, its airflow and their last four frames
     assert all(len(zone) == 1 + 1 + 4 + 4 for zone in net.config.zone_columns)
-    assert qnet_env_options(net, "four_zone") == {"features": "trend", "airflow_levels": 3}
+    assert qnet_env_options(net, "four_zone") == {
+        "features": "trend",
+        "control_step_minutes": 15,
+        "airflow_levels": 3,
+    }
     assert len(result.metrics["final"]["theta"]) == 4
 
 
@@ -266,7 +270,11 @@ def test_a_dqn_on_the_mass_observation_trains_reloads_and_evaluates_under_faults
     net, _ = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=4)
     # each zone reads its estimate, its airflow and its mass
     assert all(len(zone) == 3 for zone in net.config.zone_columns)
-    assert qnet_env_options(net, "four_zone") == {"features": "mass", "airflow_levels": 2}
+    assert qnet_env_options(net, "four_zone") == {
+        "features": "mass",
+        "control_step_minutes": 15,
+        "airflow_levels": 2,
+    }
     day = evaluate(
         "dqn",
         "four_zone",
@@ -299,11 +307,65 @@ def test_a_setpoint_dqn_trains_reloads_and_evaluates(tmp_path, preset, options):
     net, _ = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=n)
     assert net.config.n_actions == 3**n and net.config.setpoints_c == setpoints
     features = options["features"]
-    assert qnet_env_options(net, preset) == {"features": features, "setpoints_c": setpoints}
+    assert qnet_env_options(net, preset) == {
+        "features": features,
+        "control_step_minutes": 15,
+        "setpoints_c": setpoints,
+    }
     day = evaluate(
         "dqn", preset, parts=LearnedParts(qnet=net), period=Period("08-01", 1), progress=False
     )
     assert day["cost"] > 0 and len(day["theta"]) == n
+
+
+def test_a_setpoint_dqn_on_an_hourly_control_step_trains_reloads_and_evaluates(tmp_path):
+    """``control_step_minutes=60``: the DQN picks setpoints once an hour on the shaped
+    recipe's observation (its potential read every hour from the 15-minute shadow prices);
+    the checkpoint records the step, so ``evaluate`` rebuilds the hourly env, and behind
+    faults the tracker re-picks the setpoints every 60 minutes."""
+    from torchrl_hvac.envs import Period
+    from torchrl_hvac.evaluation import LearnedParts, evaluate
+    from torchrl_hvac.modules import SetpointTracker
+    from torchrl_hvac.trainers.dqn import qnet_env_options
+    from torchrl_hvac.transforms import IIDFault, make_env
+
+    config = _config(
+        tmp_path,
+        setpoints=(19.6, 23.4),
+        control_step_minutes=60,
+        features="mass",
+        value_shaping=True,
+        total_frames=128,
+        init_random_frames=32,
+    )
+    result = train_dqn(config)
+    assert result.metrics["frames"] >= 128
+    net, _ = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=1)
+    options = qnet_env_options(net, "single_zone")
+    assert options == {"features": "mass", "control_step_minutes": 60, "setpoints_c": (19.6, 23.4)}
+    env = make_env("single_zone", period=Period("08-01", 1), **options)
+    assert env.rollout(3, break_when_any_done=False)["next", "kpi", "minutes"][-1].item() == 180
+    day = Period("08-01", 1)
+    clean = evaluate("dqn", "single_zone", parts=LearnedParts(qnet=net), period=day, progress=False)
+    faulty = evaluate(
+        "dqn", "single_zone", [IIDFault(0.2)], parts=LearnedParts(qnet=net), period=day,
+        progress=False,
+    )  # fmt: skip
+    assert clean["cost"] > 0 and faulty["cost"] > 0
+    tracked = make_env(
+        "single_zone", period=day, step_minutes=1, features="mass", control_step_minutes=60
+    )
+    assert SetpointTracker.for_env(net, tracked).control_minutes == 60
+
+
+@pytest.mark.parametrize("minutes", [0, -15, 7.5, True, "60"])
+def test_a_bad_control_step_is_a_clear_error(minutes):
+    from torchrl_hvac.configs import QNetConfig
+
+    with pytest.raises(ValueError, match="control_step_minutes must be a positive whole number"):
+        DQNConfig(control_step_minutes=minutes)
+    with pytest.raises(ValueError, match="QNetConfig control_step_minutes"):
+        QNetConfig(control_step_minutes=minutes)
 
 
 @pytest.mark.parametrize(

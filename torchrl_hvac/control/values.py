@@ -18,7 +18,7 @@ of the cost-to-go, ``V(x, t) ≈ ν(t) · x``, which
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -53,6 +53,23 @@ class StateValues:
     cost: float
     days: int
     seconds: float
+
+    def every(self, step_minutes: int) -> StateValues:
+        """The table on a longer control step of ``step_minutes``: the value at the start of
+        each of its steps, which is the value at the start of this table's step there.
+
+        Raises:
+            ValueError: for a step that is not a multiple of this table's or does not divide
+                the day.
+        """
+        step = int(step_minutes)
+        if step != step_minutes or step % self.step_minutes or MINUTES_PER_DAY % step:
+            raise ValueError(
+                f"shadow prices on a {self.step_minutes}-minute step can be read every "
+                f"step_minutes that is a multiple of it and divides the day, got {step_minutes}"
+            )
+        table = self.table[:, :: step // self.step_minutes]
+        return replace(self, table=table, step_minutes=step)
 
     def index(self, minute_of_year: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(day of week, step of day)`` of each minute of the year."""

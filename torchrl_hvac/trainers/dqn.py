@@ -70,6 +70,7 @@ def make_actor(
         dueling=dueling,
         zone_columns=zone_columns(env, features) if factored else (),
         setpoints_c=getattr(env, "base_env", env).config.setpoints_c,
+        control_step_minutes=getattr(env, "base_env", env).config.control_step_minutes,
     )
     return actor_from_qnet(QNet(config), env)
 
@@ -276,7 +277,7 @@ def _reward_env(config: DQNConfig, num_envs: int, period, seed: int):
         building = env.base_env.config
         env.append_transform(
             ValueShaping(
-                shadow_prices(config.preset, config.progress),
+                shadow_prices(config.preset, config.progress).every(building.control_step_minutes),
                 cost_weight=building.cost_weight,
                 gamma=config.gamma,
                 reference_c=building.comfort_high_c,
@@ -527,9 +528,10 @@ def train_dqn(config: DQNConfig | None = None) -> DQNResult:
 
 
 def qnet_env_options(qnet: torch.nn.Module, preset) -> dict:
-    """The observation and airflow levels (or setpoints) the Q-network was trained with, as
-    :func:`~torchrl_hvac.transforms.make_env` options for ``preset`` (a checkpoint from
-    before they were recorded observes the paper's state)."""
+    """The observation, the airflow levels (or setpoints) and the control step the Q-network
+    was trained with, as :func:`~torchrl_hvac.transforms.make_env` options for ``preset`` (a
+    checkpoint from before they were recorded observes the paper's state on the building's
+    own step)."""
     config = qnet.config
     n_zones = building_zones(preset)
     levels = round(config.n_actions ** (1.0 / n_zones))
@@ -541,6 +543,10 @@ def qnet_env_options(qnet: torch.nn.Module, preset) -> dict:
             f"{n_zones} zones"
         )
     features = getattr(config, "features", "paper")
+    step = getattr(config, "control_step_minutes", None)
+    options = {"features": features}
+    if step is not None:
+        options["control_step_minutes"] = step
     if setpoints:
-        return {"features": features, "setpoints_c": setpoints}
-    return {"features": features, "airflow_levels": levels}
+        return {**options, "setpoints_c": setpoints}
+    return {**options, "airflow_levels": levels}
