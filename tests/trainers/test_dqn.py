@@ -403,6 +403,30 @@ def test_the_committed_setpoint_dqn_rebuilds_its_env_and_holds_the_band():
     assert day["theta"] == [0.0] and day["cost"] > 0
 
 
+def test_the_committed_hourly_setpoint_dqn_rebuilds_its_step_and_undercuts_the_rule():
+    """``results/rc/setpoint_dqn_hourly/single_zone_qnet.pt`` (docs/controllers.md, "An hourly
+    setpoint schedule") records its hourly step, and on an August weekday it keeps the zone in
+    band for less than the pre-cooling rule."""
+    from pathlib import Path
+
+    from torchrl_hvac.envs import Period
+    from torchrl_hvac.evaluation import LearnedParts, evaluate
+    from torchrl_hvac.trainers.dqn import qnet_env_options
+
+    root = Path(__file__).parents[2] / "results" / "rc" / "setpoint_dqn_hourly"
+    net, _ = load_checkpoint(root / "single_zone_qnet.pt", kind="qnet", n_zones=1)
+    assert qnet_env_options(net, "single_zone") == {
+        "features": "mass",
+        "control_step_minutes": 60,
+        "setpoints_c": (19.6, 23.4),
+    }
+    day = Period("08-04", 1)
+    dqn = evaluate("dqn", "single_zone", parts=LearnedParts(qnet=net), period=day, progress=False)
+    rule = evaluate("precool", "single_zone", period=day, progress=False)
+    assert dqn["theta"] == [0.0] and rule["theta"] == [0.0]
+    assert dqn["cost"] < rule["cost"] - 0.05  # 7.79 against 7.89 $
+
+
 @pytest.mark.energyplus
 def test_the_committed_energyplus_setpoint_dqn_undercuts_the_thermostat_on_a_day():
     """``results/energyplus/setpoint_dqn/four_zone_qnet.pt`` (docs/controllers.md, "Picking
