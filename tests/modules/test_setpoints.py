@@ -51,14 +51,14 @@ def _both_ways(net, preset: str, period: Period, **where):
     options = qnet_env_options(net, preset)
     airflow = {name: v for name, v in options.items() if name != "setpoints_c"}
     same = {"period": period, "seed": 0, **where}
-    steps = period.minutes // 15
     building = make_env(preset, **same, **options, keep_minutes=True)
     tracked = make_env(preset, **same, **airflow, step_minutes=1)
+    steps = period.minutes // building.base_env.step_minutes
     try:
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             ours = building.rollout(steps, actor_from_qnet(net, building))
             policy = SetpointTracker.for_env(net, tracked)
-            theirs = tracked.rollout(steps * 15, policy)
+            theirs = tracked.rollout(period.minutes, policy)
     finally:
         building.close()
         tracked.close()
@@ -80,6 +80,15 @@ def test_the_tracker_is_the_buildings_loop_for_the_committed_rc_network():
     _agree(ours, theirs, 1)
     airflow = theirs["next", keys.AIRFLOW]
     assert 0 < (airflow > 0).float().mean() < 1
+
+
+def test_the_tracker_re_picks_on_the_networks_own_step():
+    """The hourly network (``control_step_minutes=60``): the tracker re-picks every 60
+    minutes, and is the building's hourly loop minute for minute."""
+    net = _committed(RESULTS / "rc" / "setpoint_dqn_hourly" / "single_zone_qnet.pt")
+    ours, theirs = _both_ways(net, "single_zone", DAYS)
+    assert ours.shape[-1] == 48 and theirs.shape[-1] == 48 * 60
+    _agree(ours, theirs, 1)
 
 
 def test_the_tracker_decodes_each_zones_setpoint():
