@@ -62,6 +62,7 @@ def make_actor(
     """A greedy ``QValueActor`` around a fresh :class:`QNet` sized for ``env`` (built with
     ``features``; a dueling head with ``dueling``; factored over the zones with ``factored``,
     :class:`~torchrl_hvac.configs.QNetConfig` ``zone_columns``)."""
+    building = getattr(env, "base_env", env).config
     config = QNetConfig(
         n_observations=env.observation_spec[keys.OBSERVATION].shape[-1],
         n_actions=env.action_spec_unbatched.space.n,
@@ -69,8 +70,8 @@ def make_actor(
         features=features,
         dueling=dueling,
         zone_columns=zone_columns(env, features) if factored else (),
-        setpoints_c=getattr(env, "base_env", env).config.setpoints_c,
-        control_step_minutes=getattr(env, "base_env", env).config.control_step_minutes,
+        setpoints_c=building.setpoints_c,
+        control_step_minutes=building.control_step_minutes,
     )
     return actor_from_qnet(QNet(config), env)
 
