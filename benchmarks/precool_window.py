@@ -3,13 +3,15 @@ practitioner would tune them, then scored over August.
 
 The ``precool`` rule (:class:`~torchrl_hvac.configs.RuleConfig`) cools weekday mornings from
 ``--starts`` to 12:00 (the tariff's peak) inside a 0.8 K band centred on each of
-``--centres``, and rides 23.0-23.8 °C otherwise. Every pair runs over the July week the DQN's
-seeds are picked on (07-18, 7 days, 3 replicas, seed 0, no faults); the cheapest one at
-θ ≤ 0.1 % is then run over August, beside the shipped rule (06:00, 19.6-20.4 °C), as ``torchrl-hvac
+``--centres``, and rides 23.0-23.8 °C otherwise (``--half-band K``: bands of ± K, riding
+23.8 - 2K to 23.8 °C, the loop of a setpoint DQN with ``setpoint_deadband_c=K``). Every pair
+runs over the July week the DQN's seeds are picked on (07-18, 7 days, 3 replicas, seed 0, no
+faults); the cheapest one at θ ≤ 0.1 % is then run over August, beside the shipped rule
+(06:00, 19.6-20.4 °C; with ``--half-band`` its window at 20.0 ± K), as ``torchrl-hvac
 evaluate --controller precool`` runs it (every minute, on the raw sensor). About 20 s per
 pair on one zone (2 cores).
 
-    python benchmarks/precool_window.py --preset single_zone
+    python benchmarks/precool_window.py --preset single_zone [--half-band 0.2]
 """
 
 from __future__ import annotations
@@ -27,12 +29,14 @@ JULY = Period("07-18", 7)
 HELD_THETA = 0.1
 
 
-def _rule(start: float, centre: float) -> RuleConfig:
+def _rule(start: float, centre: float, half: float = 0.4) -> RuleConfig:
+    top = RuleConfig().on_above_c
     return dataclasses.replace(
         RuleConfig(),
+        off_below_c=round(top - 2 * half, 6),
         precool_hours=(start, 12.0),
-        precool_off_below_c=centre - 0.4,
-        precool_on_above_c=centre + 0.4,
+        precool_off_below_c=round(centre - half, 6),
+        precool_on_above_c=round(centre + half, 6),
     )
 
 
@@ -45,12 +49,21 @@ def main() -> None:
     parser.add_argument("--preset", default="single_zone")
     parser.add_argument("--starts", default="0,2,3,4,5,6", help="window starts, hours")
     parser.add_argument("--centres", default="19.6,20.0,20.4", help="band centres, °C")
+    parser.add_argument(
+        "--half-band", type=float, default=0.4, help="half the width of every band, K"
+    )
     args = parser.parse_args()
+    if not 0 < args.half_band < 1:
+        parser.error(f"--half-band must be between 0 and 1 K, got {args.half_band}")
     pairs = [(s, c) for s in _floats(args.starts) for c in _floats(args.centres)]
     started, july = time.perf_counter(), {}
     for i, (start, centre) in enumerate(pairs, 1):
         out = evaluate(
-            "precool", args.preset, period=JULY, rules=_rule(start, centre), progress=False
+            "precool",
+            args.preset,
+            period=JULY,
+            rules=_rule(start, centre, args.half_band),
+            progress=False,
         )
         july[start, centre] = out
         minutes = (time.perf_counter() - started) / 60
@@ -64,7 +77,8 @@ def main() -> None:
     if not held:
         raise SystemExit("no window held the band over the July week")
     pick = min(held, key=lambda pair: held[pair]["cost"])
-    for name, rule in (("picked", _rule(*pick)), ("shipped", RuleConfig())):
+    shipped = RuleConfig() if args.half_band == 0.4 else _rule(6.0, 20.0, args.half_band)
+    for name, rule in (("picked", _rule(*pick, args.half_band)), ("shipped", shipped)):
         out = evaluate("precool", args.preset, rules=rule, progress=False)
         start, end = rule.precool_hours
         print(

@@ -44,6 +44,8 @@ def test_bad_setpoints_are_a_clear_error(tmp_path, capsys):
     assert "control_step_minutes must be a positive whole number of minutes" in (
         capsys.readouterr().err
     )
+    assert main([*args, "--setpoints", "20,23", "--setpoint-deadband", "-0.2"]) == 2
+    assert "setpoint_deadband_c must be a finite number of kelvin >= 0" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())  # nothing written
 
 
@@ -313,6 +315,7 @@ NOT_FROM_A_CONFIG = {
     ("train-dqn", "setpoints"): "a comma list for the tuple, '' for ()",
     ("train-dqn", "eps_frames"): "0 for half of --frames",
     ("train-dqn", "control_step_minutes"): "0 for None (the building's)",
+    ("train-dqn", "setpoint_deadband"): "0 for None (the building's)",
     ("pretrain", "seed"): "one seed for both trainers and the data",
 }
 

@@ -412,6 +412,13 @@ class TrainDQNSettings:
             "every minute by an on/off deadband loop in the building ('' = it picks the airflow)"
         },
     )
+    setpoint_deadband: float = field(
+        default=0.0,
+        metadata={
+            "help": "half the width of the setpoint loop's deadband in K: full airflow above "
+            "setpoint + it, off below setpoint - it (0 = the building's, 0.4; with --setpoints)"
+        },
+    )
     control_step_minutes: int = field(
         default=0,
         metadata={
@@ -504,6 +511,7 @@ def train_dqn(settings: TrainDQNSettings) -> int:
         cost_weight=settings.cost_weight or None,
         violation_weight=settings.violation_weight or None,
         setpoints=_temperatures(settings.setpoints, "--setpoints"),
+        setpoint_deadband_c=settings.setpoint_deadband or None,
         control_step_minutes=settings.control_step_minutes or None,
     )
     result = train(config)

@@ -9,6 +9,7 @@ module that uses it (``torchrl_hvac.trainers.dqn.DQNConfig``...).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -157,6 +158,22 @@ def _check_control_step(minutes, owner: str) -> int | None:
     return int(minutes)
 
 
+def _check_deadband(kelvin, owner: str) -> float | None:
+    """``kelvin`` as a float (``None`` kept: the building's own deadband), or a clear error."""
+    if kelvin is None:
+        return None
+    try:
+        valid = not isinstance(kelvin, bool) and math.isfinite(kelvin) and kelvin >= 0
+    except TypeError:
+        valid = False
+    if not valid:
+        raise ValueError(
+            f"{owner} setpoint_deadband_c must be a finite number of kelvin >= 0 or None (the "
+            f"building's own), got {kelvin!r}"
+        )
+    return float(kelvin)
+
+
 @dataclass(frozen=True)
 class QNetConfig:
     """Shape of a :class:`~torchrl_hvac.modules.QNet`; the defaults are the paper's four-zone table.
@@ -183,6 +200,8 @@ class QNetConfig:
         setpoints_c: the zone setpoints its actions pick (the env's ``setpoints_c``), so that
             :func:`~torchrl_hvac.evaluation.evaluate` builds the env it needs. Defaults to
             ``()``: its actions are airflow levels.
+        setpoint_deadband_c: the half deadband of the loop that tracks those setpoints (the
+            env's ``setpoint_deadband_c``), K. Defaults to ``None``: the building's own.
         control_step_minutes: the control step it acts on (the building's
             ``control_step_minutes``), so that :func:`~torchrl_hvac.evaluation.evaluate`
             builds the env it needs. Defaults to ``None``: the building's own (15 minutes on
@@ -196,10 +215,13 @@ class QNetConfig:
     dueling: bool = False
     zone_columns: tuple[tuple[int, ...], ...] = ()
     setpoints_c: tuple[float, ...] = ()
+    setpoint_deadband_c: float | None = None
     control_step_minutes: int | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "setpoints_c", tuple(float(c) for c in self.setpoints_c))
+        deadband = _check_deadband(self.setpoint_deadband_c, "QNetConfig")
+        object.__setattr__(self, "setpoint_deadband_c", deadband)
         step = _check_control_step(self.control_step_minutes, "QNetConfig")
         object.__setattr__(self, "control_step_minutes", step)
         if self.features not in OBSERVATIONS:
@@ -537,6 +559,9 @@ class DQNConfig:
             deadband loop in the building tracks it with on/off airflow (the action has
             ``len(setpoints) ** n`` joint settings; ``airflow_levels`` must stay ``2``).
             Defaults to ``()``: the DQN picks the airflow itself, held over the step.
+        setpoint_deadband_c: half the width of that loop's deadband, K (the building's
+            ``setpoint_deadband_c``: full airflow above setpoint + it, off below setpoint − it).
+            Only with ``setpoints``. Defaults to ``None``: the building's own, 0.4 K.
         control_step_minutes: the building's control step, the minutes between the DQN's
             decisions (the building's ``control_step_minutes``; its forecasts are spaced by
             it too). A frame is one control step, so ``total_frames``, ``eps_frames`` and
@@ -598,6 +623,7 @@ class DQNConfig:
     features: str = "paper"
     airflow_levels: int = 2
     setpoints: tuple[float, ...] = ()
+    setpoint_deadband_c: float | None = None
     control_step_minutes: int | None = None
     init_qnet: Path | None = None
     collector: str = "single"
@@ -685,6 +711,12 @@ class DQNConfig:
                 "the demonstrations' MPC acts on airflow levels, not setpoints: use "
                 "demo_days=0 with setpoints"
             )
+        self.setpoint_deadband_c = _check_deadband(self.setpoint_deadband_c, "DQNConfig")
+        if self.setpoint_deadband_c is not None and not self.setpoints:
+            raise ValueError(
+                f"setpoint_deadband_c={self.setpoint_deadband_c} sets the setpoint loop's "
+                "deadband: give setpoints too, or leave it None"
+            )
         self.control_step_minutes = _check_control_step(self.control_step_minutes, "DQNConfig")
         self.hidden = tuple(int(h) for h in self.hidden)
         self.log_dir = Path(self.log_dir)
@@ -698,6 +730,8 @@ class DQNConfig:
         """What :func:`~torchrl_hvac.transforms.make_env` needs beyond the preset: the
         observation, the airflow levels (or setpoints) and the reward weights."""
         setpoints = {"setpoints_c": self.setpoints} if self.setpoints else {}
+        if self.setpoint_deadband_c is not None:
+            setpoints["setpoint_deadband_c"] = self.setpoint_deadband_c
         step = self.control_step_minutes
         return {
             "features": self.features,

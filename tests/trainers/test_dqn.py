@@ -310,6 +310,7 @@ def test_a_setpoint_dqn_trains_reloads_and_evaluates(tmp_path, preset, options):
     assert qnet_env_options(net, preset) == {
         "features": features,
         "control_step_minutes": 15,
+        "setpoint_deadband_c": 0.4,
         "setpoints_c": setpoints,
     }
     day = evaluate(
@@ -320,9 +321,10 @@ def test_a_setpoint_dqn_trains_reloads_and_evaluates(tmp_path, preset, options):
 
 def test_a_setpoint_dqn_on_an_hourly_control_step_trains_reloads_and_evaluates(tmp_path):
     """``control_step_minutes=60``: the DQN picks setpoints once an hour on the shaped
-    recipe's observation (its potential read every hour from the 15-minute shadow prices);
-    the checkpoint records the step, so ``evaluate`` rebuilds the hourly env, and behind
-    faults the tracker re-picks the setpoints every 60 minutes."""
+    recipe's observation (its potential read every hour from the 15-minute shadow prices),
+    tracked by a loop with a 0.2 K half deadband; the checkpoint records the step and the
+    deadband, so ``evaluate`` rebuilds the hourly env, and behind faults the tracker re-picks
+    the setpoints every 60 minutes and switches at setpoint ± 0.2 K."""
     from torchrl_hvac.envs import Period
     from torchrl_hvac.evaluation import LearnedParts, evaluate
     from torchrl_hvac.modules import SetpointTracker
@@ -333,6 +335,7 @@ def test_a_setpoint_dqn_on_an_hourly_control_step_trains_reloads_and_evaluates(t
         tmp_path,
         setpoints=(19.6, 23.4),
         control_step_minutes=60,
+        setpoint_deadband_c=0.2,
         features="mass",
         value_shaping=True,
         total_frames=128,
@@ -342,8 +345,14 @@ def test_a_setpoint_dqn_on_an_hourly_control_step_trains_reloads_and_evaluates(t
     assert result.metrics["frames"] >= 128
     net, _ = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=1)
     options = qnet_env_options(net, "single_zone")
-    assert options == {"features": "mass", "control_step_minutes": 60, "setpoints_c": (19.6, 23.4)}
+    assert options == {
+        "features": "mass",
+        "control_step_minutes": 60,
+        "setpoint_deadband_c": 0.2,
+        "setpoints_c": (19.6, 23.4),
+    }
     env = make_env("single_zone", period=Period("08-01", 1), **options)
+    assert env.base_env.config.setpoint_deadband_c == 0.2
     assert env.rollout(3, break_when_any_done=False)["next", "kpi", "minutes"][-1].item() == 180
     day = Period("08-01", 1)
     clean = evaluate("dqn", "single_zone", parts=LearnedParts(qnet=net), period=day, progress=False)
@@ -353,9 +362,15 @@ def test_a_setpoint_dqn_on_an_hourly_control_step_trains_reloads_and_evaluates(t
     )  # fmt: skip
     assert clean["cost"] > 0 and faulty["cost"] > 0
     tracked = make_env(
-        "single_zone", period=day, step_minutes=1, features="mass", control_step_minutes=60
+        "single_zone",
+        period=day,
+        step_minutes=1,
+        features="mass",
+        control_step_minutes=60,
+        setpoint_deadband_c=0.2,
     )
-    assert SetpointTracker.for_env(net, tracked).control_minutes == 60
+    tracker = SetpointTracker.for_env(net, tracked)
+    assert tracker.control_minutes == 60 and tracker.deadband_c == 0.2
 
 
 @pytest.mark.parametrize("minutes", [0, -15, 7.5, True, "60"])
@@ -368,10 +383,21 @@ def test_a_bad_control_step_is_a_clear_error(minutes):
         QNetConfig(control_step_minutes=minutes)
 
 
+@pytest.mark.parametrize("kelvin", [-0.1, float("nan"), float("inf"), True, "0.2"])
+def test_a_bad_setpoint_deadband_is_a_clear_error(kelvin):
+    from torchrl_hvac.configs import QNetConfig
+
+    with pytest.raises(ValueError, match="setpoint_deadband_c must be a finite number of kelvin"):
+        DQNConfig(setpoints=(20.0, 23.0), setpoint_deadband_c=kelvin)
+    with pytest.raises(ValueError, match="QNetConfig setpoint_deadband_c"):
+        QNetConfig(setpoint_deadband_c=kelvin)
+
+
 @pytest.mark.parametrize(
     "options, message",
     [
         ({"setpoints": (20.0, 23.0), "airflow_levels": 5}, r"leave airflow_levels at 2, got 5"),
+        ({"setpoint_deadband_c": 0.2}, r"deadband: give setpoints too"),
         ({"setpoints": (20.0, 23.0), "demo_days": 3}, r"acts on airflow levels, not setpoints"),
     ],
 )

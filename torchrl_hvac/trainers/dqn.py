@@ -71,6 +71,7 @@ def make_actor(
         dueling=dueling,
         zone_columns=zone_columns(env, features) if factored else (),
         setpoints_c=building.setpoints_c,
+        setpoint_deadband_c=building.setpoint_deadband_c if building.setpoints_c else None,
         control_step_minutes=building.control_step_minutes,
     )
     return actor_from_qnet(QNet(config), env)
@@ -529,10 +530,10 @@ def train_dqn(config: DQNConfig | None = None) -> DQNResult:
 
 
 def qnet_env_options(qnet: torch.nn.Module, preset) -> dict:
-    """The observation, the airflow levels (or setpoints) and the control step the Q-network
-    was trained with, as :func:`~torchrl_hvac.transforms.make_env` options for ``preset`` (a
-    checkpoint from before they were recorded observes the paper's state on the building's
-    own step)."""
+    """The observation, the airflow levels (or setpoints and their loop's deadband) and the
+    control step the Q-network was trained with, as :func:`~torchrl_hvac.transforms.make_env`
+    options for ``preset`` (a checkpoint from before they were recorded observes the paper's
+    state on the building's own step and deadband)."""
     config = qnet.config
     n_zones = building_zones(preset)
     levels = round(config.n_actions ** (1.0 / n_zones))
@@ -549,5 +550,8 @@ def qnet_env_options(qnet: torch.nn.Module, preset) -> dict:
     if step is not None:
         options["control_step_minutes"] = step
     if setpoints:
+        deadband = getattr(config, "setpoint_deadband_c", None)
+        if deadband is not None:
+            options["setpoint_deadband_c"] = deadband
         return {**options, "setpoints_c": setpoints}
     return {**options, "airflow_levels": levels}
