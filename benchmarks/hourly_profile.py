@@ -6,7 +6,8 @@ the pre-cooling rule as :func:`~torchrl_hvac.trainers.data.collect_mix` runs the
 from its own reset), and the plan of the per-minute perfect-foresight bound
 (:func:`~torchrl_hvac.control.perfect_foresight_bound`, ``hold_minutes=1``) over the same
 fortnight from one reset. What it shows is a strategy, not a cost: which hours each one cools
-in and how close to the band's top it rides. About 1.5 min for one zone (2 cores).
+in and how close to the band's top it rides; and how often each switches a zone's airflow
+(a tighter setpoint deadband cycles the fan more). About 1.5 min for one zone (2 cores).
 
     python benchmarks/hourly_profile.py --preset single_zone
 """
@@ -39,11 +40,14 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(2)
     qnet = args.qnet or pretrained.load(args.preset, "qnet")
-    columns = {}
+    columns, switches = {}, {}
     for policy in ("dqn", "precool"):
         days = collect_mix(args.preset, policy, START, DAYS, seed=SEED, qnet=qnet, progress=False)
         truth = days.get(keys.TRUE_TEMPERATURE)[:, 1:].numpy()  # row 0 is the reset's
         columns[policy] = hourly(truth.reshape(DAYS, 1440, -1))
+        airflow = days.get(keys.AIRFLOW)[:, 1:]
+        changed = (airflow[:, 1:] != airflow[:, :-1]).float()
+        switches[policy] = changed.mean().item() * 60  # per zone and hour
     env = make_env(args.preset, batch_size=(1,), period=Period(start=START, days=DAYS), seed=SEED)
     env.reset()
     bound = perfect_foresight_bound(env.base_env, hold_minutes=1)
@@ -53,6 +57,10 @@ def main() -> None:
     for hour in range(24):
         print(f"{hour:4d}  " + "  ".join(f"{columns[name][hour]:7.2f}" for name in columns))
     print(f"the bound's plan costs {bound.cost:.2f} $ over the fortnight")
+    print(
+        "airflow switches per zone and hour: "
+        + ", ".join(f"{name} {count:.1f}" for name, count in switches.items())
+    )
 
 
 if __name__ == "__main__":

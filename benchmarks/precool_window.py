@@ -7,9 +7,9 @@ The ``precool`` rule (:class:`~torchrl_hvac.configs.RuleConfig`) cools weekday m
 23.8 - 2K to 23.8 °C, the loop of a setpoint DQN with ``setpoint_deadband_c=K``). Every pair
 runs over the July week the DQN's seeds are picked on (07-18, 7 days, 3 replicas, seed 0, no
 faults); the cheapest one at θ ≤ 0.1 % is then run over August, beside the shipped rule
-(06:00, 19.6-20.4 °C; with ``--half-band`` its window at 20.0 ± K), as ``torchrl-hvac
-evaluate --controller precool`` runs it (every minute, on the raw sensor). About 20 s per
-pair on one zone (2 cores).
+(06:00, 19.6-20.4 °C; with ``--half-band`` its window at 20.0 ± K) and the band-edge
+thermostat, as ``torchrl-hvac evaluate --controller precool`` runs them (every minute, on the
+raw sensor). About 20 s per pair on one zone (2 cores).
 
     python benchmarks/precool_window.py --preset single_zone [--half-band 0.2]
 """
@@ -68,7 +68,8 @@ def main() -> None:
         july[start, centre] = out
         minutes = (time.perf_counter() - started) / 60
         print(
-            f"July, {start:04.1f}-12 h at {centre - 0.4:.1f}-{centre + 0.4:.1f} °C: "
+            f"July, {start:04.1f}-12 h at {centre - args.half_band:.1f}-"
+            f"{centre + args.half_band:.1f} °C: "
             f"{out['cost']:.2f} $ at θ {out['theta_mean']:.3f} % ({i}/{len(pairs)}, "
             f"{minutes:.1f} min, ~{minutes * (len(pairs) - i) / i:.1f} min left)",
             flush=True,
@@ -87,6 +88,12 @@ def main() -> None:
             f"{out['theta_mean']:.2f} %, {out['energy_kwh']:.0f} kWh",
             flush=True,
         )
+    out = evaluate("thermostat", args.preset, rules=shipped, progress=False)
+    print(
+        f"August, the thermostat ({shipped.off_below_c:.1f}-{shipped.on_above_c:.1f} °C): "
+        f"{out['cost']:.2f} $ at θ {out['theta_mean']:.2f} %, {out['energy_kwh']:.0f} kWh",
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

@@ -452,6 +452,36 @@ def test_the_committed_hourly_setpoint_dqn_rebuilds_its_step_and_undercuts_the_r
     assert dqn["theta"] == [0.0] and rule["theta"] == [0.0]
     assert dqn["cost"] < rule["cost"] - 0.05  # 7.79 against 7.89 $
 
+def test_the_committed_tight_loop_dqn_rebuilds_its_deadband_and_undercuts_the_rules():
+    """``results/rc/setpoint_dqn_hourly_tight/single_zone_qnet.pt`` (docs/controllers.md, "A
+    tighter loop") records its ± 0.2 K loop, and on an August weekday it keeps the zone in band
+    for less than the issue's pre-cooling rule with either loop."""
+    from pathlib import Path
+
+    from torchrl_hvac.configs import RuleConfig
+    from torchrl_hvac.envs import Period
+    from torchrl_hvac.evaluation import LearnedParts, evaluate
+    from torchrl_hvac.trainers.dqn import qnet_env_options
+
+    root = Path(__file__).parents[2] / "results" / "rc" / "setpoint_dqn_hourly_tight"
+    net, _ = load_checkpoint(root / "single_zone_qnet.pt", kind="qnet", n_zones=1)
+    assert qnet_env_options(net, "single_zone") == {
+        "features": "mass",
+        "control_step_minutes": 60,
+        "setpoint_deadband_c": 0.2,
+        "setpoints_c": (19.6, 23.6),
+    }
+    day = Period("08-04", 1)
+    dqn = evaluate("dqn", "single_zone", parts=LearnedParts(qnet=net), period=day, progress=False)
+    tight = RuleConfig(
+        off_below_c=23.4, precool_off_below_c=19.8, precool_on_above_c=20.2
+    )  # the issue's rule with the same loop
+    for rules in (RuleConfig(), tight):
+        rule = evaluate("precool", "single_zone", period=day, rules=rules, progress=False)
+        assert dqn["theta"] == [0.0] and rule["theta"] == [0.0]
+        # 7.67 against 7.89 and 7.72 $
+        assert dqn["cost"] < rule["cost"] - 0.03, (dqn["cost"], rule["cost"])
+
 
 @pytest.mark.energyplus
 def test_the_committed_energyplus_setpoint_dqn_undercuts_the_thermostat_on_a_day():
