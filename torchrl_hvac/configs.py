@@ -728,7 +728,8 @@ class DQNConfig:
 
     def env_options(self) -> dict:
         """What :func:`~torchrl_hvac.transforms.make_env` needs beyond the preset: the
-        observation, the airflow levels (or setpoints) and the reward weights."""
+        observation, the airflow levels (or setpoints and their loop's deadband), the control
+        step and the reward weights."""
         setpoints = {"setpoints_c": self.setpoints} if self.setpoints else {}
         if self.setpoint_deadband_c is not None:
             setpoints["setpoint_deadband_c"] = self.setpoint_deadband_c
