@@ -434,6 +434,12 @@ class TrainDQNSettings:
     factored: bool = _flag(
         DQNConfig, "factored", "a Q-network factored over the zones (joint Q = sum of zone Qs)"
     )
+    shared_action: bool = _flag(
+        DQNConfig,
+        "shared_action",
+        "one action for every zone: the setpoint (or airflow level) all zones take, a "
+        "building-wide schedule",
+    )
     reward_offset: float = _flag(
         DQNConfig, "reward_offset", "added to every training reward (reward centering)"
     )

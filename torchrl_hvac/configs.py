@@ -174,6 +174,12 @@ def _check_deadband(kelvin, owner: str) -> float | None:
     return float(kelvin)
 
 
+def _check_shared(shared, owner: str) -> None:
+    """A clear error unless ``shared`` is a bool."""
+    if not isinstance(shared, bool):
+        raise ValueError(f"{owner} shared_action must be True or False, got {shared!r}")
+
+
 @dataclass(frozen=True)
 class QNetConfig:
     """Shape of a :class:`~torchrl_hvac.modules.QNet`; the defaults are the paper's four-zone table.
@@ -206,6 +212,10 @@ class QNetConfig:
             ``control_step_minutes``), so that :func:`~torchrl_hvac.evaluation.evaluate`
             builds the env it needs. Defaults to ``None``: the building's own (15 minutes on
             every preset).
+        shared_action: its m actions are one setpoint (or airflow level) every zone takes
+            (:func:`~torchrl_hvac.transforms.make_env` ``shared_action``), so that
+            :func:`~torchrl_hvac.evaluation.evaluate` builds the env it needs. Defaults to
+            ``False``: one action per joint setting, mⁿ.
     """
 
     n_observations: int = 13
@@ -217,9 +227,11 @@ class QNetConfig:
     setpoints_c: tuple[float, ...] = ()
     setpoint_deadband_c: float | None = None
     control_step_minutes: int | None = None
+    shared_action: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "setpoints_c", tuple(float(c) for c in self.setpoints_c))
+        _check_shared(self.shared_action, "QNetConfig")
         deadband = _check_deadband(self.setpoint_deadband_c, "QNetConfig")
         object.__setattr__(self, "setpoint_deadband_c", deadband)
         step = _check_control_step(self.control_step_minutes, "QNetConfig")
@@ -264,6 +276,8 @@ class QNetConfig:
             problems.append(f"{self.n_actions} actions are no mⁿ for n = {n} zones")
         if self.dueling:
             problems.append("a factored network has no dueling head")
+        if self.shared_action:
+            problems.append("a shared action is one for every zone, with nothing to factor")
         if problems:
             raise ValueError(f"QNetConfig zone_columns={columns}: " + "; ".join(problems))
 
@@ -509,6 +523,9 @@ class DQNConfig:
         factored: a Q-network factored over the zones, one MLP shared by the zones whose
             values add up to the joint action's (:class:`QNetConfig` ``zone_columns``): n·m
             outputs instead of mⁿ. Defaults to ``False``.
+        shared_action: one action for every zone (:func:`~torchrl_hvac.transforms.make_env`
+            ``shared_action``): m outputs, the setpoint (or airflow level) every zone takes,
+            a building-wide schedule. Defaults to ``False``: mⁿ joint settings.
         reward_offset: added to every training reward (TorchRL's ``RewardScaling`` on the
             training env; evaluations score the building's own reward). A constant does not
             change which policy is best, since no episode terminates (they are truncated), but a
@@ -606,6 +623,7 @@ class DQNConfig:
     n_steps: int = 1
     dueling: bool = False
     factored: bool = False
+    shared_action: bool = False
     reward_offset: float = 0.0
     prioritized: bool = False
     demo_days: int = 0
@@ -711,6 +729,13 @@ class DQNConfig:
                 "the demonstrations' MPC acts on airflow levels, not setpoints: use "
                 "demo_days=0 with setpoints"
             )
+        _check_shared(self.shared_action, "DQNConfig")
+        if self.shared_action and (self.factored or self.demo_days):
+            raise ValueError(
+                "shared_action gives every zone one action: it has no zones to factor "
+                f"(factored={self.factored}) and the MPC's demonstrations act per zone "
+                f"(demo_days={self.demo_days}); leave both off"
+            )
         self.setpoint_deadband_c = _check_deadband(self.setpoint_deadband_c, "DQNConfig")
         if self.setpoint_deadband_c is not None and not self.setpoints:
             raise ValueError(
@@ -738,6 +763,7 @@ class DQNConfig:
             "features": self.features,
             "airflow_levels": int(self.airflow_levels),
             **setpoints,
+            **({"shared_action": True} if self.shared_action else {}),
             **({"control_step_minutes": step} if step is not None else {}),
             **self.reward_overrides(),
         }

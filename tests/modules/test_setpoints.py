@@ -29,14 +29,15 @@ class _Scrambler(nn.Module):
     """A stand-in setpoint network whose greedy action jumps with every observation, so that
     the four zones' setpoints change step by step in many patterns."""
 
-    def __init__(self, preset: str, setpoints=(22.0, 23.4)):
+    def __init__(self, preset: str, setpoints=(22.0, 23.4), shared: bool = False):
         super().__init__()
-        env = make_env(preset, features="tariff", setpoints_c=setpoints)
+        env = make_env(preset, features="tariff", setpoints_c=setpoints, shared_action=shared)
         self.config = QNetConfig(
             n_observations=env.observation_spec[keys.OBSERVATION].shape[-1],
-            n_actions=len(setpoints) ** env.base_env.n_zones,
+            n_actions=env.action_spec.space.n,
             features="tariff",
             setpoints_c=setpoints,
+            shared_action=shared,
         )
 
     def forward(self, observation):
@@ -49,7 +50,7 @@ def _both_ways(net, preset: str, period: Period, **where):
     """The building's loop (control-step env) and the tracker (one-minute stack), rolled out
     over ``period`` on the same building: ``(control_step, per_minute)`` rollouts."""
     options = qnet_env_options(net, preset)
-    airflow = {name: v for name, v in options.items() if name != "setpoints_c"}
+    airflow = {k: v for k, v in options.items() if k not in ("setpoints_c", "shared_action")}
     same = {"period": period, "seed": 0, **where}
     building = make_env(preset, **same, **options, keep_minutes=True)
     tracked = make_env(preset, **same, **airflow, step_minutes=1)
@@ -97,6 +98,17 @@ def test_the_tracker_decodes_each_zones_setpoint():
     picked = ours["action"]  # the joint setpoint actions the building's env took
     assert picked.unique().numel() > 8
     _agree(ours, theirs, 4)
+
+
+def test_the_tracker_gives_every_zone_a_shared_setpoint():
+    """``shared_action``: one setpoint of two for the building, the same in every zone's loop."""
+    net = _Scrambler("four_zone", shared=True)
+    assert qnet_env_options(net, "four_zone")["shared_action"] is True
+    ours, theirs = _both_ways(net, "four_zone", Period("08-01", 1))
+    assert set(ours["action"].unique().tolist()) == {0, 1}
+    _agree(ours, theirs, 4)
+    with pytest.raises(ValueError, match=r"2 setpoints for 4 zones make 16"):
+        SetpointTracker(net, setpoints_c=(22.0, 23.4), n_zones=4)
 
 
 @pytest.mark.energyplus

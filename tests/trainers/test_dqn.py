@@ -373,6 +373,38 @@ def test_a_setpoint_dqn_on_an_hourly_control_step_trains_reloads_and_evaluates(t
     assert tracker.control_minutes == 60 and tracker.deadband_c == 0.2
 
 
+def test_a_shared_setpoint_dqn_picks_one_for_the_building_and_evaluates(tmp_path):
+    """``shared_action``: on four zones the DQN has 2 actions, one setpoint every zone takes;
+    the checkpoint records it, so ``evaluate`` rebuilds the shared action, and behind faults
+    the tracker gives every zone's loop the one setpoint."""
+    from torchrl_hvac.envs import Period
+    from torchrl_hvac.evaluation import LearnedParts, evaluate
+    from torchrl_hvac.trainers.dqn import qnet_env_options
+    from torchrl_hvac.transforms import IIDFault
+
+    setpoints = (19.6, 23.6)
+    config = _config(
+        tmp_path, preset="four_zone", setpoints=setpoints, shared_action=True, features="tariff"
+    )
+    assert config.env_options()["shared_action"] is True
+    train_dqn(config)
+    net, _ = load_checkpoint(tmp_path / "qnet.pt", kind="qnet", n_zones=4)
+    assert net.config.n_actions == 2 and net.config.shared_action
+    assert qnet_env_options(net, "four_zone") == {
+        "features": "tariff",
+        "shared_action": True,
+        "control_step_minutes": 15,
+        "setpoint_deadband_c": 0.4,
+        "setpoints_c": setpoints,
+    }
+    where = {"parts": LearnedParts(qnet=net), "period": Period("08-01", 1), "progress": False}
+    clean = evaluate("dqn", "four_zone", **where, trajectory=True)
+    faulty = evaluate("dqn", "four_zone", [IIDFault(0.2)], **where)
+    assert clean["cost"] > 0 and faulty["cost"] > 0 and len(faulty["theta"]) == 4
+    actions = clean["trajectory"]["action"]
+    assert set(actions.unique().tolist()) <= {0, 1}
+
+
 @pytest.mark.parametrize("minutes", [0, -15, 7.5, True, "60"])
 def test_a_bad_control_step_is_a_clear_error(minutes):
     from torchrl_hvac.configs import QNetConfig
@@ -399,11 +431,23 @@ def test_a_bad_setpoint_deadband_is_a_clear_error(kelvin):
         ({"setpoints": (20.0, 23.0), "airflow_levels": 5}, r"leave airflow_levels at 2, got 5"),
         ({"setpoint_deadband_c": 0.2}, r"deadband: give setpoints too"),
         ({"setpoints": (20.0, 23.0), "demo_days": 3}, r"acts on airflow levels, not setpoints"),
+        ({"shared_action": True, "factored": True}, r"no zones to factor \(factored=True\)"),
+        ({"shared_action": True, "demo_days": 3}, r"demonstrations act per zone \(demo_days=3\)"),
+        ({"shared_action": "yes"}, r"DQNConfig shared_action must be True or False, got 'yes'"),
     ],
 )
 def test_bad_setpoint_settings_are_clear_errors(options, message):
     with pytest.raises(ValueError, match=message):
         DQNConfig(**options)
+
+
+def test_a_shared_qnet_config_refuses_zones_to_factor_and_a_non_bool():
+    from torchrl_hvac.configs import QNetConfig
+
+    with pytest.raises(ValueError, match="a shared action is one for every zone"):
+        QNetConfig(n_observations=4, n_actions=4, zone_columns=((0,), (1,)), shared_action=True)
+    with pytest.raises(ValueError, match="QNetConfig shared_action must be True or False"):
+        QNetConfig(shared_action=1)
 
 
 def test_the_committed_setpoint_dqn_rebuilds_its_env_and_holds_the_band():
@@ -451,6 +495,7 @@ def test_the_committed_hourly_setpoint_dqn_rebuilds_its_step_and_undercuts_the_r
     rule = evaluate("precool", "single_zone", period=day, progress=False)
     assert dqn["theta"] == [0.0] and rule["theta"] == [0.0]
     assert dqn["cost"] < rule["cost"] - 0.05  # 7.79 against 7.89 $
+
 
 def test_the_committed_tight_loop_dqn_rebuilds_its_deadband_and_undercuts_the_rules():
     """``results/rc/setpoint_dqn_hourly_tight/single_zone_qnet.pt`` (docs/controllers.md, "A

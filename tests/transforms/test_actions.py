@@ -36,3 +36,21 @@ def test_the_env_gets_the_per_zone_levels():
 def test_mismatched_env_is_a_clear_error():
     with pytest.raises(ValueError, match=r"JointAction\(3, 2\) does not fit"):
         _ = TransformedEnv(building(), JointAction(3)).action_spec
+
+
+def test_a_shared_action_gives_every_zone_the_one_it_picks():
+    shared = JointAction(4, 3, shared=True)
+    levels = shared.to_levels(torch.tensor([0, 2, 1]))
+    assert levels.tolist() == [[0] * 4, [2] * 4, [1] * 4]
+    assert torch.equal(shared.to_joint(levels), torch.tensor([0, 2, 1]))
+    env = TransformedEnv(building(), JointAction(4, shared=True))
+    assert env.action_spec.space.n == 2 and env.action_spec.shape == ()
+    out = env.step(env.reset().set(keys.ACTION, torch.tensor(1)))
+    assert (out["next", keys.AIRFLOW] > 0).all()
+
+
+def test_a_shared_action_refuses_levels_that_differ_and_a_non_bool():
+    with pytest.raises(ValueError, match="these levels differ between zones"):
+        JointAction(4, shared=True).to_joint(torch.tensor([1, 0, 1, 1]))
+    with pytest.raises(ValueError, match="shared must be True or False, got 'yes'"):
+        JointAction(4, shared="yes")

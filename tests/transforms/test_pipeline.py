@@ -191,6 +191,15 @@ def test_the_tariff_observation_adds_price_day_and_the_airflow_in_use():
         make_env("four_zone", period=DAY, features="everything")
 
 
+def test_a_shared_action_is_one_setpoint_for_every_zone():
+    env = make_env("four_zone", period=DAY, setpoints_c=(20.0, 23.4), shared_action=True)
+    check_env_specs(env, seed=0)
+    assert env.action_spec.space.n == 2 and env.shared_action
+    assert not make_env("four_zone", period=DAY).shared_action
+    with pytest.raises(ValueError, match="shared_action must be True or False, got 1"):
+        make_env("four_zone", period=DAY, shared_action=1)
+
+
 def test_the_trend_observation_stacks_the_last_hour_and_restarts_at_a_reset():
     """``features="trend"``: the tariff's observation plus each zone's estimate and airflow over
     the last four control steps, oldest first; a building's reset fills its frames afresh."""

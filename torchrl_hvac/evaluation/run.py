@@ -186,7 +186,9 @@ def _policy_env(
         if tracked:
             # The zones' loops must read what the controller reads: out of the building,
             # behind the stack, one minute at a time (SetpointTracker).
-            building = {name: v for name, v in building.items() if name != "setpoints_c"}
+            # (the tracker shares its setpoints between the zones; the stack's airflow is per zone)
+            loop = ("setpoints_c", "shared_action")
+            building = {name: v for name, v in building.items() if name not in loop}
             steps_of = {"step_minutes": 1}
     elif mpc.act_minutes is not None:
         steps_of = {"step_minutes": mpc.act_minutes}

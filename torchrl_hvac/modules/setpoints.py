@@ -42,7 +42,7 @@ class SetpointTracker(TensorDictModuleBase):
 
     Args:
         qnet: a :class:`~torchrl_hvac.modules.QNet` over ``len(setpoints_c) ** n_zones`` joint
-            setpoint actions.
+            setpoint actions (``len(setpoints_c)`` with ``shared_action``).
 
     Keyword Args:
         setpoints_c: the setpoints its actions index, °C.
@@ -51,6 +51,8 @@ class SetpointTracker(TensorDictModuleBase):
         airflow_levels: the building's airflow levels per zone; "on" is the top one.
             Defaults to ``2``.
         control_minutes: minutes between setpoint choices. Defaults to ``15``.
+        shared_action: the Q-network picks one setpoint that every zone takes. Defaults to
+            ``False``.
 
     Examples:
         >>> import torch
@@ -78,16 +80,19 @@ class SetpointTracker(TensorDictModuleBase):
         deadband_c: float = 0.4,
         airflow_levels: int = 2,
         control_minutes: int = 15,
+        shared_action: bool = False,
     ):
         super().__init__()
         setpoints = tuple(float(c) for c in setpoints_c)
         if len(setpoints) < 2:
             raise ValueError(f"SetpointTracker needs at least 2 setpoints, got {setpoints_c!r}")
+        self.choices = JointAction(n_zones, len(setpoints), shared=shared_action)
         n_actions = getattr(getattr(qnet, "config", None), "n_actions", None)
-        if n_actions is not None and n_actions != len(setpoints) ** n_zones:
+        if n_actions is not None and n_actions != self.choices.n_actions:
             raise ValueError(
                 f"the Q-network has {n_actions} actions; {len(setpoints)} setpoints for "
-                f"{n_zones} zones make {len(setpoints) ** n_zones}"
+                f"{n_zones} zones{' (shared)' if shared_action else ''} make "
+                f"{self.choices.n_actions}"
             )
         if not deadband_c >= 0:
             raise ValueError(f"deadband_c must be >= 0 K, got {deadband_c!r}")
@@ -95,7 +100,6 @@ class SetpointTracker(TensorDictModuleBase):
             raise ValueError(f"control_minutes must be a positive integer, got {control_minutes}")
         self.qnet = qnet
         self.register_buffer("setpoints_c", torch.tensor(setpoints, dtype=torch.float32))
-        self.choices = JointAction(n_zones, len(setpoints))
         self.airflow = JointAction(n_zones, airflow_levels)
         self.deadband_c, self.top_level = float(deadband_c), int(airflow_levels) - 1
         self.control_minutes = int(control_minutes)
@@ -135,6 +139,7 @@ class SetpointTracker(TensorDictModuleBase):
             deadband_c=config.setpoint_deadband_c,
             airflow_levels=config.airflow_levels,
             control_minutes=config.control_step_minutes,
+            shared_action=bool(getattr(qnet.config, "shared_action", False)),
         )
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:

@@ -73,6 +73,7 @@ def make_actor(
         setpoints_c=building.setpoints_c,
         setpoint_deadband_c=building.setpoint_deadband_c if building.setpoints_c else None,
         control_step_minutes=building.control_step_minutes,
+        shared_action=bool(getattr(env, "shared_action", False)),
     )
     return actor_from_qnet(QNet(config), env)
 
@@ -530,15 +531,18 @@ def train_dqn(config: DQNConfig | None = None) -> DQNResult:
 
 
 def qnet_env_options(qnet: torch.nn.Module, preset) -> dict:
-    """The observation, the airflow levels (or setpoints and their loop's deadband) and the
-    control step the Q-network was trained with, as :func:`~torchrl_hvac.transforms.make_env`
-    options for ``preset`` (a checkpoint from before they were recorded observes the paper's
-    state on the building's own step and deadband)."""
+    """The observation, the airflow levels (or setpoints and their loop's deadband), the
+    control step and whether every zone shares one action, as the Q-network was trained with,
+    as :func:`~torchrl_hvac.transforms.make_env` options for ``preset`` (a checkpoint from
+    before they were recorded observes the paper's state on the building's own step and
+    deadband, one action per joint setting)."""
     config = qnet.config
     n_zones = building_zones(preset)
-    levels = round(config.n_actions ** (1.0 / n_zones))
+    shared = bool(getattr(config, "shared_action", False))
+    digits = 1 if shared else n_zones  # one action for every zone, or a digit per zone
+    levels = round(config.n_actions ** (1.0 / digits))
     setpoints = tuple(getattr(config, "setpoints_c", ()))
-    if levels**n_zones != config.n_actions or (setpoints and len(setpoints) != levels):
+    if levels**digits != config.n_actions or (setpoints and len(setpoints) != levels):
         raise ValueError(
             f"the Q-network has {config.n_actions} actions, which is no number of "
             f"{'setpoints' if setpoints else 'airflow levels'} for {building_name(preset)}'s "
@@ -546,7 +550,7 @@ def qnet_env_options(qnet: torch.nn.Module, preset) -> dict:
         )
     features = getattr(config, "features", "paper")
     step = getattr(config, "control_step_minutes", None)
-    options = {"features": features}
+    options = {"features": features, **({"shared_action": True} if shared else {})}
     if step is not None:
         options["control_step_minutes"] = step
     if setpoints:

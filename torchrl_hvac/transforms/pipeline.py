@@ -14,6 +14,7 @@
                                      (+ price, day of week, airflow: features="tariff")
       └─ ObservationNorm             fixed physical scales (OBSERVATION_SCALES)
       └─ JointAction                 one action in [0, mⁿ) <-> n airflow levels
+                                     (or one in [0, m) every zone takes: shared_action)
       └─ RewardSum, StepCounter
 
 Every part is an ordinary TorchRL transform: build any sub-stack by hand with
@@ -116,6 +117,11 @@ class HVACEnv(TransformedEnv):
                     transform.set_seed(fault_seed(seed))
         return super().set_seed(seed, static_seed=static_seed)
 
+    @property
+    def shared_action(self) -> bool:
+        """Whether its :class:`JointAction` gives every zone the agent's one action."""
+        return any(isinstance(t, JointAction) and t.shared for t in self.transform)
+
 
 def make_env(
     preset: str | BuildingSpec | BuildingEnv = "four_zone",
@@ -133,6 +139,7 @@ def make_env(
     closed_loop: bool | None = None,
     reanchor: Reanchor | None = DEFAULT_REANCHOR,
     keep_minutes: bool = False,
+    shared_action: bool = False,
     **overrides,
 ) -> HVACEnv:
     """Builds the fault-tolerant stack (faults, history, estimate, joint action; see
@@ -182,6 +189,10 @@ def make_env(
         keep_minutes: keep the step's per-minute series (``"minutes"``) in the outputs, for
             a rollout read minute by minute (:func:`~torchrl_hvac.trainers.data.rollout_minutes`);
             a replay buffer should not get them. Defaults to ``False``.
+        shared_action: one action for every zone (:class:`~torchrl_hvac.transforms.JointAction`
+            ``shared``): the agent picks one setpoint (or airflow level) from m, and every
+            zone takes it, a building-wide schedule. Defaults to ``False``: one action per
+            joint setting, mⁿ.
         **overrides: passed to :func:`~torchrl_hvac.envs.make_building` (``step_minutes``
             included: the default is the control step).
 
@@ -195,6 +206,8 @@ def make_env(
     """
     if features not in FEATURES:
         raise ValueError(f"features must be one of {tuple(FEATURES)}, got {features!r}")
+    if not isinstance(shared_action, bool):
+        raise ValueError(f"shared_action must be True or False, got {shared_action!r}")
     if selector is not None and not isinstance(selector, Transform) and predictor is None:
         raise ValueError(
             "a selector network chooses between the reading and a prediction: pass predictor= too"
@@ -253,7 +266,7 @@ def make_env(
     transforms += [
         CatTensors(list(FEATURES[features]), out_key=keys.OBSERVATION, del_keys=False, sort=False),
         ObservationNorm(loc=loc, scale=scale, in_keys=[keys.OBSERVATION], standard_normal=True),
-        JointAction(base.n_zones, config.action_levels),
+        JointAction(base.n_zones, config.action_levels, shared=shared_action),
         RewardSum(),
         StepCounter(),
     ]
