@@ -528,6 +528,34 @@ def test_the_committed_tight_loop_dqn_rebuilds_its_deadband_and_undercuts_the_ru
         assert dqn["cost"] < rule["cost"] - 0.03, (dqn["cost"], rule["cost"])
 
 
+def test_the_committed_shared_setpoint_dqn_rebuilds_its_action_and_undercuts_the_rule():
+    """``results/rc/setpoint_dqn_hourly_shared/four_zone_qnet.pt`` (docs/controllers.md, "One
+    setpoint for the building") records its one setpoint for the four zones and its ± 0.2 K
+    loop, and on an August weekday it costs less than the issue's pre-cooling rule, out of
+    band no more than the rule (both 2 minutes of zone 1 over the three replicas)."""
+    from pathlib import Path
+
+    from torchrl_hvac.envs import Period
+    from torchrl_hvac.evaluation import LearnedParts, evaluate
+    from torchrl_hvac.trainers.dqn import qnet_env_options
+
+    root = Path(__file__).parents[2] / "results" / "rc" / "setpoint_dqn_hourly_shared"
+    net, _ = load_checkpoint(root / "four_zone_qnet.pt", kind="qnet", n_zones=4)
+    assert net.config.n_actions == 2
+    assert qnet_env_options(net, "four_zone") == {
+        "features": "mass",
+        "shared_action": True,
+        "control_step_minutes": 60,
+        "setpoint_deadband_c": 0.2,
+        "setpoints_c": (19.6, 23.6),
+    }
+    day = Period("08-04", 1)
+    dqn = evaluate("dqn", "four_zone", parts=LearnedParts(qnet=net), period=day, progress=False)
+    rule = evaluate("precool", "four_zone", period=day, progress=False)
+    assert max(dqn["theta"]) <= max(rule["theta"]) < 0.05
+    assert dqn["cost"] < rule["cost"] - 0.05, (dqn["cost"], rule["cost"])  # 7.81 against 7.92 $
+
+
 @pytest.mark.energyplus
 def test_the_committed_energyplus_setpoint_dqn_undercuts_the_thermostat_on_a_day():
     """``results/energyplus/setpoint_dqn/four_zone_qnet.pt`` (docs/controllers.md, "Picking
