@@ -29,7 +29,9 @@ JULY = Period("07-18", 7)
 HELD_THETA = 0.1
 
 
-def _rule(start: float, centre: float, half: float = 0.4) -> RuleConfig:
+def band_rule(start: float, centre: float, half: float = 0.4) -> RuleConfig:
+    """The pre-cooling rule from ``start`` to 12:00 at ``centre`` ± ``half``, riding
+    23.8 − 2·``half`` to 23.8 °C otherwise."""
     top = RuleConfig().on_above_c
     return dataclasses.replace(
         RuleConfig(),
@@ -62,7 +64,7 @@ def main() -> None:
             "precool",
             args.preset,
             period=JULY,
-            rules=_rule(start, centre, args.half_band),
+            rules=band_rule(start, centre, args.half_band),
             progress=False,
         )
         july[start, centre] = out
@@ -78,8 +80,8 @@ def main() -> None:
     if not held:
         raise SystemExit("no window held the band over the July week")
     pick = min(held, key=lambda pair: held[pair]["cost"])
-    shipped = RuleConfig() if args.half_band == 0.4 else _rule(6.0, 20.0, args.half_band)
-    for name, rule in (("picked", _rule(*pick, args.half_band)), ("shipped", shipped)):
+    shipped = RuleConfig() if args.half_band == 0.4 else band_rule(6.0, 20.0, args.half_band)
+    for name, rule in (("picked", band_rule(*pick, args.half_band)), ("shipped", shipped)):
         out = evaluate("precool", args.preset, rules=rule, progress=False)
         start, end = rule.precool_hours
         print(
