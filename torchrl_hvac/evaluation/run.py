@@ -186,7 +186,7 @@ def _policy_env(
         if tracked:
             # The zones' loops must read what the controller reads: out of the building,
             # behind the stack, one minute at a time (SetpointTracker).
-            # (the tracker shares its setpoints between the zones; the stack's airflow is per zone)
+            # The tracker decodes a shared setpoint itself; the stack's airflow stays per zone.
             loop = ("setpoints_c", "shared_action")
             building = {name: v for name, v in building.items() if name not in loop}
             steps_of = {"step_minutes": 1}
