@@ -21,6 +21,7 @@ from torchrl_hvac.transforms.faults import (
 )
 from torchrl_hvac.transforms.filters import HampelEstimate
 from torchrl_hvac.transforms.history import DropMinuteSeries, SensorHistory
+from torchrl_hvac.transforms.meter import MeterCheck, MeterModel
 from torchrl_hvac.transforms.pipeline import HVACEnv, make_env
 from torchrl_hvac.transforms.predictor import TemperaturePredictor
 from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
@@ -41,6 +42,8 @@ __all__ = [
     "IIDFault",
     "JointAction",
     "MassEstimate",
+    "MeterCheck",
+    "MeterModel",
     "ProposalSelector",
     "RampAttack",
     "ReplayAttack",

@@ -153,6 +153,13 @@ class Reanchor:
             attacker's tape ends); ``None`` for only the minutes that repeat (see below).
             Defaults to ``None``.
         replay_jump_k: see ``replay_hold_minutes``, K. Defaults to ``0.2``.
+        meter_k: with it, :func:`~torchrl_hvac.transforms.make_env` appends a
+            :class:`~torchrl_hvac.transforms.MeterCheck` after the loop, which corrects the
+            estimate the controller is shown by the HVAC meter's heat balance and counts a
+            minute corrected by more than ``meter_k`` K as a rejected reading; ``None`` for
+            no meter check. Defaults to ``None``.
+        meter_noise_kw: the meter check's ``noise_kw``, how far the meter's model may be
+            off, kW. Defaults to ``0.01``.
 
     The drift alarm (``cusum_k``) is for readings that move smoothly away from the truth
     (a slow ramp, an attacker walking the reading): each minute's readings agree with the
@@ -243,6 +250,8 @@ class Reanchor:
     replay_run: int = 5
     replay_hold_minutes: int | None = None
     replay_jump_k: float = 0.2
+    meter_k: float | None = None
+    meter_noise_kw: float = 0.01
 
     def __post_init__(self):
         if self.minutes < 1 or not 1 <= self.agree <= self.minutes or not self.tolerance_k > 0:
@@ -330,6 +339,12 @@ class Reanchor:
                 f"{self.replay_hold_minutes}, {self.replay_jump_k}"
             )
 
+        if self.meter_k is not None and not (self.meter_k > 0 and self.meter_noise_kw > 0):
+            raise ValueError(
+                f"Reanchor's meter check needs meter_k > 0 and meter_noise_kw > 0, got "
+                f"{self.meter_k}, {self.meter_noise_kw}"
+            )
+
     @classmethod
     def parse(cls, text: str) -> Reanchor:
         """The rule of ``"field=value,..."`` on top of the defaults (``""``: the defaults;
@@ -375,6 +390,8 @@ class Reanchor:
             fields = {k: v for k, v in fields.items() if k not in _REPLAY_FIELDS}
         if self.replay_minutes is None or self.replay_hold_minutes is None:  # nor its hold's
             fields = {k: v for k, v in fields.items() if k not in _REPLAY_HOLD_FIELDS}
+        if self.meter_k is None:  # nor the meter check's
+            fields = {k: v for k, v in fields.items() if k not in _METER_FIELDS}
         return {k: v for k, v in fields.items() if k not in _LATER_FIELDS or v is not None}
 
 
@@ -386,7 +403,10 @@ _LATER_FIELDS = (
     "margin_k",
     "check_minutes",
     "replay_minutes",
+    "meter_k",
 )
+#: The meter check's settings besides ``meter_k``.
+_METER_FIELDS = ("meter_noise_kw",)
 #: The replay check's settings besides ``replay_minutes``.
 _REPLAY_FIELDS = ("replay_from_minutes", "replay_k", "replay_run")
 #: Its hold's settings (added after results were keyed on the check; left out when off).

@@ -50,6 +50,7 @@ from torchrl_hvac.transforms.history import (
     DropMinuteSeries,
     SensorHistory,
 )
+from torchrl_hvac.transforms.meter import MeterCheck, MeterModel
 from torchrl_hvac.transforms.predictor import TemperaturePredictor
 from torchrl_hvac.transforms.selector import ProposalSelector, SensorEstimate
 from torchrl_hvac.transforms.thermal import MassEstimate
@@ -246,8 +247,17 @@ def make_env(
         net = selector.module if isinstance(selector, ProposalSelector) else selector
         closed_loop = bool(getattr(getattr(net, "config", None), "closed_loop", False))
     drop = [] if keep_minutes else [DropMinuteSeries()]
+    metered = reanchor is not None and reanchor.meter_k is not None
+    if metered and not closed_loop:
+        raise ValueError(
+            "the rule's meter check (meter_k) corrects the closed loop's estimates minute by "
+            "minute: it needs closed_loop=True and a pair trained for it"
+        )
     if closed_loop:
-        transforms += [_closed_loop(predictor, selector, history, reanchor), *drop]
+        transforms.append(_closed_loop(predictor, selector, history, reanchor))
+        if metered:
+            transforms.append(_meter_check(base, reanchor))
+        transforms += drop
     else:
         transforms += [SensorHistory(history), *drop]
         transforms += _estimate_transforms(predictor, selector)
@@ -271,6 +281,21 @@ def make_env(
         StepCounter(),
     ]
     return HVACEnv(base, Compose(*transforms))
+
+
+def _meter_check(base: BuildingEnv, rule: Reanchor) -> MeterCheck:
+    """The meter check of ``rule`` on ``base``'s nameplate meter, with the rule's margin for a
+    disputed zone the meter cannot see."""
+    margin = None
+    if rule.margin_k is not None:
+        margin = (rule.margin_k, rule.margin_k_per_hour, rule.margin_max_k)
+    return MeterCheck(
+        MeterModel.of(base),
+        threshold_k=rule.meter_k,
+        noise_kw=rule.meter_noise_kw,
+        margin=margin,
+        band_c=rule.margin_band_c,
+    )
 
 
 def _mass_model(preset, base: BuildingEnv) -> RCBuildingEnv:
