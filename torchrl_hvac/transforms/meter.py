@@ -60,9 +60,7 @@ from torchrl.data import Composite
 from torchrl.envs import Transform
 
 from torchrl_hvac import keys
-
-#: c_p of air, J/(kg·K), as the buildings use it.
-AIR_HEAT_CAPACITY_J_PER_KG_K = 1005.0
+from torchrl_hvac.envs.rc import AIR_HEAT_CAPACITY_J_PER_KG_K
 
 
 @dataclass(frozen=True)
