@@ -3,7 +3,8 @@
 The meter check (:class:`~torchrl_hvac.transforms.MeterCheck`, ``Reanchor(meter_k=...)``)
 reads the building's electric power as a second witness of the zone temperatures. This
 records the week the DQN of ``--models`` drove (``--start`` + 7 days, seed 1; by default the
-July validation week) and prints, for the nameplate model (:meth:`MeterModel.of`) and for one
+July validation week) and prints, for the nameplate model (:meth:`MeterModel.of`, and on
+EnergyPlus the same convention from its airflow actuation's COP and fans) and for one
 fitted by least squares on the week before (``--fit-start``, :meth:`MeterModel.fit`), the
 meter's error (W) and the offset of a zone's reading it amounts to, were that zone alone to
 blame (K), over the minutes its fan runs, and how often it runs::
@@ -12,7 +13,7 @@ blame (K), over the minutes its fan runs, and how often it runs::
     python benchmarks/meter_witness.py --preset single_zone --backend energyplus \\
         --models results/energyplus/models
 
-About 20 s on RC and 3 min on EnergyPlus (one zone) on 2 cores, mostly recording.
+About 15-35 s on RC and 20-60 s on EnergyPlus on 2 cores, mostly recording the weeks.
 """
 
 from __future__ import annotations
@@ -26,11 +27,25 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_hvac import keys
 from torchrl_hvac.envs import Period
+from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv
+from torchrl_hvac.envs.rc import AIR_HEAT_CAPACITY_J_PER_KG_K
 from torchrl_hvac.modules.checkpoint import load_checkpoint
 from torchrl_hvac.trainers.dqn import actor_from_qnet, qnet_env_options
 from torchrl_hvac.transforms import MeterModel, make_env
 
 SERIES = (keys.SENSOR_TEMPERATURE, keys.AIRFLOW, keys.POWER)
+
+
+def _nameplate(base) -> MeterModel:
+    """The RC env's meter (:meth:`MeterModel.of`), or for EnergyPlus's airflow actuation the
+    same convention from its ``control`` (c_p / COP, fan power, supply air): what
+    ``MeterModel.of`` refuses there, to show by how much it is off."""
+    if isinstance(base, EnergyPlusBuildingEnv):
+        gain = AIR_HEAT_CAPACITY_J_PER_KG_K / base.control.cooling_cop / 1000.0
+        supply = base.config.supply_air_temperature_c
+        offset = base.control.fan_power_w_per_kg_per_s / 1000.0 - gain * supply
+        return MeterModel((gain,) * base.n_zones, (offset,) * base.n_zones)
+    return MeterModel.of(base)
 
 
 def dqn_minutes(preset: str, backend: str, qnet, start: str, seed: int):
@@ -44,7 +59,7 @@ def dqn_minutes(preset: str, backend: str, qnet, start: str, seed: int):
         **qnet_env_options(qnet, preset),
     )
     try:
-        nameplate = MeterModel.of(env)
+        nameplate = _nameplate(env.base_env)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             actor = actor_from_qnet(qnet, env)
             td = env.reset()
@@ -68,7 +83,7 @@ def report(name: str, model: MeterModel, minutes) -> None:
     )
     for zone in range(u.shape[-1]):
         on = u[:, zone] > 0
-        offset = error[on, 0] / (0.5 * u[on, zone] * model.gain_kw[zone])
+        offset = error[on, 0] / (u[on, zone] * model.gain_kw[zone])  # off the whole minute
         print(
             f"  zone {zone + 1}: fan on {100 * on.float().mean():.1f} % of minutes; the reading "
             f"offset it amounts to {offset.pow(2).mean().sqrt():.4f} K RMS, "

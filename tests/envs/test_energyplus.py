@@ -325,3 +325,42 @@ def test_the_fault_tolerant_stack_passes_check_env_specs(step_minutes):
         check_env_specs(env, seed=0)
     finally:
         env.close()
+
+
+def test_a_meter_fitted_on_energyplus_undoes_a_ramp_its_nameplate_is_refused():
+    from torchrl_hvac import pretrained
+    from torchrl_hvac.transforms import MeterModel, RampAttack
+    from torchrl_hvac.transforms.closed_loop import Reanchor
+
+    building = make_building("single_zone", backend="energyplus", period=DAY, seed=0)
+    try:
+        with pytest.raises(ValueError, match="fit the meter of this plant"):
+            MeterModel.of(building)
+        td = building.reset()
+        rows = [td.select(keys.SENSOR_TEMPERATURE, keys.AIRFLOW, keys.POWER).unsqueeze(0)]
+        for step in range(16):  # four hours, the fan on and off
+            td = building.step(td.set("action", _levels(building, step % 3 > 0)))["next"]
+            rows.append(td[keys.MINUTES].select(keys.SENSOR_TEMPERATURE, keys.AIRFLOW, keys.POWER))
+    finally:
+        building.close()
+    meter = MeterModel.fit(torch.cat(rows))
+    env = make_env(
+        "single_zone",
+        "energyplus",
+        faults=[RampAttack(1.0, 240)],
+        period=Period("08-02", 1),
+        seed=0,
+        predictor=pretrained.load("single_zone", "predictor"),
+        selector=pretrained.load("single_zone", "selector"),
+        reanchor=Reanchor(meter_k=0.2),
+        meter=meter,
+    )
+    try:
+        td = env.reset()
+        for _ in range(8):  # two hours of ramp with the fan on
+            td = env.step(td.set("action", torch.tensor(1)))["next"]
+    finally:
+        env.close()
+    lie = td[keys.SENSOR_TEMPERATURE] - td[keys.TRUE_TEMPERATURE]
+    seen = td[keys.ESTIMATE_TEMPERATURE] - td[keys.TRUE_TEMPERATURE]
+    assert lie.abs().item() > 1.8 and seen.abs().item() < 0.25

@@ -16,9 +16,9 @@ what catches the lies the closed loop's own rules cannot tell from a zone that m
     P = base + Σᵢ ṁᵢ (gainᵢ · T̄ᵢ + offsetᵢ)        (kW, ṁ in kg/s, T̄ the minute's mean °C)
 
 from the plant's nameplate (:meth:`MeterModel.of`: ``gain = c_p / COP``, ``offset = fan
-power per kg/s − gain · T_s``, the convention of the RC env and of the EnergyPlus env's
-airflow actuation) or fitted by least squares to a healthy stretch of readings
-(:meth:`MeterModel.fit`, for any other plant whose meter is that linear).
+power per kg/s − gain · T_s``, exactly the RC env's meter) or fitted by least squares to a
+healthy stretch of readings (:meth:`MeterModel.fit`, for any other plant whose meter is that
+linear: on EnergyPlus's airflow actuation the fit is 7 W RMS off where the nameplate is 23 W).
 
 :class:`MeterCheck` runs after the closed loop's estimate
 (:class:`~torchrl_hvac.transforms.ClosedLoopEstimate`) and tracks, per zone, ``δ`` = the truth
@@ -103,31 +103,26 @@ class MeterModel:
 
     @classmethod
     def of(cls, env) -> MeterModel:
-        """The nameplate model of a building env's meter: its chiller's COP, its fans' power
-        per kg/s and its supply air temperature (the RC env, and the EnergyPlus env with
-        airflow actuation, whose power follows the same convention).
+        """The nameplate model of the RC env's meter: its chiller's COP, its fans' power per
+        kg/s and its supply air temperature, which are exactly what its power is made of.
 
         Raises:
-            ValueError: for an env whose power is not that convention (EnergyPlus with
-                setpoint actuation meters the whole HVAC; an FMU meters what its model
-                does): fit one with :meth:`fit`.
+            ValueError: for any other env. EnergyPlus's airflow actuation meters the ideal
+                loads' sensible cooling by the same convention, but EnergyPlus takes moist
+                air's heat capacity and its own timestep averages, and the nameplate is 23 W
+                RMS off there (0.23 K of a single zone's reading; fitted, 7 W and 0.07 K,
+                ``benchmarks/meter_witness.py``): fit the meter with :meth:`fit`.
         """
-        from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv
         from torchrl_hvac.envs.rc import RCBuildingEnv
 
         base = getattr(env, "base_env", env)
-        if isinstance(base, RCBuildingEnv):
-            plant = base.network.parameters
-        elif isinstance(base, EnergyPlusBuildingEnv) and base.actuation == "airflow":
-            plant = base.control
-        else:
-            detail = getattr(base, "actuation", None)
+        if not isinstance(base, RCBuildingEnv):
             raise ValueError(
-                f"MeterModel.of knows the meter of the RC env and of EnergyPlus with airflow "
-                f"actuation; got a {type(base).__name__}"
-                + (f" with {detail!r} actuation" if detail else "")
-                + ": fit the meter of this plant with MeterModel.fit(trajectory)"
+                f"MeterModel.of knows the RC env's meter exactly; got a {type(base).__name__}: "
+                "fit the meter of this plant with MeterModel.fit(trajectory) on a stretch of "
+                "healthy readings (make_env(..., meter=...))"
             )
+        plant = base.network.parameters
         gain = AIR_HEAT_CAPACITY_J_PER_KG_K / plant.cooling_cop / 1000.0
         supply = float(base.config.supply_air_temperature_c)
         offset = plant.fan_power_w_per_kg_per_s / 1000.0 - gain * supply

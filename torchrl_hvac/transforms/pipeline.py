@@ -139,6 +139,7 @@ def make_env(
     features: str = "paper",
     closed_loop: bool | None = None,
     reanchor: Reanchor | None = DEFAULT_REANCHOR,
+    meter: MeterModel | None = None,
     keep_minutes: bool = False,
     shared_action: bool = False,
     **overrides,
@@ -187,6 +188,10 @@ def make_env(
             and the controller's margin meanwhile); ``None`` never re-anchors. Defaults to
             ``Reanchor()``; the rule chosen for a shipped pair, which ``evaluate`` and the
             reports run, is :func:`torchrl_hvac.pretrained.reanchor` ``(preset)``.
+        meter: the building meter's equation for a rule with a meter check (``meter_k``;
+            :class:`~torchrl_hvac.transforms.MeterCheck`). Defaults to ``None``: the RC env's
+            nameplate (:meth:`~torchrl_hvac.transforms.MeterModel.of`); any other building
+            needs one fitted to its meter (:meth:`~torchrl_hvac.transforms.MeterModel.fit`).
         keep_minutes: keep the step's per-minute series (``"minutes"``) in the outputs, for
             a rollout read minute by minute (:func:`~torchrl_hvac.trainers.data.rollout_minutes`);
             a replay buffer should not get them. Defaults to ``False``.
@@ -256,7 +261,7 @@ def make_env(
     if closed_loop:
         transforms.append(_closed_loop(predictor, selector, history, reanchor))
         if metered:
-            transforms.append(_meter_check(base, reanchor))
+            transforms.append(_meter_check(base, reanchor, meter))
         transforms += drop
     else:
         transforms += [SensorHistory(history), *drop]
@@ -283,14 +288,14 @@ def make_env(
     return HVACEnv(base, Compose(*transforms))
 
 
-def _meter_check(base: BuildingEnv, rule: Reanchor) -> MeterCheck:
-    """The meter check of ``rule`` on ``base``'s nameplate meter, with the rule's margin for a
-    disputed zone the meter cannot see."""
+def _meter_check(base: BuildingEnv, rule: Reanchor, meter: MeterModel | None) -> MeterCheck:
+    """The meter check of ``rule`` on ``base``'s nameplate meter; the rule's margin, which the
+    loop shows on a zone it runs free, is taken off before the heat balance and put back."""
     margin = None
     if rule.margin_k is not None:
         margin = (rule.margin_k, rule.margin_k_per_hour, rule.margin_max_k)
     return MeterCheck(
-        MeterModel.of(base),
+        MeterModel.of(base) if meter is None else meter,
         threshold_k=rule.meter_k,
         noise_kw=rule.meter_noise_kw,
         margin=margin,
