@@ -28,7 +28,6 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl_hvac import keys
 from torchrl_hvac.envs import Period
 from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv
-from torchrl_hvac.envs.rc import AIR_HEAT_CAPACITY_J_PER_KG_K
 from torchrl_hvac.modules.checkpoint import load_checkpoint
 from torchrl_hvac.trainers.dqn import actor_from_qnet, qnet_env_options
 from torchrl_hvac.transforms import MeterModel, make_env
@@ -41,10 +40,13 @@ def _nameplate(base) -> MeterModel:
     same convention from its ``control`` (c_p / COP, fan power, supply air): what
     ``MeterModel.of`` refuses there, to show by how much it is off."""
     if isinstance(base, EnergyPlusBuildingEnv):
-        gain = AIR_HEAT_CAPACITY_J_PER_KG_K / base.control.cooling_cop / 1000.0
-        supply = base.config.supply_air_temperature_c
-        offset = base.control.fan_power_w_per_kg_per_s / 1000.0 - gain * supply
-        return MeterModel((gain,) * base.n_zones, (offset,) * base.n_zones)
+        control = base.control
+        return MeterModel.nameplate(
+            control.cooling_cop,
+            control.fan_power_w_per_kg_per_s,
+            base.config.supply_air_temperature_c,
+            base.n_zones,
+        )
     return MeterModel.of(base)
 
 

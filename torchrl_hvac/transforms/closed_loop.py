@@ -708,14 +708,19 @@ def _drift_alarm(
     return distrust, rejoin, rollback
 
 
-def _with_margin(rule: Reanchor, estimate: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
-    """``estimate`` ``[N, n]`` as the controller is shown it: where the zone has gone ``free``
-    minutes (``[N, n]``) without a reading, moved toward the nearer edge of the rule's band by
-    its margin (:class:`Reanchor`'s ``margin_k``)."""
+def margin_of(rule: Reanchor, estimate: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
+    """The rule's margin ``[N, n]`` (:class:`Reanchor`'s ``margin_k``) for a zone that has gone
+    ``free`` minutes (``[N, n]``) without a reading, signed toward the edge of the rule's band
+    nearer ``estimate``; 0 where ``free`` is 0."""
     low, high = rule.margin_band_c
     margin = (rule.margin_k + rule.margin_k_per_hour * free / 60.0).clamp(max=rule.margin_max_k)
     toward = torch.where(estimate >= (low + high) / 2, 1.0, -1.0)
-    return torch.where(free > 0, estimate + toward * margin, estimate)
+    return torch.where(free > 0, toward * margin, 0.0)
+
+
+def _with_margin(rule: Reanchor, estimate: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
+    """``estimate`` ``[N, n]`` as the controller is shown it: moved by :func:`margin_of`."""
+    return estimate + margin_of(rule, estimate, free)
 
 
 def _reanchored(rule: Reanchor, memory: LoopMemory, reading, offset) -> torch.Tensor:

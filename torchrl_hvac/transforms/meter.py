@@ -61,6 +61,7 @@ from torchrl.envs import Transform
 
 from torchrl_hvac import keys
 from torchrl_hvac.envs.rc import AIR_HEAT_CAPACITY_J_PER_KG_K
+from torchrl_hvac.transforms.closed_loop import Reanchor, margin_of
 
 
 @dataclass(frozen=True)
@@ -123,10 +124,22 @@ class MeterModel:
                 "healthy readings (make_env(..., meter=...))"
             )
         plant = base.network.parameters
-        gain = AIR_HEAT_CAPACITY_J_PER_KG_K / plant.cooling_cop / 1000.0
-        supply = float(base.config.supply_air_temperature_c)
-        offset = plant.fan_power_w_per_kg_per_s / 1000.0 - gain * supply
-        return cls((gain,) * base.n_zones, (offset,) * base.n_zones)
+        return cls.nameplate(
+            plant.cooling_cop,
+            plant.fan_power_w_per_kg_per_s,
+            base.config.supply_air_temperature_c,
+            base.n_zones,
+        )
+
+    @classmethod
+    def nameplate(
+        cls, cooling_cop: float, fan_power_w_per_kg_per_s: float, supply_c: float, n_zones: int
+    ) -> MeterModel:
+        """The model of fan coils fed by a chiller of ``cooling_cop``, their fans drawing
+        ``fan_power_w_per_kg_per_s``, supplying air at ``supply_c`` to ``n_zones`` zones."""
+        gain = AIR_HEAT_CAPACITY_J_PER_KG_K / cooling_cop / 1000.0
+        offset = fan_power_w_per_kg_per_s / 1000.0 - gain * float(supply_c)
+        return cls((gain,) * n_zones, (offset,) * n_zones)
 
     @classmethod
     def fit(cls, trajectory: TensorDictBase) -> MeterModel:
@@ -279,6 +292,12 @@ class MeterCheck(Transform):
                 f"k per hour >= 0, got {margin}"
             )
         self.margin, self.band_c = margin, (float(band_c[0]), float(band_c[1]))
+        self._margin_rule = None  # the loop's margin, as the loop computes it
+        if margin is not None:
+            first, per_hour, most = (float(v) for v in margin)
+            self._margin_rule = Reanchor(
+                margin_k=first, margin_k_per_hour=per_hour, margin_max_k=most, margin_band_c=band_c
+            )
         n = model.n_zones
         #: [H, n]: the zone each hypothesis blames (row 0 blames none)
         self._blame = torch.cat([torch.zeros(1, n, dtype=torch.bool), torch.eye(n).bool()])
@@ -371,15 +390,10 @@ class MeterCheck(Transform):
         return out + self._margin_of(out, free_for), flagged
 
     def _margin_of(self, value: torch.Tensor, minutes: torch.Tensor) -> torch.Tensor:
-        """The margin ``[N, n]`` after ``minutes`` without a reading (0 where none), toward
-        the edge of ``band_c`` nearer ``value``."""
-        if self.margin is None:
+        """The loop's margin ``[N, n]`` after ``minutes`` without a reading (0 where none)."""
+        if self._margin_rule is None:
             return torch.zeros_like(value)
-        first, per_hour, most = self.margin
-        low, high = self.band_c
-        toward = torch.where(value >= (low + high) / 2, 1.0, -1.0)
-        size = (first + per_hour * minutes / 60.0).clamp(max=most)
-        return torch.where(minutes > 0, toward * size, 0.0)
+        return margin_of(self._margin_rule, value, minutes)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         if self._state is None:
