@@ -5,7 +5,8 @@ reads the building's electric power as a second witness of the zone temperatures
 records the week the DQN of ``--models`` drove (``--start`` + 7 days, seed 1; by default the
 July validation week) and prints, for the nameplate model (:meth:`MeterModel.of`, and on
 EnergyPlus the same convention from its airflow actuation's COP and fans) and for one
-fitted by least squares on the week before (``--fit-start``, :meth:`MeterModel.fit`), the
+fitted by least squares on the week before (``--fit-start``, :meth:`MeterModel.fit`), and
+for the one kept in the pair's report where it keeps one (``torchrl-hvac fit-meter``), the
 meter's error (W) and the offset of a zone's reading it amounts to, were that zone alone to
 blame (K), over the minutes its fan runs, and how often it runs::
 
@@ -28,6 +29,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl_hvac import keys
 from torchrl_hvac.envs import Period
 from torchrl_hvac.envs.energyplus import EnergyPlusBuildingEnv
+from torchrl_hvac.evaluation.pair_rule import pair_meter
 from torchrl_hvac.modules.checkpoint import load_checkpoint
 from torchrl_hvac.trainers.dqn import actor_from_qnet, qnet_env_options
 from torchrl_hvac.transforms import MeterModel, make_env
@@ -78,7 +80,7 @@ def report(name: str, model: MeterModel, minutes) -> None:
     """Prints the meter's error against ``model`` and what it means per zone."""
     t = minutes.get(keys.SENSOR_TEMPERATURE).double()
     u = minutes.get(keys.AIRFLOW).double()[1:]
-    error = minutes.get(keys.POWER).double()[1:] - model.predict(u, 0.5 * (t[1:] + t[:-1]))
+    error = minutes.get(keys.POWER).double()[1:] - model.predict(u, model.mean_of(t[:-1], t[1:]))
     watts = 1000 * error[:, 0]
     print(
         f"{name}: meter error {watts.pow(2).mean().sqrt():.2f} W RMS, {watts.abs().max():.1f} max"
@@ -110,6 +112,9 @@ def main() -> None:
     print(f"{args.preset} ({args.backend}), {args.start} + 7 days as {models} drove them")
     report("nameplate", nameplate, week)
     report(f"fitted on {args.fit_start} + 7 days", MeterModel.fit(fit_on), week)
+    kept = pair_meter(models / f"{args.preset}_selector.pt")
+    if kept is not None:
+        report("kept in the pair's report (fitted on its training days)", kept, week)
 
 
 if __name__ == "__main__":

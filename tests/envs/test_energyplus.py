@@ -343,7 +343,10 @@ def test_a_meter_fitted_on_energyplus_undoes_a_ramp_its_nameplate_is_refused():
             rows.append(td[keys.MINUTES].select(keys.SENSOR_TEMPERATURE, keys.AIRFLOW, keys.POWER))
     finally:
         building.close()
-    meter = MeterModel.fit(torch.cat(rows))
+    four_hours = torch.cat(rows)
+    meter = MeterModel.fit(four_hours)
+    # EnergyPlus's ideal loads meter the zone as each minute began, not the mean of its ends.
+    assert meter.end_weight[0] < 0.2 and meter.error_w(four_hours) < 8.0
     env = make_env(
         "single_zone",
         "energyplus",

@@ -58,6 +58,50 @@ def test_a_fitted_model_recovers_the_nameplate_and_refuses_what_cannot_be_told_a
         MeterModel.fit(run.exclude(keys.POWER))
 
 
+def _metered(model: MeterModel, minutes: int = 600, seed: int = 0) -> TensorDict:
+    """A per-minute trajectory whose power is ``model``'s: wandering zone temperatures,
+    airflow switching on its own in each zone."""
+    gen = torch.Generator().manual_seed(seed)
+    n = model.n_zones
+    temperature = 22 + torch.randn(minutes + 1, n, generator=gen).cumsum(0) * 0.05
+    airflow = torch.randint(0, 3, (minutes + 1, n), generator=gen).double() * 0.2
+    t = temperature.double()
+    power = torch.cat([torch.zeros(1, 1), model.predict(airflow[1:], model.mean_of(t[:-1], t[1:]))])
+    return TensorDict(
+        {keys.SENSOR_TEMPERATURE: temperature, keys.AIRFLOW: airflow, keys.POWER: power},
+        [minutes + 1],
+    )
+
+
+def test_a_fit_finds_the_share_of_the_minute_the_meter_pays_for():
+    # EnergyPlus's ideal loads pay for the zone as the minute began (w near 0), the RC env for
+    # the mean of its ends (w = 1/2): the fit tells them apart.
+    for w in (0.02, 0.5, 0.9):
+        truth = MeterModel((0.34, 0.30), (-2.9, -2.5), 0.05, end_weight=(w, w))
+        run = _metered(truth)
+        fitted = MeterModel.fit(run)
+        assert fitted.end_weight == pytest.approx(truth.end_weight, abs=2e-3)
+        assert fitted.gain_kw == pytest.approx(truth.gain_kw, rel=1e-3)
+        assert fitted.error_w(run) < 0.5
+    assert MeterModel((0.34,), (-2.9,)).end_weight == (0.5,)  # the mean, by default
+    # A meter that pays for the mean of the ends, read as one that pays for the start: watts off.
+    assert MeterModel((0.34, 0.30), (-2.9, -2.5), 0.05).error_w(run) > 1.0
+
+
+def test_a_meter_model_keeps_in_a_report_and_a_bad_entry_says_where():
+    model = MeterModel((0.34, 0.30), (-2.9, -2.5), 0.05, end_weight=(0.02, 0.8))
+    assert MeterModel.from_dict(model.as_dict()) == model
+    old = {"gain_kw": [0.34], "offset_kw": [-2.9], "base_kw": 0.0}  # before the end weight
+    assert MeterModel.from_dict(old).end_weight == (0.5,)
+    with pytest.raises(ValueError, match=r"pair\.json must be \{'gain_kw'"):
+        MeterModel.from_dict({"gain": [0.3]}, "pair.json")
+    with pytest.raises(ValueError, match=r"pair\.json: .*end weights are one per zone"):
+        MeterModel.from_dict({**old, "end_weight": [1.5]}, "pair.json")
+    run = _metered(MeterModel((0.34,), (-2.9,)))
+    with pytest.raises(ValueError, match="no meter of cooling"):  # power that falls as it warms
+        MeterModel.fit(run.set(keys.POWER, -run.get(keys.POWER)))
+
+
 def test_a_meter_model_and_the_check_refuse_bad_settings():
     with pytest.raises(ValueError, match="one gain and one offset per zone"):
         MeterModel((0.3, 0.3), (1.0,))

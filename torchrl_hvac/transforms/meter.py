@@ -14,16 +14,22 @@ what catches the lies the closed loop's own rules cannot tell from a zone that m
 :class:`MeterModel` is the meter's equation, linear in the minute's mean temperatures::
 
     P = base + Σᵢ ṁᵢ (gainᵢ · T̄ᵢ + offsetᵢ)        (kW, ṁ in kg/s, T̄ the minute's mean °C)
+    T̄ᵢ = wᵢ · Tᵢ(end of the minute) + (1 − wᵢ) · Tᵢ(start)
 
 from the plant's nameplate (:meth:`MeterModel.of`: ``gain = c_p / COP``, ``offset = fan
-power per kg/s − gain · T_s``, exactly the RC env's meter) or fitted by least squares to a
-healthy stretch of readings (:meth:`MeterModel.fit`, for any other plant whose meter is that
-linear: on EnergyPlus's airflow actuation the fit is 7 W RMS off where the nameplate is 23 W).
+power per kg/s − gain · T_s``, ``w = ½``, exactly the RC env's meter) or fitted by least
+squares to a healthy stretch of readings (:meth:`MeterModel.fit`, for any other plant whose
+meter is that linear). EnergyPlus's ideal loads meter a zone temperature of their own within
+the minute, not the mean of its ends: on its airflow actuation the nameplate is 23 W RMS off
+on the one-zone DQN's July week, a fit with ``w = ½`` on the pair's training days 11 W, and
+the fit of ``w`` too 4 W (``benchmarks/meter_witness.py``).
 
 :class:`MeterCheck` runs after the closed loop's estimate
 (:class:`~torchrl_hvac.transforms.ClosedLoopEstimate`) and tracks, per zone, ``δ`` = the truth
 minus what the loop shows, and its lean (K per minute: a ramp's rate), with Kalman filters over
-the step's minutes whose measurement is the meter's residual against the heat balance. One
+the step's minutes whose measurement is the meter's residual against the heat balance (a meter
+that pays mostly for the minute's start, ``w < ½`` as EnergyPlus's, witnesses δ as it stood
+before the minute, and is read before the minute moves δ on). One
 meter is one equation a minute for n zones, so the check keeps a bank of filters, one per
 hypothesis (multiple-model fault isolation, under the single-fault assumption of building
 FDD): "no sensor lies", and for each zone "this zone's sensor lies". In every hypothesis the
@@ -73,6 +79,8 @@ class MeterModel:
             chiller of that COP.
         offset_kw: per zone, kW per kg/s: the fan's power less ``gain · T_s``.
         base_kw: what the meter reads with every fan off. Defaults to ``0.0``.
+        end_weight: per zone, the weight ``w`` of the minute's end in the temperature the
+            meter pays for (the rest is its start's). Defaults to ``()``: ½ each, the mean.
 
     Examples:
         >>> from torchrl_hvac.envs import make_building
@@ -85,12 +93,23 @@ class MeterModel:
     gain_kw: tuple[float, ...]
     offset_kw: tuple[float, ...]
     base_kw: float = 0.0
+    end_weight: tuple[float, ...] = ()
 
     def __post_init__(self):
+        if not self.end_weight:
+            object.__setattr__(self, "end_weight", (0.5,) * len(self.gain_kw))
         if len(self.gain_kw) != len(self.offset_kw) or not self.gain_kw:
             raise ValueError(
                 f"a meter model needs one gain and one offset per zone, got "
                 f"{len(self.gain_kw)} gains and {len(self.offset_kw)} offsets"
+            )
+        if len(self.end_weight) != len(self.gain_kw) or not all(
+            0.0 < w <= 1.0 for w in self.end_weight
+        ):
+            raise ValueError(
+                f"a meter model's end weights are one per zone in (0, 1] (a meter that pays "
+                f"for a temperature within the minute), got {list(self.end_weight)} for "
+                f"{len(self.gain_kw)} zones"
             )
         if not all(g > 0 for g in self.gain_kw):
             raise ValueError(
@@ -121,7 +140,8 @@ class MeterModel:
             raise ValueError(
                 f"MeterModel.of knows the RC env's meter exactly; got a {type(base).__name__}: "
                 "fit the meter of this plant with MeterModel.fit(trajectory) on a stretch of "
-                "healthy readings (make_env(..., meter=...))"
+                "healthy readings (make_env(..., meter=...)), or keep one with a trained pair "
+                "(torchrl-hvac fit-meter)"
             )
         plant = base.network.parameters
         return cls.nameplate(
@@ -146,12 +166,15 @@ class MeterModel:
         """The model that best explains a healthy per-minute ``trajectory`` ``[*B, T + 1]``
         (with ``("sensor","zone_temperature")``, ``("hvac","airflow")`` in kg/s and
         ``("hvac","power")``; :func:`~torchrl_hvac.trainers.data.collect` of a building
-        whose sensors are sound), by least squares.
+        whose sensors are sound), by least squares: per zone the gain and the offset, and the
+        base, for the end weight ``w`` (one for the meter, its convention) that fits best,
+        searched over (0, 1] to 0.002.
 
         Raises:
             MissingKeyError: for a trajectory without those keys.
             ValueError: for one of fewer than 2 minutes, or whose airflow never varies
-                enough to tell the zones apart (a rank-deficient fit).
+                enough to tell the zones apart (a rank-deficient fit), or whose fit is no
+                meter of cooling (a gain ≤ 0).
         """
         temperature = keys.require(trajectory, keys.SENSOR_TEMPERATURE, "MeterModel.fit")
         airflow = keys.require(trajectory, keys.AIRFLOW, "MeterModel.fit")
@@ -164,18 +187,91 @@ class MeterModel:
         n = temperature.shape[-1]
         t = temperature.double().reshape(-1, temperature.shape[-2], n)
         u = airflow.double().reshape(t.shape)[:, 1:]
-        mean = 0.5 * (t[:, 1:] + t[:, :-1])
-        x = torch.cat([u * mean, u, torch.ones_like(u[..., :1])], -1).reshape(-1, 2 * n + 1)
         y = power.double().reshape(t.shape[0], -1)[:, 1:].reshape(-1, 1)
-        ok = torch.isfinite(x).all(-1) & torch.isfinite(y[:, 0])
-        x, y = x[ok], y[ok]
-        if int(torch.linalg.matrix_rank(x)) < 2 * n + 1:
+
+        def design(w: float) -> torch.Tensor:
+            mean = w * t[:, 1:] + (1 - w) * t[:, :-1]
+            x = torch.cat([u * mean, u, torch.ones_like(u[..., :1])], -1)
+            return x.reshape(-1, 2 * n + 1)
+
+        ok = torch.isfinite(design(0.5)).all(-1) & torch.isfinite(y[:, 0])
+        y = y[ok]
+        if int(torch.linalg.matrix_rank(design(0.5)[ok])) < 2 * n + 1:
             raise ValueError(
                 "MeterModel.fit cannot tell the zones apart on this trajectory: every zone's "
                 "airflow must vary on its own (run it with random or rule airflow)"
             )
-        coef = torch.linalg.lstsq(x, y).solution[:, 0].tolist()
-        return cls(tuple(coef[:n]), tuple(coef[n : 2 * n]), coef[2 * n])
+
+        def solve(w: float) -> tuple[float, torch.Tensor]:
+            x = design(w)[ok]
+            coef = torch.linalg.lstsq(x, y).solution
+            return float((y - x @ coef).pow(2).sum()), coef[:, 0]
+
+        # The end weight is the meter's convention, one for every zone: the best of a search
+        # over (0, 1], each candidate's gains and offsets by least squares.
+        grid = torch.linspace(0.0, 1.0, 41).tolist()
+        best = min(grid, key=lambda w: solve(w)[0])
+        fine = torch.linspace(max(best - 0.025, 0.0), min(best + 0.025, 1.0), 26).tolist()
+        weight = max(min(fine, key=lambda w: solve(w)[0]), 1e-3)
+        coef = solve(weight)[1]
+        if not bool((coef[:n] > 0).all()):
+            raise ValueError(
+                f"MeterModel.fit found no meter of cooling on this trajectory (gains "
+                f"{coef[:n].tolist()} kW per kg/s K, which must be > 0): is its power the HVAC's?"
+            )
+        return cls(
+            tuple(coef[:n].tolist()),
+            tuple(coef[n : 2 * n].tolist()),
+            float(coef[2 * n]),
+            (weight,) * n,
+        )
+
+    def mean_of(self, start_c: torch.Tensor, end_c: torch.Tensor) -> torch.Tensor:
+        """The temperatures ``[..., n]`` the meter pays for over a minute from ``start_c`` to
+        ``end_c``: ``w · end + (1 − w) · start``."""
+        w = end_c.new_tensor(self.end_weight)
+        return w * end_c + (1 - w) * start_c
+
+    def error_w(self, trajectory: TensorDictBase) -> float:
+        """The meter's RMS error against this model over a per-minute ``trajectory`` (the keys
+        :meth:`fit` reads), W."""
+        temperature = keys.require(trajectory, keys.SENSOR_TEMPERATURE, "MeterModel.error_w")
+        airflow = keys.require(trajectory, keys.AIRFLOW, "MeterModel.error_w")
+        power = keys.require(trajectory, keys.POWER, "MeterModel.error_w")
+        t = temperature.double()
+        mean = self.mean_of(t[..., :-1, :], t[..., 1:, :])
+        error = power.double()[..., 1:, :] - self.predict(airflow.double()[..., 1:, :], mean)
+        error = error[torch.isfinite(error)]
+        return float(1000 * error.pow(2).mean().sqrt())
+
+    def as_dict(self) -> dict:
+        """The model as JSON-able numbers (:meth:`from_dict` reads them back)."""
+        return {
+            "gain_kw": list(self.gain_kw),
+            "offset_kw": list(self.offset_kw),
+            "base_kw": self.base_kw,
+            "end_weight": list(self.end_weight),
+        }
+
+    @classmethod
+    def from_dict(cls, entry, where: str = "a meter model") -> MeterModel:
+        """The model :meth:`as_dict` wrote.
+
+        Raises:
+            ValueError: for anything else, naming ``where`` it came from.
+        """
+        expected = "{'gain_kw': [...], 'offset_kw': [...], 'base_kw': x, 'end_weight': [...]}"
+        try:
+            return cls(
+                tuple(float(g) for g in entry["gain_kw"]),
+                tuple(float(o) for o in entry["offset_kw"]),
+                float(entry.get("base_kw", 0.0)),
+                tuple(float(w) for w in entry.get("end_weight", ())),
+            )
+        except (KeyError, TypeError, AttributeError) as err:
+            raise ValueError(f"{where} must be {expected}, got {entry!r} ({err!r})") from None
+        except ValueError as err:
+            raise ValueError(f"{where}: {err}") from None
 
     def predict(self, airflow: torch.Tensor, mean_c: torch.Tensor) -> torch.Tensor:
         """The meter's reading ``[..., 1]`` kW for airflow ``[..., n]`` kg/s and the minute's
@@ -302,6 +398,9 @@ class MeterCheck(Transform):
         #: [H, n]: the zone each hypothesis blames (row 0 blames none)
         self._blame = torch.cat([torch.zeros(1, n, dtype=torch.bool), torch.eye(n).bool()])
         self._state: dict[str, torch.Tensor] | None = None
+        # a meter of mostly the minute's start (EnergyPlus's ideal loads) is read before δ
+        # moves on; one of its mean or end after
+        self._reads_start = max(model.end_weight) < 0.5
 
     def _zones(self, value: torch.Tensor) -> torch.Tensor:
         n = self.model.n_zones
@@ -349,36 +448,28 @@ class MeterCheck(Transform):
         state["free_for"] = free_for
         shown = shown - self._margin_of(shown, free_for)  # the loop's own estimate
         n = shown.shape[-1]
-        member = free.unsqueeze(1) | self._blame  # [N, H, n] the zones each lets lean
-        rejoined = (state["free"] & ~free).unsqueeze(1)  # the loop took the reading again
-        two = torch.cat([member, member], -1)
-        cut = ~torch.cat([member & ~rejoined] * 2, -1)  # pinned at 0, or starting afresh
         delta, cov = state["delta"], state["cov"]
-        delta = torch.cat([delta[..., :n] + delta[..., n:], delta[..., n:]], -1)  # δ += lean
-        cov = _lean_step(cov, n)
-        moving = torch.where(free, self.drift_k, self.steady_k).unsqueeze(1) ** 2
-        lean = torch.full_like(moving, self.lean_k**2)
-        noise = torch.cat([moving, lean], -1) * two
-        start = torch.cat([torch.full_like(moving, self.rejoin_k**2), lean], -1) * two
-        keep = (~cut).double()
-        delta = delta * keep
-        cov = cov * keep.unsqueeze(-1) * keep.unsqueeze(-2)
-        cov = cov + torch.diag_embed(torch.where(cut, start, noise).expand_as(delta))
-        # The meter against the heat balance of each hypothesis's truth: the minute's mean of
-        # the last minute's corrected end and this one's (the loop's estimate plus its δ).
-        mean = 0.5 * (state["last"] + shown.unsqueeze(1))
-        residual = power.unsqueeze(1) - self.model.predict(airflow.unsqueeze(1), mean)
-        gain = 0.5 * airflow * airflow.new_tensor(self.model.gain_kw)  # [N, n] kW per K of δ
-        h = torch.cat([gain, torch.zeros_like(gain)], -1).unsqueeze(1)  # [N, 1, 2n]
-        informed = ((gain > 0).any(-1) & torch.isfinite(power[:, 0])).unsqueeze(-1)
-        ph = (cov @ h.unsqueeze(-1)).squeeze(-1)  # [N, H, 2n]
-        s = (h * ph).sum(-1) + self.noise_kw**2  # [N, H]
-        innovation = torch.nan_to_num(residual.squeeze(-1) - (h * delta).sum(-1))
-        k = torch.where(informed.unsqueeze(-1), ph / s.unsqueeze(-1), 0.0)
-        delta = delta + k * innovation.unsqueeze(-1)
-        cov = cov - k.unsqueeze(-1) * ph.unsqueeze(-2)
-        cov = 0.5 * (cov + cov.transpose(-1, -2))
-        fit = -0.5 * (innovation**2 / s + torch.log(s))
+        paid = airflow * airflow.new_tensor(self.model.gain_kw)  # [N, n] kW per K over a minute
+        w = airflow.new_tensor(self.model.end_weight)
+        informed = ((paid > 0).any(-1) & torch.isfinite(power[:, 0])).unsqueeze(-1)
+        if self._reads_start:
+            # The meter pays mostly for the minute's start: it witnesses δ as it stood before
+            # this minute (and the lean over the share it pays of the minute's end), so it is
+            # read before the minute moves δ on. The loop's own estimate a minute ago is the
+            # last corrected end less its δ (the same in every hypothesis).
+            before = state["last"][:, 0] - delta[:, 0, :n]
+            residual = power - self.model.predict(airflow, self.model.mean_of(before, shown))
+            h = torch.cat([paid, paid * w], -1).unsqueeze(1)  # [N, 1, 2n]
+            delta, cov, fit = self._witness(delta, cov, h, residual.unsqueeze(1), informed)
+            delta, cov = self._advance(delta, cov, state, free)
+        else:
+            # The meter against the heat balance of each hypothesis's truth: the minute's mean
+            # of the last minute's corrected end and this one's (the loop's estimate plus δ).
+            delta, cov = self._advance(delta, cov, state, free)
+            mean = self.model.mean_of(state["last"], shown.unsqueeze(1))
+            residual = power.unsqueeze(1) - self.model.predict(airflow.unsqueeze(1), mean)
+            h = torch.cat([paid * w, torch.zeros_like(paid)], -1).unsqueeze(1)
+            delta, cov, fit = self._witness(delta, cov, h, residual, informed)
         score = torch.where(informed, self.forget * state["score"] + fit, state["score"])
         corrected = shown.unsqueeze(1) + delta[..., :n]  # [N, H, n]
         state.update(delta=delta, cov=cov, score=score, last=corrected, free=free)
@@ -388,6 +479,39 @@ class MeterCheck(Transform):
         rows = torch.arange(best.shape[0])
         out, flagged = corrected[rows, best], delta[rows, best, :n].abs() > self.threshold_k
         return out + self._margin_of(out, free_for), flagged
+
+    def _advance(self, delta, cov, state, free):
+        """Every hypothesis's ``(δ, lean)`` and covariance a minute on: δ moves by its lean,
+        the zones it does not let lean are pinned at 0, a zone the loop takes again starts
+        afresh within ``rejoin_k``."""
+        n = free.shape[-1]
+        member = free.unsqueeze(1) | self._blame  # [N, H, n] the zones each lets lean
+        rejoined = (state["free"] & ~free).unsqueeze(1)  # the loop took the reading again
+        two = torch.cat([member, member], -1)
+        cut = ~torch.cat([member & ~rejoined] * 2, -1)  # pinned at 0, or starting afresh
+        delta = torch.cat([delta[..., :n] + delta[..., n:], delta[..., n:]], -1)  # δ += lean
+        cov = _lean_step(cov, n)
+        moving = torch.where(free, self.drift_k, self.steady_k).unsqueeze(1) ** 2
+        lean = torch.full_like(moving, self.lean_k**2)
+        noise = torch.cat([moving, lean], -1) * two
+        start = torch.cat([torch.full_like(moving, self.rejoin_k**2), lean], -1) * two
+        keep = (~cut).double()
+        delta = delta * keep
+        cov = cov * keep.unsqueeze(-1) * keep.unsqueeze(-2)
+        return delta, cov + torch.diag_embed(torch.where(cut, start, noise).expand_as(delta))
+
+    def _witness(self, delta, cov, h, residual, informed):
+        """The meter's minute as every hypothesis's measurement ``residual`` ``[N, H, 1]`` =
+        ``h · (δ, lean)`` + noise (where ``informed``: a fan runs and the meter reads);
+        returns ``(δ, cov, log-likelihood)``."""
+        ph = (cov @ h.unsqueeze(-1)).squeeze(-1)  # [N, H, 2n]
+        s = (h * ph).sum(-1) + self.noise_kw**2  # [N, H]
+        innovation = torch.nan_to_num(residual.squeeze(-1) - (h * delta).sum(-1))
+        k = torch.where(informed.unsqueeze(-1), ph / s.unsqueeze(-1), 0.0)
+        delta = delta + k * innovation.unsqueeze(-1)
+        cov = cov - k.unsqueeze(-1) * ph.unsqueeze(-2)
+        cov = 0.5 * (cov + cov.transpose(-1, -2))
+        return delta, cov, -0.5 * (innovation**2 / s + torch.log(s))
 
     def _margin_of(self, value: torch.Tensor, minutes: torch.Tensor) -> torch.Tensor:
         """The loop's margin ``[N, n]`` after ``minutes`` without a reading (0 where none)."""
