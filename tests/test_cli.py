@@ -1,5 +1,6 @@
 """The console script, run as a user would."""
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -569,3 +570,29 @@ def test_train_dqn_recipe_tuned_fills_the_flags_left_at_their_defaults(capsys):
     # A building the recipe was not tuned for is a clear error.
     assert main(["train-dqn", "--preset", "office.json", "--recipe", "tuned"]) == 2
     assert "the tuned DQN recipe is for the presets" in capsys.readouterr().err
+
+
+def test_fit_meter_fits_a_pairs_meter_on_its_training_days_and_keeps_it(tmp_path, capsys):
+    from torchrl_hvac.envs import make_building
+    from torchrl_hvac.evaluation.pair_rule import pair_meter
+    from torchrl_hvac.transforms import MeterModel
+
+    report = {
+        "preset": "single_zone",
+        "backend": "rc",
+        "train": {"start": "07-01", "days": 1, "seed": 0, "policies": "onoff"},
+        "eval": {"start": "08-01", "days": 1, "seed": 1},
+    }
+    (tmp_path / "single_zone.json").write_text(json.dumps(report))
+    argv = ["fit-meter", "--preset", "single_zone", "--models", str(tmp_path), "--quiet"]
+    assert main(argv) == 0
+    assert "RMS error train" in capsys.readouterr().out
+    kept = json.loads((tmp_path / "single_zone.json").read_text())
+    assert kept["train"] == report["train"]  # the rest of the report stays
+    assert kept["meter"]["fitted_on"]["start"] == "07-01"
+    assert kept["meter"]["error_w"]["held_out"] < 1.0  # W: the RC meter is linear
+    model = pair_meter(tmp_path / "single_zone_selector.pt")
+    nameplate = MeterModel.of(make_building("single_zone"))
+    assert model.gain_kw == pytest.approx(nameplate.gain_kw, rel=1e-3)
+    assert main(["fit-meter", "--preset", "four_zone", "--models", str(tmp_path)]) == 2
+    assert "no pair report" in capsys.readouterr().err

@@ -990,7 +990,8 @@ def _window_shape(samples) -> tuple[int, int]:
 @dataclass
 class PretrainSettings:
     """Produce the pretrained predictor and selector of a preset: collect 8 ON-OFF days, train
-    both, measure them on an unseen August week, write weights and a report."""
+    both, measure them on an unseen August week, write weights and a report (with the
+    building's meter model, fitted on the training days, for the meter check)."""
 
     preset: str = field(default="four_zone", metadata={"help": BUILDING_HELP})
     backend: str = field(default="rc", metadata={"help": "simulator the ON-OFF data come from"})
@@ -1101,6 +1102,49 @@ def pretrain(settings: PretrainSettings) -> int:
 
 
 @dataclass
+class FitMeterSettings:
+    """Fit the building's meter model (the meter check's, a rule with meter_k) on a trained
+    pair's own training days and keep it in the pair's report: for a pair trained before
+    pretrain fitted one, on any backend; the RC env's nameplate needs none."""
+
+    preset: str = field(default="four_zone", metadata={"help": BUILDING_HELP})
+    models: Path = field(
+        default=Path("runs/pretrained"),
+        metadata={"help": "the pair's folder (<name>_selector.pt and its report <name>.json)"},
+    )
+    qnet: str = field(
+        default="",
+        metadata={
+            "help": "Q-network for the 'dqn' training days ('' = the folder's own, else the "
+            "shipped one of an RC preset)"
+        },
+    )
+    weather: str = field(default="", metadata={"help": WEATHER_HELP})
+
+
+def fit_meter(settings: FitMeterSettings) -> int:
+    from torchrl_hvac.trainers.pretrain import fit_pair_meter
+
+    entry = fit_pair_meter(
+        settings.preset,
+        settings.models,
+        qnet=settings.qnet or None,
+        weather=settings.weather or None,
+        command=_command_line("fit-meter", settings, always=["preset", "models"]),
+    )
+    errors = ", ".join(f"{k} {v:.1f} W" for k, v in entry["error_w"].items())
+    print(
+        "meter model: gain "
+        + ", ".join(f"{g:.4f}" for g in entry["gain_kw"])
+        + " kW/(kg/s K), offset "
+        + ", ".join(f"{o:.3f}" for o in entry["offset_kw"])
+        + f" kW/(kg/s), base {entry['base_kw']:.3f} kW; RMS error {errors}; kept in the "
+        f"report in {settings.models}"
+    )
+    return 0
+
+
+@dataclass
 class BoundSettings:
     """The perfect-foresight bound of an RC building's period: the least cost with every zone
     in the comfort band every minute (a linear program on the env's own model, HiGHS); what
@@ -1179,6 +1223,7 @@ COMMANDS: dict[str, tuple[type, Callable[[object], int]]] = {
     "evaluate": (EvaluateSettings, evaluate),
     "reproduce": (ReproduceSettings, reproduce),
     "bound": (BoundSettings, bound),
+    "fit-meter": (FitMeterSettings, fit_meter),
 }
 
 

@@ -1174,6 +1174,9 @@ class SweepSettings:
     # The closed loop's rule, "field=value,..." as Reanchor.parse reads it; "" = the pair's
     # own (kept in its report, torchrl_hvac.evaluation.pair_rule), else Reanchor().
     reanchor: str = ""
+    # The building's meter model for a rule with the meter check, as JSON
+    # (MeterModel.as_dict); "" = the RC nameplate. Set per cell from the pair's report.
+    meter: str = ""
 
     def __post_init__(self):
         from torchrl_hvac.transforms.closed_loop import Reanchor
@@ -1183,10 +1186,12 @@ class SweepSettings:
     def key(self) -> dict:
         """The settings as cells made under them are keyed: the fields, with those added
         later (``mpc_act_minutes``) only where set, so that older cells stay current, and
-        without ``reanchor``: only the cells behind the closed loop read it, and they are
-        keyed on the rule itself (:func:`~torchrl_hvac.evaluation.sweep.cell_jobs`)."""
+        without ``reanchor`` and ``meter``: only the cells behind the closed loop read them,
+        and they are keyed on the rule and the model themselves
+        (:func:`~torchrl_hvac.evaluation.sweep.cell_jobs`)."""
         fields = asdict(self)
         fields.pop("reanchor")
+        fields.pop("meter")
         return {k: v for k, v in fields.items() if k not in ("mpc_act_minutes",) or v}
 
 

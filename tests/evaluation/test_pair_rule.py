@@ -1,5 +1,6 @@
 """The closed loop's rule chosen per pair: the adoption rule, the report it is kept in, and
-the sweep and CLI running the pair's cells under it."""
+the sweep and CLI running the pair's cells under it; and the building's meter model, kept in
+the same report for a rule with the meter check."""
 
 import json
 import shutil
@@ -12,11 +13,18 @@ from torchrl_hvac import pretrained
 from torchrl_hvac.configs import SweepSettings
 from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation import LearnedParts, evaluate
-from torchrl_hvac.evaluation.pair_rule import adopt, pair_report, pair_rule, write_pair_rule
+from torchrl_hvac.evaluation.pair_rule import (
+    adopt,
+    pair_meter,
+    pair_report,
+    pair_rule,
+    write_pair_meter,
+    write_pair_rule,
+)
 from torchrl_hvac.evaluation.report import model_paths
 from torchrl_hvac.evaluation.run import PAIR_RULE
-from torchrl_hvac.evaluation.sweep import Cell, cell_jobs, cell_rule
-from torchrl_hvac.transforms import IIDFault
+from torchrl_hvac.evaluation.sweep import Cell, cell_jobs, cell_meter, cell_rule
+from torchrl_hvac.transforms import IIDFault, MeterModel
 from torchrl_hvac.transforms.closed_loop import Reanchor
 
 SHIPPED = Path(torchrl_hvac.__file__).parent / "pretrained"
@@ -138,3 +146,58 @@ def test_evaluate_runs_ftf_under_the_pairs_rule_by_default(tmp_path):
         for rule in (PAIR_RULE, "margin_k=None")
     }
     assert rmse[PAIR_RULE] > rmse["margin_k=None"] + 0.05
+
+
+NAMEPLATE_1Z = MeterModel((0.335,), (-2.85,))
+
+
+def test_the_meter_model_is_kept_in_the_report_beside_the_selector_and_read_back(tmp_path):
+    selector = model_paths(_pair(tmp_path), "single_zone")["selector"]
+    assert pair_meter(selector) is None  # none fitted: the nameplate, on RC
+    fitted = MeterModel((0.34,), (-2.9,), 0.01, end_weight=(0.02,))
+    write_pair_meter(selector, fitted, {"error_w": {"train": 3.4}})
+    entry = json.loads(pair_report(selector).read_text())["meter"]
+    assert entry["error_w"] == {"train": 3.4} and pair_meter(selector) == fitted
+    write_pair_meter(selector, NAMEPLATE_1Z, {})
+    assert pair_meter(selector) == NAMEPLATE_1Z
+    assert MeterModel.from_dict(json.loads(pair_report(selector).read_text())["meter"]["earlier"])
+    with pytest.raises(ValueError, match="no report .* the meter model is kept"):
+        write_pair_meter(tmp_path / "other_selector.pt", fitted, {})
+    pair_report(selector).write_text(json.dumps({"meter": {"gain_kw": "x"}}))
+    with pytest.raises(ValueError, match=r"single_zone\.json: 'meter'"):
+        pair_meter(selector)
+
+
+def test_a_pairs_meter_travels_with_its_metered_cells_and_keys_them(tmp_path):
+    fitted = MeterModel((0.34,), (-2.9,), 0.01, end_weight=(0.02,))
+    report = {"reanchor": {"rule": "meter_k=0.2"}, "meter": fitted.as_dict()}
+    folder = _pair(tmp_path, report=report)
+    parts = lambda preset: model_paths(folder, preset)  # noqa: E731
+    cell = Cell("single_zone", "hold", 120, "ftf")
+    args, key = cell_jobs([cell], parts, SweepSettings())[cell.name][1:3]
+    assert MeterModel.from_dict(json.loads(args()[2].meter)) == fitted
+    assert key["meter"] == fitted.as_dict() and "meter" not in SweepSettings().key()
+    # A rule without the meter check neither carries it nor is keyed on it.
+    args, key = cell_jobs([cell], parts, SweepSettings(reanchor=MARGIN))[cell.name][1:3]
+    assert args()[2].meter == "" and "meter" not in key
+    assert cell_meter(SweepSettings(), parts("single_zone")) == json.dumps(fitted.as_dict())
+    # LearnedParts read it beside the selector, before and after loading it; one given wins.
+    learned = LearnedParts(**parts("single_zone"))
+    assert learned.meter_model() == fitted
+    learned.get("selector")
+    assert learned.meter_model() == fitted
+    assert LearnedParts(**parts("single_zone"), meter=NAMEPLATE_1Z).meter_model() == NAMEPLATE_1Z
+
+
+def test_evaluate_runs_the_meter_check_on_the_pairs_meter(tmp_path):
+    # A meter model a tenth off the RC building's: the check, trusting it, moves the estimate.
+    wrong = MeterModel((0.335 * 1.1,), (-2.85 * 1.1,))
+    run = dict(replicas=1, period=Period("08-01", 1), progress=False, reanchor="meter_k=0.2")
+    rmse = {}
+    for name, report in (("nameplate", {}), ("wrong", {"meter": wrong.as_dict()})):
+        (tmp_path / name).mkdir()
+        folder = _pair(tmp_path / name, report=report)
+        parts = LearnedParts(**model_paths(folder, "single_zone"))
+        out = evaluate("ftf", "single_zone", parts=parts, **run)
+        rmse[name] = out["estimator"]["estimate_rmse"][0]
+    assert rmse["nameplate"] < 0.05 < rmse["wrong"]

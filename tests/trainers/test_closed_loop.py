@@ -109,6 +109,7 @@ def test_closed_loop_quality_counts_what_the_gate_let_through(trajectory):
 @pytest.mark.slow
 def test_pretrain_trains_the_closed_loop_pair_on_a_policy_mix(tmp_path):
     """(Slow: 25 s. The docs build runs pretrain's closed-loop path in tutorial 5.)"""
+    from torchrl_hvac.evaluation.pair_rule import pair_meter
     from torchrl_hvac.modules import load_checkpoint
     from torchrl_hvac.trainers.pretrain import pretrain
 
@@ -134,3 +135,6 @@ def test_pretrain_trains_the_closed_loop_pair_on_a_policy_mix(tmp_path):
     # The predictor was fine-tuned on its free runs (300 steps), and its drift is measured.
     assert report["predictor"]["free_run_tuning"]["steps"] == 300
     assert report["dqn_week"]["predictor"]["free_run"]["one_zone"]["rmse"]["120"][0] > 0
+    # The building's meter, fitted on the training days for the meter check, and kept.
+    assert report["meter"]["error_w"]["held_out"] < 1.0  # W: the RC meter is linear
+    assert pair_meter(tmp_path / "single_zone_selector.pt").n_zones == 1

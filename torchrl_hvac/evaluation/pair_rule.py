@@ -12,6 +12,13 @@ rule goes with the old one: it was chosen for those weights.
 
 ``python benchmarks/reanchor_attacks.py --adopt`` measures the candidates and writes the choice.
 
+A rule with the meter check (``meter_k``) needs the building's meter model
+(:class:`~torchrl_hvac.transforms.MeterModel`). The RC env's is its nameplate; any other
+building's is fitted to its meter, and is kept in the same report under :data:`METER_KEY`
+(:func:`pair_meter`): ``torchrl-hvac pretrain`` fits it on the pair's training days, and
+``torchrl-hvac fit-meter`` fits it for a pair trained before the meter check. Where a report
+holds one, the meter check reads it, on RC too.
+
 Examples:
     >>> from torchrl_hvac.evaluation.pair_rule import adopt
     >>> adopt({"shipped": {"clean": 0.9, "iid0.8": 2.2, "hold": 2.7},
@@ -29,6 +36,9 @@ from torchrl_hvac._io import write_json
 
 #: The key of the chosen rule in a pair's report.
 REPORT_KEY = "reanchor"
+#: The key of the building's fitted meter model in a pair's report (the meter check's,
+#: ``Reanchor(meter_k=...)``).
+METER_KEY = "meter"
 #: How far a candidate may raise θ without faults over the baseline's, pp.
 CLEAN_PP = 0.05
 #: How far it may raise θ in any faulty scenario, pp.
@@ -44,6 +54,19 @@ def pair_report(selector: str | Path) -> Path:
     return selector.with_name(selector.name.removesuffix(".pt").removesuffix("_selector") + ".json")
 
 
+def _entry(selector: str | Path, key: str):
+    """``(report path, its entry under key)``; the entry is ``None`` where there is no
+    report or it holds none."""
+    path = pair_report(selector)
+    if not path.is_file():
+        return path, None
+    try:
+        report = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"the pair's report {path} is not JSON: {err}") from None
+    return path, report.get(key) if isinstance(report, dict) else None
+
+
 def pair_rule(selector: str | Path) -> str:
     """The rule (``"field=value,..."``, :meth:`~torchrl_hvac.transforms.closed_loop.Reanchor.parse`)
     chosen for the pair of ``selector`` (a checkpoint path); ``""``, the default rule, where its
@@ -52,14 +75,7 @@ def pair_rule(selector: str | Path) -> str:
     Raises:
         ValueError: for a report that is not JSON, or whose rule is not a string.
     """
-    path = pair_report(selector)
-    if not path.is_file():
-        return ""
-    try:
-        report = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"the pair's report {path} is not JSON: {err}") from None
-    entry = report.get(REPORT_KEY) if isinstance(report, dict) else None
+    path, entry = _entry(selector, REPORT_KEY)
     if entry is None:
         return ""
     rule = entry.get("rule") if isinstance(entry, dict) else None
@@ -131,15 +147,50 @@ def write_pair_rule(selector: str | Path, rule: str, evidence: dict) -> Path:
     from torchrl_hvac.transforms.closed_loop import Reanchor
 
     Reanchor.parse(rule)
+    return _keep(selector, REPORT_KEY, {"rule": rule, **evidence}, "the rule")
+
+
+def pair_meter(selector: str | Path):
+    """The meter model fitted for the building of the pair of ``selector`` (a checkpoint
+    path), kept in its report under :data:`METER_KEY` (``torchrl-hvac pretrain`` fits it on
+    its training days, ``torchrl-hvac fit-meter`` on a pair trained before); ``None`` where
+    there is none.
+
+    Raises:
+        ValueError: for a report that is not JSON, or whose meter entry is not a model
+            (:meth:`~torchrl_hvac.transforms.MeterModel.from_dict`).
+    """
+    from torchrl_hvac.transforms.meter import MeterModel
+
+    path, entry = _entry(selector, METER_KEY)
+    if entry is None:
+        return None
+    return MeterModel.from_dict(entry, f"{path}: {METER_KEY!r}")
+
+
+def write_pair_meter(selector: str | Path, model, evidence: dict) -> Path:
+    """Keeps the meter ``model`` (a :class:`~torchrl_hvac.transforms.MeterModel`) in the
+    pair's report of ``selector``, with ``evidence`` (what it was fitted on, its error), and
+    the model it replaces under ``"earlier"``; the report must exist.
+
+    Raises:
+        ValueError: for a selector without a report.
+    """
+    return _keep(selector, METER_KEY, {**model.as_dict(), **evidence}, "the meter model")
+
+
+def _keep(selector: str | Path, key: str, entry: dict, what: str) -> Path:
+    """Writes ``entry`` under ``key`` of the pair's report, the one it replaces under its
+    ``"earlier"``."""
     path = pair_report(selector)
     if not path.is_file():
         raise ValueError(
-            f"no report {path} beside the selector {selector}: the rule is kept in the report "
+            f"no report {path} beside the selector {selector}: {what} is kept in the report "
             "torchrl-hvac pretrain writes"
         )
     report = json.loads(path.read_text())
-    earlier = report.get(REPORT_KEY)
-    report[REPORT_KEY] = {"rule": rule, **evidence}
+    earlier = report.get(key)
+    report[key] = entry
     if earlier is not None:  # the choices before it, newest first, for the record
-        report[REPORT_KEY]["earlier"] = earlier
+        report[key]["earlier"] = earlier
     return write_json(path, report)

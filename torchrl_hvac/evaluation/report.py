@@ -25,7 +25,15 @@ from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation.paper import PAPER_TABLES
 from torchrl_hvac.evaluation.plots import plot_zone_temperatures, pyplot, save_figure
 from torchrl_hvac.evaluation.run import PAPER_CONTROLLERS, LearnedParts, evaluate
-from torchrl_hvac.evaluation.sweep import TABLES, Cell, SweepSettings, cell_rule, grid, sweep
+from torchrl_hvac.evaluation.sweep import (
+    TABLES,
+    Cell,
+    SweepSettings,
+    cell_meter,
+    cell_rule,
+    grid,
+    sweep,
+)
 from torchrl_hvac.transforms import IIDFault
 
 PRESETS = ("single_zone", "four_zone")
@@ -786,6 +794,7 @@ def run_record(command: str, settings: SweepSettings, models: Path) -> dict:
         "reanchor": {
             preset: cell_rule(settings, model_paths(models, preset)) for preset in PRESETS
         },
+        "meter": {preset: cell_meter(settings, model_paths(models, preset)) for preset in PRESETS},
     }
 
 
@@ -797,9 +806,16 @@ def rule_line(results: dict) -> str:
     told = "; ".join(
         f"{preset} `{rule}`" if rule else f"{preset} the default" for preset, rule in rules.items()
     )
+    fitted = [preset for preset, model in results.get("meter", {}).items() if model]
+    meters = ""
+    if fitted:  # (the meter check on the RC nameplate says nothing more than its rule)
+        meters = (
+            "The meter check's model is the one fitted to the building's meter and kept in "
+            f"the pair's report (`pair_meter`) for {', '.join(fitted)}.  "
+        )
     return (
         f"The closed loop's rule (`Reanchor`, for FTF; each pair's own unless `--reanchor` is "
-        f"given, `torchrl_hvac.evaluation.pair_rule`): {told}.  "
+        f"given, `torchrl_hvac.evaluation.pair_rule`): {told}.  " + meters
     )
 
 

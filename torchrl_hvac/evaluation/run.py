@@ -49,13 +49,14 @@ from torchrl_hvac.configs import MPCConfig, RuleConfig, rule_recipe
 from torchrl_hvac.envs import BuildingSpec, Period, make_building
 from torchrl_hvac.envs.spec import building_name, resolve_building
 from torchrl_hvac.evaluation.detection import DetectionCounter
-from torchrl_hvac.evaluation.pair_rule import pair_rule
+from torchrl_hvac.evaluation.pair_rule import pair_meter, pair_rule
 from torchrl_hvac.modules.setpoints import SetpointTracker
 from torchrl_hvac.trainers.dqn import actor_from_qnet, qnet_env_options
 from torchrl_hvac.transforms import (
     DropMinuteSeries,
     FaultModel,
     HampelEstimate,
+    MeterModel,
     SensorFault,
     make_env,
 )
@@ -105,13 +106,20 @@ class LearnedParts:
         qnet: a :class:`~torchrl_hvac.modules.QNet` or its checkpoint. Defaults to ``None``.
         predictor: a predictor or its checkpoint. Defaults to ``None``.
         selector: a selector or its checkpoint. Defaults to ``None``.
+        meter: the building's meter model, for a closed loop with the meter check
+            (``Reanchor(meter_k=...)``). Defaults to ``None``: the one kept in the report
+            beside the selector's checkpoint
+            (:func:`~torchrl_hvac.evaluation.pair_rule.pair_meter`), else the RC env's
+            nameplate (:meth:`~torchrl_hvac.transforms.MeterModel.of`).
     """
 
     qnet: nn.Module | str | Path | None = None
     predictor: nn.Module | str | Path | None = None
     selector: nn.Module | str | Path | None = None
-    # the pair's rule, read from beside the selector's checkpoint before it is loaded
+    meter: MeterModel | None = None
+    # the pair's rule and meter, read from beside the selector's checkpoint before it is loaded
     _rule: str = field(default="", init=False, repr=False, compare=False)
+    _meter: MeterModel | None = field(default=None, init=False, repr=False, compare=False)
 
     def get(self, name: str) -> nn.Module:
         """The network ``name``, loaded from its checkpoint on first use."""
@@ -121,7 +129,7 @@ class LearnedParts:
         if value is None:
             raise ValueError(f"this controller needs a trained {name}; none was given")
         if name == "selector" and not isinstance(value, nn.Module):
-            self._rule = pair_rule(value)
+            self._rule, self._meter = pair_rule(value), pair_meter(value)
         if not isinstance(value, nn.Module):
             value, _ = load_checkpoint(value, kind=name)
             setattr(self, name, value)
@@ -135,6 +143,16 @@ class LearnedParts:
         if self.selector is None or isinstance(self.selector, nn.Module):
             return self._rule
         return pair_rule(self.selector)
+
+    def meter_model(self) -> MeterModel | None:
+        """The building's meter model for the meter check: ``meter``, else the one kept in
+        the report beside the selector's checkpoint; ``None`` (the RC nameplate) where
+        neither is."""
+        if self.meter is not None:
+            return self.meter
+        if self.selector is None or isinstance(self.selector, nn.Module):
+            return self._meter
+        return pair_meter(self.selector)
 
 
 def _policy_env(
@@ -171,6 +189,8 @@ def _policy_env(
     if controller.endswith("ftf"):
         extra = {"predictor": parts.get("predictor"), "selector": parts.get("selector")}
         extra["reanchor"] = reanchor
+        if reanchor is not None and reanchor.meter_k is not None:
+            extra["meter"] = parts.meter_model()
     elif controller.endswith("filter"):
         extra = {"selector": HampelEstimate()}
     if controller.startswith("mpc") and isinstance(preset, BuildingSpec):

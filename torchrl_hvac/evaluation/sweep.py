@@ -30,7 +30,7 @@ from torchrl_hvac.configs import MPCConfig, RuleConfig, SweepSettings, rule_reci
 from torchrl_hvac.distributed import FileArg, make_engine, short_error
 from torchrl_hvac.envs import Period
 from torchrl_hvac.envs.spec import building_name
-from torchrl_hvac.evaluation.pair_rule import pair_rule
+from torchrl_hvac.evaluation.pair_rule import pair_meter, pair_rule
 from torchrl_hvac.evaluation.run import (
     CONTROLLERS,
     NEEDS,
@@ -44,6 +44,7 @@ from torchrl_hvac.transforms import (
     FaultModel,
     HoldAttack,
     IIDFault,
+    MeterModel,
     RampAttack,
     ReplayAttack,
 )
@@ -184,7 +185,7 @@ def run_cell(
         cell.controller,
         cell.preset,
         fault_models(cell.table, cell.x),
-        parts=LearnedParts(**parts),
+        parts=LearnedParts(**parts, meter=_meter_of(settings)),
         replicas=settings.replicas,
         seed=settings.seed,
         period=Period(settings.period_start, settings.period_days),
@@ -206,6 +207,13 @@ def run_cell(
         "seconds": seconds,
         "result": result,
     }
+
+
+def _meter_of(settings: SweepSettings) -> MeterModel | None:
+    """The meter model a cell's settings carry (:func:`cell_meter`), or ``None``."""
+    if not settings.meter:
+        return None
+    return MeterModel.from_dict(json.loads(settings.meter), "the sweep's meter model")
 
 
 def file_digest(path: str | Path) -> str:
@@ -394,6 +402,17 @@ def cell_rule(settings: SweepSettings, paths: dict[str, str]) -> str:
     return settings.reanchor or pair_rule(paths["selector"])
 
 
+def cell_meter(settings: SweepSettings, paths: dict[str, str]) -> str:
+    """The meter model a cell behind the selector ``paths["selector"]`` runs its meter check
+    on, as JSON: where its rule (:func:`cell_rule`) has one, the model kept in the pair's
+    report (:func:`~torchrl_hvac.evaluation.pair_rule.pair_meter`); else ``""`` (none, or the
+    RC nameplate)."""
+    if Reanchor.parse(cell_rule(settings, paths)).meter_k is None:
+        return ""
+    model = pair_meter(paths["selector"])
+    return "" if model is None else json.dumps(model.as_dict())
+
+
 def cell_jobs(
     cells: Sequence[Cell], parts: Callable[[str], dict[str, str]], settings: SweepSettings
 ) -> dict[str, tuple]:
@@ -414,7 +433,8 @@ def cell_jobs(
         paths = parts(cell.preset)
         files = {name: FileArg(str(paths[name])) for name in NEEDS[cell.controller]}
         if "selector" in NEEDS[cell.controller]:  # the rule is read here, beside the files
-            return cell, files, replace(settings, reanchor=cell_rule(settings, paths))
+            told = {"reanchor": cell_rule(settings, paths), "meter": cell_meter(settings, paths)}
+            return cell, files, replace(settings, **told)
         return cell, files, settings
 
     def key(cell: Cell) -> dict:
@@ -423,6 +443,9 @@ def cell_jobs(
         if "selector" in NEEDS[cell.controller]:  # the closed loop's rule is code, not weights
             key["reanchor"] = Reanchor.parse(cell_rule(settings, paths)).key()
             key["plausible_c"] = list(PLAUSIBLE_C)
+            meter = cell_meter(settings, paths)
+            if meter:  # (left out for the nameplate: older cells stay current)
+                key["meter"] = json.loads(meter)
         rules = rule_recipe(settings.backend)
         if cell.controller in ("thermostat", "precool") and rules != RuleConfig():
             key["rules"] = asdict(rules)  # (left out at the defaults: older cells stay current)

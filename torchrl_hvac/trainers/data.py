@@ -50,6 +50,7 @@ TRAJECTORY_KEYS = (
     keys.SENSOR_FAULT,
     keys.TRUE_TEMPERATURE,
     keys.AIRFLOW,
+    keys.POWER,  # the meter's reading, which a meter model is fitted to (MeterModel.fit)
     keys.OUTDOOR_TEMPERATURE,
     keys.SOLAR_IRRADIANCE,
     keys.HOUR_OF_DAY,

@@ -4,11 +4,14 @@
 only) and the selector on them, writes both as float16 checkpoints, and measures the weights
 as written on an August week that training never sees: predictor RMSE and selector quality
 under IID (p = 0.3) and continuous (p₂ = 0.1, ϖ = 5) faults. ``make pretrained`` and
-``torchrl-hvac reproduce`` both go through it.
+``torchrl-hvac reproduce`` both go through it. The training days also fit the building's
+meter model for the meter check (:func:`meter_entry`; :func:`fit_pair_meter` fits it for a
+pair trained before).
 """
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -19,6 +22,7 @@ from torchrl_hvac.configs import FreeRunConfig, TrainingData, _check_reference
 from torchrl_hvac.envs import BuildingSpec, Period, make_building
 from torchrl_hvac.envs.period import day_of_year
 from torchrl_hvac.envs.spec import building_name, resolve_building
+from torchrl_hvac.evaluation.pair_rule import METER_KEY, pair_report, write_pair_meter
 from torchrl_hvac.modules import (
     OnOffController,
     PredictorConfig,
@@ -43,6 +47,7 @@ from torchrl_hvac.trainers.selector import (
     selection_report,
     train_selector,
 )
+from torchrl_hvac.transforms.meter import MeterModel
 
 EVAL_START = TrainingData.eval_start
 #: The shipped weights' folder (``torchrl_hvac/pretrained``); :func:`pretrain` writes there
@@ -111,7 +116,9 @@ def pretrain(
     """Trains and measures ``preset``'s predictor and selector; writes them under ``out``.
 
     Writes ``out/<preset>_predictor.pt``, ``out/<preset>_selector.pt`` and the report
-    ``out/<preset>.json``, which it also returns (``<preset>`` a spec's ``name``).
+    ``out/<preset>.json``, which it also returns (``<preset>`` a spec's ``name``). The report
+    keeps the building's meter model (``"meter"``), fitted on the training days, for a rule
+    with the meter check (:func:`~torchrl_hvac.evaluation.pair_rule.pair_meter`).
 
     Args:
         preset: the building: a preset name, or your own as a
@@ -195,34 +202,11 @@ def pretrain(
     if qnet is None and isinstance(preset, str) and backend == "rc":
         if preset in shipped.available():
             qnet = shipped.load(preset, "qnet")
-    runs = {}
-    for run, period, run_seed in (
-        ("train", Period(start=start, days=days), seed),
-        ("eval", Period(start=EVAL_START, days=eval_days), seed + 1),
-    ):
-        if run == "train" and policies != "onoff":
-            runs[run] = collect_mix(
-                preset,
-                policies,
-                start,
-                days,
-                seed=seed,
-                backend=backend,
-                weather=weather,
-                qnet=qnet,
-                progress=progress,
-                every=every,
-            )
-            continue
-        env = make_building(
-            preset, backend, period=period, weather=weather, seed=run_seed, step_minutes=1
-        )
-        try:
-            runs[run] = collect(
-                env, OnOffController(env.n_zones), period.minutes, progress=progress
-            )
-        finally:
-            env.close()
+    where = {"backend": backend, "weather": weather, "qnet": qnet, "progress": progress}
+    runs = {
+        "train": training_days(preset, policies, Period(start, days), seed, every=every, **where),
+        "eval": training_days(preset, "onoff", Period(EVAL_START, eval_days), seed + 1, **where),
+    }
     if qnet is not None:
         _io.stage(progress, "an August week the DQN drives, to measure the pair on", "pretrain")
         runs["eval_dqn"] = collect_mix(
@@ -317,6 +301,9 @@ def pretrain(
             },
         },
     }
+    meter = meter_entry(runs["train"], runs["eval"], progress=progress)
+    if meter is not None:
+        report[METER_KEY] = {**meter, "fitted_on": "the training days ('train')"}
     if "eval_dqn" in runs:
         # The same week, driven by the DQN: the states the pair meets under control.
         report["dqn_week"] = {
@@ -328,6 +315,147 @@ def pretrain(
     report["wall_time_s"] = time.perf_counter() - started
     write_json(out / f"{name}.json", report)
     return report
+
+
+def training_days(
+    preset,
+    policies: str,
+    period: Period,
+    seed: int,
+    *,
+    every: int = 1,
+    backend: str = "rc",
+    weather=None,
+    qnet=None,
+    progress: bool = True,
+):
+    """The per-minute trajectory of ``period``'s days as :func:`pretrain` collects them:
+    ``"onoff"``, the paper's ON-OFF run over the whole period (``[T + 1]``); any other mix of
+    ``policies``, one day per trajectory (``[days, 1441]``,
+    :func:`~torchrl_hvac.trainers.data.collect_mix`)."""
+    if policies != "onoff":
+        return collect_mix(
+            preset,
+            policies,
+            period.start,
+            period.days,
+            seed=seed,
+            backend=backend,
+            weather=weather,
+            qnet=qnet,
+            progress=progress,
+            every=every,
+        )
+    env = make_building(preset, backend, period=period, weather=weather, seed=seed, step_minutes=1)
+    try:
+        return collect(env, OnOffController(env.n_zones), period.minutes, progress=progress)
+    finally:
+        env.close()
+
+
+def meter_entry(train, held_out=None, *, progress: bool = True) -> dict | None:
+    """The building's meter model fitted on the healthy trajectory ``train``
+    (:meth:`~torchrl_hvac.transforms.MeterModel.fit`) as a pair's report keeps it
+    (:func:`~torchrl_hvac.evaluation.pair_rule.pair_meter`); ``None`` (said, with why) where
+    ``train`` cannot tell the zones apart."""
+    try:
+        model = MeterModel.fit(train)
+    except ValueError as err:
+        _io.stage(progress, f"no meter model: {err}", "pretrain")
+        return None
+    return {**model.as_dict(), **_meter_errors(model, train, held_out)}
+
+
+def _meter_errors(model, train, held_out) -> dict:
+    """``{"error_w": {"train": W, "held_out": W}}``: the model's RMS error on the days it was
+    fitted on and on a week it was not."""
+    error = {"train": model.error_w(train)}
+    if held_out is not None:
+        error["held_out"] = model.error_w(held_out)
+    return {"error_w": error}
+
+
+def fit_pair_meter(
+    preset: str | BuildingSpec,
+    models: str | Path,
+    *,
+    qnet=None,
+    weather=None,
+    command: str = "",
+    progress: bool = True,
+) -> dict:
+    """Fits the building's meter model on a trained pair's own training days and keeps it in
+    the pair's report, for a pair trained before :func:`pretrain` fitted one.
+
+    The days are those the report records (``"train"``: start, days, every, policies,
+    seed), collected again as :func:`pretrain` collected them; the model's error is also
+    measured on the report's ON-OFF evaluation week.
+
+    Args:
+        preset: the building, as :func:`pretrain` took it.
+        models: the pair's folder (``<name>_selector.pt`` and ``<name>.json``).
+
+    Keyword Args:
+        qnet: the DQN for the ``"dqn"`` days; ``None``: the folder's ``<name>_qnet.pt``,
+            else the shipped one of an RC preset.
+        weather: the weather the pair trained on. Defaults to Fresno, CA TMY3.
+        command: the command line to record. Defaults to ``""``.
+        progress: show progress. Defaults to ``True``.
+
+    Returns:
+        The entry kept (:func:`~torchrl_hvac.evaluation.pair_rule.write_pair_meter`).
+
+    Raises:
+        ValueError: for a folder without the pair's report, a report without its training
+            days, or days that cannot tell the zones apart.
+    """
+    preset = resolve_building(preset)
+    name = building_name(preset)
+    selector = Path(models) / f"{name}_selector.pt"
+    path = pair_report(selector)
+    if not path.is_file():
+        raise ValueError(
+            f"no pair report {path}: fit-meter keeps the model in the report "
+            "torchrl-hvac pretrain writes"
+        )
+    report = json.loads(path.read_text())
+    train, held = report.get("train"), report.get("eval")
+    if not isinstance(train, dict) or not {"start", "days", "seed"} <= set(train):
+        raise ValueError(f"{path} records no training days ('train': start, days, seed)")
+    backend = preset.backend if isinstance(preset, BuildingSpec) else report.get("backend", "rc")
+    if qnet is None and (Path(models) / f"{name}_qnet.pt").is_file():
+        qnet = Path(models) / f"{name}_qnet.pt"
+    if qnet is None and isinstance(preset, str) and backend == "rc":
+        qnet = shipped.load(preset, "qnet") if preset in shipped.available() else None
+    policies = train.get("policies", "onoff")
+    where = {"backend": backend, "weather": weather, "qnet": qnet, "progress": progress}
+    _io.stage(progress, f"the pair's training days, {policies} from {train['start']}", "fit-meter")
+    days = training_days(
+        preset,
+        policies,
+        Period(train["start"], int(train["days"])),
+        int(train["seed"]),
+        every=int(train.get("every", 1)),
+        **where,
+    )
+    week = None
+    if isinstance(held, dict) and {"start", "days", "seed"} <= set(held):
+        _io.stage(progress, "the ON-OFF evaluation week, to measure the model on", "fit-meter")
+        period = Period(held["start"], int(held["days"]))
+        week = training_days(preset, "onoff", period, int(held["seed"]), **where)
+    model = MeterModel.fit(days)
+    evidence = {
+        **_meter_errors(model, days, week),
+        "fitted_on": {
+            key: train[key]
+            for key in ("start", "days", "every", "policies", "seed")
+            if key in train
+        },
+        "command": command,
+        "versions": versions(),
+    }
+    write_pair_meter(selector, model, evidence)
+    return {**model.as_dict(), **evidence}
 
 
 def _predictor_numbers(predictor, trajectory, seed: int) -> dict[str, list[float]]:

@@ -289,8 +289,14 @@ def make_env(
 
 
 def _meter_check(base: BuildingEnv, rule: Reanchor, meter: MeterModel | None) -> MeterCheck:
-    """The meter check of ``rule`` on ``base``'s nameplate meter; the rule's margin, which the
-    loop shows on a zone it runs free, is taken off before the heat balance and put back."""
+    """The meter check of ``rule`` on ``meter`` (``None``: ``base``'s nameplate); the rule's
+    margin, which the loop shows on a zone it runs free, is taken off before the heat balance
+    and put back."""
+    if meter is not None and meter.n_zones != base.n_zones:
+        raise ValueError(
+            f"the meter model has {meter.n_zones} zones and the building {base.n_zones}: fit "
+            "it on this building (MeterModel.fit)"
+        )
     margin = None
     if rule.margin_k is not None:
         margin = (rule.margin_k, rule.margin_k_per_hour, rule.margin_max_k)
