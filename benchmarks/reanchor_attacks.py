@@ -22,7 +22,9 @@ often one repeats an earlier stretch (the replay check's false alarms): the shar
 fault-free minutes whose reading and the 4 before it lie within 1e-3 K (and 1e-4 K) of the
 readings of one lag earlier.
 
-``--adopt`` then chooses among the rules by the rule fixed in advance
+``--reuse`` takes the rows of the table the pair's report keeps (below) instead of running
+those rules again, where they were measured on the same days and scenarios. ``--adopt`` then
+chooses among the rules by the rule fixed in advance
 (:func:`torchrl_hvac.evaluation.pair_rule.adopt`: the first rule is the baseline; of the others
 whose θ without faults rises by at most 0.05 pp and under every fault by at most 0.1 pp, the
 lowest held-value θ, or the lowest θ under the scenario ``--aim`` names) and keeps the choice,
@@ -47,7 +49,7 @@ import torch
 from torchrl_hvac._io import versions
 from torchrl_hvac.envs import Period
 from torchrl_hvac.evaluation import LearnedParts, evaluate
-from torchrl_hvac.evaluation.pair_rule import AIM, adopt, write_pair_rule
+from torchrl_hvac.evaluation.pair_rule import AIM, adopt, pair_meter, write_pair_rule
 from torchrl_hvac.evaluation.report import MPC_AIRFLOW_LEVELS, model_paths
 from torchrl_hvac.evaluation.sweep import ATTACK_MINUTES, ATTACK_P, ATTACK_ZONES, ATTACKS
 from torchrl_hvac.transforms import ContinuousFault, IIDFault
@@ -164,6 +166,12 @@ def main() -> None:
         default=AIM,
         help=f"with --adopt, the scenario whose θ picks among the passing rules ({AIM!r})",
     )
+    parser.add_argument(
+        "--reuse",
+        action="store_true",
+        help="take the θ of rules the pair's report already keeps in its table (measured on "
+        "the same days, backend, controller and scenarios) instead of running them again",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     shipped = Path(__file__).parents[1] / "torchrl_hvac" / "pretrained"
@@ -195,7 +203,13 @@ def main() -> None:
         f"{Path(parts['selector']).parent}"
     )
     table: dict[str, dict[str, float]] = {}  # rule -> scenario -> θ (the attacked zone's)
+    kept = kept_table(parts["selector"], args, chosen) if args.reuse else {}
     for text in rules:
+        if text in kept:
+            table[text] = kept[text]
+            shown = ", ".join(f"{name} {theta:.2f}" for name, theta in kept[text].items())
+            print(f"{text:>12}: θ {shown} % (kept in the pair's report, not rerun)")
+            continue
         rule = rule_of(text)
         for name in chosen:
             started = time.perf_counter()
@@ -227,9 +241,35 @@ def main() -> None:
         keep(table, rules[0], parts["selector"], args)
 
 
+def kept_table(selector: str, args, chosen: list[str]) -> dict[str, dict[str, float]]:
+    """The θ rows of the table the pair's report keeps with its rule, where it was measured
+    as ``args`` would measure it (the same days, backend, controller and scenarios)."""
+    import json
+
+    from torchrl_hvac.evaluation.pair_rule import REPORT_KEY, pair_report
+
+    path = pair_report(selector)
+    entry = json.loads(path.read_text()).get(REPORT_KEY) or {} if path.is_file() else {}
+    same = (
+        entry.get("period") == f"{args.start} + {args.days} days"
+        and entry.get("backend") == args.backend
+        and entry.get("controller") == args.controller
+    )
+    theta = entry.get("theta", {}) if same else {}
+    meter = pair_meter(selector)
+    # a rule with the meter check was measured on the meter model it kept; only on that one
+    same_meter = entry.get("meter") == (None if meter is None else meter.as_dict())
+    return {
+        rule: row
+        for rule, row in theta.items()
+        if set(row) == set(chosen) and (same_meter or rule_of(rule).meter_k is None)
+    }
+
+
 def keep(table: dict[str, dict[str, float]], baseline: str, selector: str, args) -> None:
     """Chooses a rule from ``table`` and keeps it, with the table, in the pair's report."""
     chosen = adopt(table, baseline, aim=args.aim)
+    meter = pair_meter(selector)  # the model the rules with the meter check ran on
     path = write_pair_rule(
         selector,
         RULES.get(chosen, chosen),
@@ -244,6 +284,7 @@ def keep(table: dict[str, dict[str, float]], baseline: str, selector: str, args)
             "seed": 0,
             "backend": args.backend,
             "controller": args.controller,
+            "meter": None if meter is None else meter.as_dict(),
             "theta": table,
             "command": shlex.join(["python", "benchmarks/reanchor_attacks.py", *sys.argv[1:]]),
             "versions": versions(),
