@@ -595,4 +595,4 @@ def test_fit_meter_fits_a_pairs_meter_on_its_training_days_and_keeps_it(tmp_path
     nameplate = MeterModel.of(make_building("single_zone"))
     assert model.gain_kw == pytest.approx(nameplate.gain_kw, rel=1e-3)
     assert main(["fit-meter", "--preset", "four_zone", "--models", str(tmp_path)]) == 2
-    assert "no pair report" in capsys.readouterr().err
+    assert "no report" in capsys.readouterr().err

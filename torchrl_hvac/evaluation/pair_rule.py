@@ -179,16 +179,32 @@ def write_pair_meter(selector: str | Path, model, evidence: dict) -> Path:
     return _keep(selector, METER_KEY, {**model.as_dict(), **evidence}, "the meter model")
 
 
-def _keep(selector: str | Path, key: str, entry: dict, what: str) -> Path:
-    """Writes ``entry`` under ``key`` of the pair's report, the one it replaces under its
-    ``"earlier"``."""
+def read_pair_report(selector: str | Path, what: str) -> tuple[Path, dict]:
+    """``(path, report)`` of the pair of ``selector``, which must have one: ``what`` is kept
+    in it.
+
+    Raises:
+        ValueError: where there is no report, or it is not a JSON object.
+    """
     path = pair_report(selector)
     if not path.is_file():
         raise ValueError(
             f"no report {path} beside the selector {selector}: {what} is kept in the report "
             "torchrl-hvac pretrain writes"
         )
-    report = json.loads(path.read_text())
+    try:
+        report = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"the pair's report {path} is not JSON: {err}") from None
+    if not isinstance(report, dict):
+        raise ValueError(f"the pair's report {path} is not a JSON object")
+    return path, report
+
+
+def _keep(selector: str | Path, key: str, entry: dict, what: str) -> Path:
+    """Writes ``entry`` under ``key`` of the pair's report, the one it replaces under its
+    ``"earlier"``."""
+    path, report = read_pair_report(selector, what)
     earlier = report.get(key)
     report[key] = entry
     if earlier is not None:  # the choices before it, newest first, for the record

@@ -11,7 +11,6 @@ pair trained before).
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -22,7 +21,7 @@ from torchrl_hvac.configs import FreeRunConfig, TrainingData, _check_reference
 from torchrl_hvac.envs import BuildingSpec, Period, make_building
 from torchrl_hvac.envs.period import day_of_year
 from torchrl_hvac.envs.spec import building_name, resolve_building
-from torchrl_hvac.evaluation.pair_rule import METER_KEY, pair_report, write_pair_meter
+from torchrl_hvac.evaluation.pair_rule import METER_KEY, read_pair_report, write_pair_meter
 from torchrl_hvac.modules import (
     OnOffController,
     PredictorConfig,
@@ -412,13 +411,7 @@ def fit_pair_meter(
     preset = resolve_building(preset)
     name = building_name(preset)
     selector = Path(models) / f"{name}_selector.pt"
-    path = pair_report(selector)
-    if not path.is_file():
-        raise ValueError(
-            f"no pair report {path}: fit-meter keeps the model in the report "
-            "torchrl-hvac pretrain writes"
-        )
-    report = json.loads(path.read_text())
+    path, report = read_pair_report(selector, "the meter model")
     train, held = report.get("train"), report.get("eval")
     if not isinstance(train, dict) or not {"start", "days", "seed"} <= set(train):
         raise ValueError(f"{path} records no training days ('train': start, days, seed)")
