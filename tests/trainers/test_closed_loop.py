@@ -137,4 +137,5 @@ def test_pretrain_trains_the_closed_loop_pair_on_a_policy_mix(tmp_path):
     assert report["dqn_week"]["predictor"]["free_run"]["one_zone"]["rmse"]["120"][0] > 0
     # The building's meter, fitted on the training days for the meter check, and kept.
     assert report["meter"]["error_w"]["held_out"] < 1.0  # W: the RC meter is linear
+    assert report["meter"]["fitted_on"]["policies"] == "random,dqn"
     assert pair_meter(tmp_path / "single_zone_selector.pt").n_zones == 1

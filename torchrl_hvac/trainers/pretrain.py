@@ -302,7 +302,7 @@ def pretrain(
     }
     meter = meter_entry(runs["train"], runs["eval"], progress=progress)
     if meter is not None:
-        report[METER_KEY] = {**meter, "fitted_on": "the training days ('train')"}
+        report[METER_KEY] = {**meter, "fitted_on": _days_of(report["train"])}
     if "eval_dqn" in runs:
         # The same week, driven by the DQN: the states the pair meets under control.
         report["dqn_week"] = {
@@ -363,6 +363,13 @@ def meter_entry(train, held_out=None, *, progress: bool = True) -> dict | None:
         _io.stage(progress, f"no meter model: {err}", "pretrain")
         return None
     return {**model.as_dict(), **_meter_errors(model, train, held_out)}
+
+
+def _days_of(train: dict) -> dict:
+    """The training days of a report's ``"train"`` entry, as a meter entry records them."""
+    return {
+        key: train[key] for key in ("start", "days", "every", "policies", "seed") if key in train
+    }
 
 
 def _meter_errors(model, train, held_out) -> dict:
@@ -439,11 +446,7 @@ def fit_pair_meter(
     model = MeterModel.fit(days)
     evidence = {
         **_meter_errors(model, days, week),
-        "fitted_on": {
-            key: train[key]
-            for key in ("start", "days", "every", "policies", "seed")
-            if key in train
-        },
+        "fitted_on": _days_of(train),
         "command": command,
         "versions": versions(),
     }
