@@ -60,11 +60,20 @@ def _entry(selector: str | Path, key: str):
     path = pair_report(selector)
     if not path.is_file():
         return path, None
+    report = _load(path)
+    return path, report.get(key) if isinstance(report, dict) else None
+
+
+def _load(path: Path):
+    """The JSON of the report at ``path``.
+
+    Raises:
+        ValueError: for one that is not JSON.
+    """
     try:
-        report = json.loads(path.read_text())
+        return json.loads(path.read_text())
     except json.JSONDecodeError as err:
         raise ValueError(f"the pair's report {path} is not JSON: {err}") from None
-    return path, report.get(key) if isinstance(report, dict) else None
 
 
 def pair_rule(selector: str | Path) -> str:
@@ -192,10 +201,7 @@ def read_pair_report(selector: str | Path, what: str) -> tuple[Path, dict]:
             f"no report {path} beside the selector {selector}: {what} is kept in the report "
             "torchrl-hvac pretrain writes"
         )
-    try:
-        report = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"the pair's report {path} is not JSON: {err}") from None
+    report = _load(path)
     if not isinstance(report, dict):
         raise ValueError(f"the pair's report {path} is not a JSON object")
     return path, report

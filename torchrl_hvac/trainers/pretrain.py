@@ -198,9 +198,7 @@ def pretrain(
     if isinstance(preset, BuildingSpec):
         backend = preset.backend
     started = time.perf_counter()
-    if qnet is None and isinstance(preset, str) and backend == "rc":
-        if preset in shipped.available():
-            qnet = shipped.load(preset, "qnet")
+    qnet = qnet if qnet is not None else _shipped_qnet(preset, backend)
     where = {"backend": backend, "weather": weather, "qnet": qnet, "progress": progress}
     runs = {
         "train": training_days(preset, policies, Period(start, days), seed, every=every, **where),
@@ -316,6 +314,13 @@ def pretrain(
     return report
 
 
+def _shipped_qnet(preset, backend: str):
+    """The shipped DQN of an RC preset, for the ``"dqn"`` days; ``None`` for anything else."""
+    if isinstance(preset, str) and backend == "rc" and preset in shipped.available():
+        return shipped.load(preset, "qnet")
+    return None
+
+
 def training_days(
     preset,
     policies: str,
@@ -425,8 +430,7 @@ def fit_pair_meter(
     backend = preset.backend if isinstance(preset, BuildingSpec) else report.get("backend", "rc")
     if qnet is None and (Path(models) / f"{name}_qnet.pt").is_file():
         qnet = Path(models) / f"{name}_qnet.pt"
-    if qnet is None and isinstance(preset, str) and backend == "rc":
-        qnet = shipped.load(preset, "qnet") if preset in shipped.available() else None
+    qnet = qnet if qnet is not None else _shipped_qnet(preset, backend)
     policies = train.get("policies", "onoff")
     where = {"backend": backend, "weather": weather, "qnet": qnet, "progress": progress}
     _io.stage(progress, f"the pair's training days, {policies} from {train['start']}", "fit-meter")
